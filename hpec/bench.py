@@ -1,0 +1,288 @@
+"""Benchmark harness: timed cases, interleaved with their anchor, reported as tidy rows.
+
+A :class:`Case` is defined by three callables:
+
+- ``prepare()`` allocates and uploads, and returns the state the other two take;
+- ``run(state)`` only launches the work (no allocation, no transfer);
+- ``fetch(state)`` downloads the result, which ``check(result)`` verifies (raise on error).
+
+:func:`measure` prepares every case, times its first call (compilation, or a cache load)
+apart, warms up, then times ``run`` + device synchronisation inside the timed region, the
+cases interleaved (A B A B ...) so machine drift hits all of them alike, until each has at
+least ``repeats`` samples and ``min_time`` seconds. The anchor case (at most one) is the
+peer every other case is compared with: the harness writes ``speedup_vs_<anchor>`` rows,
+the median of per-round ratios anchor_time / case_time.
+
+Rows have the columns in :data:`COLUMNS`; :func:`write_rows` writes JSON, CSV or Parquet and
+:func:`markdown` renders the table for a terminal.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from hpec import system
+
+COLUMNS = (
+    "kernel",
+    "impl",
+    "backend",
+    "device",
+    "device_name",
+    "workload",
+    "params",
+    "metric",
+    "value",
+    "unit",
+    "repeats",
+    "min",
+    "max",
+    "iqr",
+    "commit",
+    "host",
+    "threads",
+    "versions",
+    "timestamp",
+)
+
+
+@dataclass(frozen=True)
+class Work:
+    """An amount of work done by one ``run``, turned into a rate: ``amount / seconds`` in ``unit``."""
+
+    metric: str  # e.g. "bandwidth"
+    amount: float  # per run, already in the unit's numerator (e.g. GB)
+    unit: str  # e.g. "GB/s"
+
+
+@dataclass
+class Case:
+    """One thing to time. ``label`` names it in ``speedup_vs_<label>`` when it is the anchor."""
+
+    kernel: str
+    impl: str
+    backend: str
+    device: str
+    device_name: str
+    workload: str
+    prepare: Callable[[], Any]
+    run: Callable[[Any], None]
+    sync: Callable[[], None] = lambda: None
+    fetch: Callable[[Any], Any] | None = None
+    check: Callable[[Any], None] | None = None
+    work: Sequence[Work] = ()
+    params: dict[str, Any] = field(default_factory=dict)
+    threads: int | None = None
+    versions: dict[str, Any] = field(default_factory=dict)
+    init_s: float | None = None
+    anchor: bool = False
+    label: str | None = None
+
+    @property
+    def name(self) -> str:
+        return self.label or f"{self.impl}_{self.backend}"
+
+
+class CheckFailed(AssertionError):
+    """A case's fetched result failed its check: its timings are not reported."""
+
+
+@dataclass(frozen=True)
+class Settings:
+    repeats: int = 10
+    min_time: float = 0.5  # seconds of timed runs per case, at least
+    warmup: int = 2
+    max_repeats: int = 100_000
+
+    def __post_init__(self):
+        for name in ("repeats", "warmup", "max_repeats"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or isinstance(v, bool) or v < (1 if name != "warmup" else 0):
+                raise ValueError(f"{name} must be an integer >= {1 if name != 'warmup' else 0}, got {v!r}")
+        if not (isinstance(self.min_time, (int, float)) and math.isfinite(self.min_time) and self.min_time >= 0):
+            raise ValueError(f"min_time must be a finite number of seconds >= 0, got {self.min_time!r}")
+        if self.max_repeats < self.repeats:
+            raise ValueError(f"max_repeats ({self.max_repeats}) must be >= repeats ({self.repeats})")
+
+
+def _stats(samples: np.ndarray) -> dict[str, float]:
+    q1, med, q3 = np.percentile(samples, [25, 50, 75])
+    return {"value": float(med), "min": float(samples.min()), "max": float(samples.max()), "iqr": float(q3 - q1)}
+
+
+def measure(
+    cases: Sequence[Case],
+    settings: Settings = Settings(),
+    *,
+    progress: bool = False,
+    clock: Callable[[], float] = time.perf_counter,
+) -> list[dict[str, Any]]:
+    """Time ``cases`` interleaved and return tidy rows (see the module docstring).
+
+    Args:
+        cases: at least one case; at most one with ``anchor=True``.
+        settings: repeats, minimum timed seconds per case, warm-up runs.
+        progress: show a progress bar on stderr (it stays hidden for runs under two seconds).
+        clock: seconds as a float; replaceable so tests can drive the harness deterministically.
+
+    Raises:
+        ValueError: no cases, several anchors, or duplicate case names.
+        CheckFailed: a case's result failed its check.
+    """
+    cases = list(cases)
+    if not cases:
+        raise ValueError("measure() needs at least one case")
+    anchors = [c for c in cases if c.anchor]
+    if len(anchors) > 1:
+        raise ValueError(f"at most one anchor case, got {len(anchors)}: {[c.name for c in anchors]}")
+    names = [c.name for c in cases]
+    if len(set(names)) != len(names):
+        raise ValueError(f"case names must be unique, got {names}")
+
+    from tqdm.auto import tqdm
+
+    states, prepare_s, first_s = [], [], []
+    for c in cases:
+        t0 = clock()
+        s = c.prepare()
+        t1 = clock()
+        c.run(s)
+        c.sync()
+        t2 = clock()
+        for _ in range(settings.warmup):
+            c.run(s)
+        c.sync()
+        states.append(s)
+        prepare_s.append(t1 - t0)
+        first_s.append(t2 - t1)
+
+    samples: list[list[float]] = [[] for _ in cases]
+    total = [0.0 for _ in cases]
+    bar = tqdm(total=settings.repeats, desc="timing", unit="round", disable=not progress, delay=2.0, leave=False)
+    rounds = 0
+    try:
+        while rounds < settings.max_repeats and (
+            rounds < settings.repeats or min(total) < settings.min_time
+        ):
+            for i, c in enumerate(cases):
+                t0 = clock()
+                c.run(states[i])
+                c.sync()
+                dt = clock() - t0
+                samples[i].append(dt)
+                total[i] += dt
+            rounds += 1
+            if rounds > bar.total:
+                bar.total = rounds
+            bar.update(1)
+    finally:
+        bar.close()
+
+    for c, s in zip(cases, states):
+        if c.fetch is not None:
+            result = c.fetch(s)
+            if c.check is not None:
+                try:
+                    c.check(result)
+                except AssertionError as e:
+                    raise CheckFailed(f"{c.name} on {c.device}: result check failed: {e}") from e
+
+    stamp = datetime.now(timezone.utc).isoformat(timespec="seconds")
+    common = {"commit": system.commit(), "host": system.host(), "timestamp": stamp}
+    rows: list[dict[str, Any]] = []
+    anchor_idx = cases.index(anchors[0]) if anchors else None
+    for i, c in enumerate(cases):
+        t = np.asarray(samples[i])
+        base = {
+            "kernel": c.kernel,
+            "impl": c.impl,
+            "backend": c.backend,
+            "device": c.device,
+            "device_name": c.device_name,
+            "workload": c.workload,
+            "params": json.dumps(c.params, sort_keys=True),
+            "threads": c.threads,
+            "versions": json.dumps(c.versions, sort_keys=True),
+            **common,
+        }
+
+        def row(metric, unit, stats, repeats, _base=base):
+            rows.append({**_base, "metric": metric, "unit": unit, "repeats": repeats, **stats})
+
+        single = lambda v: {"value": float(v), "min": float(v), "max": float(v), "iqr": 0.0}  # noqa: E731
+        if c.init_s is not None:
+            row("init_time", "s", single(c.init_s), 1)
+        row("prepare_time", "s", single(prepare_s[i]), 1)
+        row("first_call_time", "s", single(first_s[i]), 1)
+        row("time", "ms", _stats(t * 1e3), len(t))
+        for w in c.work:
+            row(w.metric, w.unit, _stats(w.amount / t), len(t))
+        if anchor_idx is not None and i != anchor_idx:
+            ratio = np.asarray(samples[anchor_idx]) / t
+            row(f"speedup_vs_{cases[anchor_idx].name}", "x", _stats(ratio), len(t))
+    return rows
+
+
+# ----------------------------------------------------------------------------- output
+
+
+def to_frame(rows: Sequence[dict[str, Any]]):
+    import pandas as pd
+
+    return pd.DataFrame(list(rows), columns=list(COLUMNS))
+
+
+def write_rows(rows: Sequence[dict[str, Any]], path: str | Path) -> Path:
+    """Write rows to ``path``; the format follows the suffix: .json, .csv or .parquet."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in (".json", ".csv", ".parquet"):
+        raise ValueError(f"results file must end in .json, .csv or .parquet, got {path.name!r}")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if suffix == ".json":
+        path.write_text(json.dumps([{k: r.get(k) for k in COLUMNS} for r in rows], indent=1) + "\n")
+    elif suffix == ".csv":
+        to_frame(rows).to_csv(path, index=False)
+    else:
+        to_frame(rows).to_parquet(path, index=False)
+    return path
+
+
+def read_rows(path: str | Path) -> list[dict[str, Any]]:
+    """Read rows written by :func:`write_rows`."""
+    import pandas as pd
+
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix == ".json":
+        return json.loads(path.read_text())
+    frame = pd.read_csv(path) if suffix == ".csv" else pd.read_parquet(path)
+    return frame.to_dict(orient="records")
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        if v == 0 or not math.isfinite(v):
+            return f"{v:g}"
+        return f"{v:.4g}" if abs(v) < 1e5 else f"{v:.4e}"
+    return str(v)
+
+
+def markdown(rows: Sequence[dict[str, Any]], *, metrics: Sequence[str] | None = None) -> str:
+    """A markdown table of the rows (optionally only some metrics) for the terminal."""
+    frame = to_frame(rows)
+    if metrics is not None:
+        frame = frame[frame["metric"].isin(list(metrics)) | frame["metric"].str.startswith("speedup_vs_")]
+    cols = ["kernel", "impl", "backend", "device", "workload", "metric", "value", "unit", "min", "max", "iqr", "repeats"]
+    frame = frame[cols]
+    header = "| " + " | ".join(cols) + " |\n|" + "---|" * len(cols) + "\n"
+    body = "".join("| " + " | ".join(_fmt(v) for v in rec) + " |\n" for rec in frame.itertuples(index=False))
+    return header + body

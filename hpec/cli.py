@@ -1,0 +1,148 @@
+"""The `hpec` command line: parse, call the library, print. Heavy imports happen inside commands."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+BACKEND_CHOICES = ("numpy", "taichi", "warp", "all")
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {v}")
+    return v
+
+
+def _nonneg_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
+    if not (v >= 0 and v != float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a finite number of seconds >= 0, got {text!r}")
+    return v
+
+
+def _nonneg_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {v}")
+    return v
+
+
+def _add_bench_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--backend", default="all", choices=BACKEND_CHOICES, help="backend to time (default: all)")
+    p.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N (default: cpu)")
+    p.add_argument("--size", type=_positive_int, default=None, help="elements per array (default: per device)")
+    p.add_argument("--repeats", type=_positive_int, default=10, help="timed runs per case, at least (default: 10)")
+    p.add_argument("--min-time", type=_nonneg_float, default=0.5, help="timed seconds per case, at least (default: 0.5)")
+    p.add_argument("--warmup", type=_nonneg_int, default=2, help="untimed runs after the first call (default: 2)")
+    p.add_argument("--json", metavar="FILE", help="write the rows as JSON")
+    p.add_argument("--csv", metavar="FILE", help="write the rows as CSV")
+    p.add_argument("--parquet", metavar="FILE", help="write the rows as Parquet")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="hpec", description="Navigation kernels on numpy, Taichi and Warp, measured.")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    info = sub.add_parser("info", help="backends and devices available here, with versions and hardware")
+    info.add_argument("--json", action="store_true", help="print JSON instead of tables")
+
+    bench = sub.add_parser("bench", help="time a kernel against its anchor")
+    bsub = bench.add_subparsers(dest="kernel", required=True)
+    stream = bsub.add_parser("stream", help="STREAM bandwidth ceiling (float32 triad or copy)")
+    stream.add_argument("--op", default="triad", choices=("triad", "copy"), help="STREAM kernel (default: triad)")
+    _add_bench_options(stream)
+    peak = bsub.add_parser("peak", help="float32 compute ceiling (independent FMA chains)")
+    peak.add_argument("--iterations", type=_positive_int, default=None, help="FMA steps per chain (default: per device)")
+    _add_bench_options(peak)
+    return parser
+
+
+def _cmd_info(args) -> int:
+    from hpec import system
+
+    d = system.describe()
+    if args.json:
+        print(json.dumps(d, indent=2))
+        return 0
+    print("| backend | device | available | threads | why |\n|---|---|---|---|---|")
+    for t in d["targets"]:
+        threads = t["threads"] if t["threads"] is not None else "-"
+        print(f"| {t['backend']} | {t['device']} | {'yes' if t['available'] else 'no'} | {threads} | {t['reason']} |")
+    h = d["host"]
+    print(f"\nhost {h['hostname']}: {h['cpu_model']}, {h['cpu_threads']} hardware threads, "
+          f"{(h['memory_bytes'] or 0) / 2**30:.1f} GiB, caches "
+          + ", ".join(f"{k} {v // 1024} KiB" for k, v in h["caches_bytes"].items()))
+    print("threads: numpy 1 (ufuncs); taichi CPU all hardware threads; warp CPU 1 (single-threaded kernels)")
+    nv = d["nvml"]
+    if nv.get("available"):
+        for g in nv["gpus"]:
+            print(f"GPU {g['index']}: {g['name']}, {g['memory_bytes'] / 2**30:.1f} GiB, driver {nv['driver_version']}")
+    else:
+        print(f"GPU: none ({d['cuda']['reason']}; {nv['reason']})")
+    print("versions: " + ", ".join(f"{k} {v}" for k, v in d["versions"].items() if v))
+    print(f"commit: {d['commit']}")
+    return 0
+
+
+def _cmd_bench(args) -> int:
+    from hpec import backends, bench
+
+    device = backends.normalize_device(args.device)
+    chosen = list(backends.BACKENDS) if args.backend == "all" else [args.backend]
+    if args.kernel == "stream":
+        from hpec.kernels import stream
+
+        cases = stream.cases(args.op, chosen, device, args.size)
+        shown = ["time", "bandwidth"]
+    else:
+        from hpec.kernels import peak
+
+        cases = peak.cases(chosen, device, args.size, args.iterations)
+        shown = ["time", "throughput"]
+    settings = bench.Settings(repeats=args.repeats, min_time=args.min_time, warmup=args.warmup)
+    rows = bench.measure(cases, settings, progress=sys.stderr.isatty())
+    for path in (args.json, args.csv, args.parquet):
+        if path:
+            bench.write_rows(rows, path)
+    print(bench.markdown(rows, metrics=shown + ["first_call_time"]), end="")
+    for c in cases:
+        if c.threads is not None:
+            print(f"note: {c.backend} on {c.device} used {c.threads} CPU thread(s)")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "info":
+            return _cmd_info(args)
+        return _cmd_bench(args)
+    except KeyboardInterrupt:
+        print("hpec: interrupted", file=sys.stderr)
+        return 130
+    except Exception as e:  # noqa: BLE001 - the CLI turns every failure into one line
+        from hpec.backends import BackendError
+        from hpec.bench import CheckFailed
+
+        known = (ValueError, TypeError, OSError, BackendError, CheckFailed)
+        kind = "" if isinstance(e, known) else f"{type(e).__name__}: "
+        msg = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        print(f"hpec: error: {kind}{msg}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

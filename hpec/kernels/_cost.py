@@ -1,0 +1,28 @@
+"""The record every kernel's cost model returns."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class Cost:
+    """Operations by type and the fewest DRAM bytes one call must move.
+
+    ``ops`` counts operations by type, e.g. ``{"fma": n, "fadd": m}``; an FMA is two
+    floating-point operations in :attr:`flops`, as the roofline literature counts it.
+    ``bytes_min`` counts each input read once and each output written once.
+    """
+
+    ops: dict[str, int] = field(default_factory=dict)
+    bytes_min: int = 0
+
+    @property
+    def flops(self) -> int:
+        weights = {"fma": 2, "fadd": 1, "fmul": 1}
+        return sum(weights[k] * v for k, v in self.ops.items() if k in weights)
+
+    @property
+    def arithmetic_intensity(self) -> float:
+        """Floating-point operations per DRAM byte."""
+        return self.flops / self.bytes_min if self.bytes_min else float("inf")

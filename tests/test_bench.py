@@ -1,0 +1,140 @@
+import json
+
+import numpy as np
+import pytest
+
+from hpec import bench
+
+
+class FakeClock:
+    """Time advances only when a fake kernel runs, so every figure is known exactly."""
+
+    def __init__(self):
+        self.now = 100.0
+
+    def __call__(self):
+        return self.now
+
+
+def make_case(name, clock, seconds, log, *, anchor=False, result=1.0, check=None, work=()):
+    def run(state):
+        log.append(name)
+        clock.now += seconds[min(len([x for x in log if x == name]) - 1, len(seconds) - 1)]
+
+    return bench.Case(
+        kernel="k",
+        impl="hpec",
+        backend=name,
+        device="cpu",
+        device_name="test cpu",
+        workload="w",
+        prepare=lambda: {"state": name},
+        run=run,
+        fetch=lambda s: result,
+        check=check,
+        work=work,
+        anchor=anchor,
+        label=name,
+        threads=1,
+        params={"p": 1},
+    )
+
+
+def test_interleaved_rows_and_speedup_from_the_harness():
+    clock, log = FakeClock(), []
+    a = make_case("a", clock, [0.004], log, anchor=True)
+    b = make_case("b", clock, [0.001], log, work=[bench.Work("bandwidth", 0.012, "GB/s")])
+    rows = bench.measure([a, b], bench.Settings(repeats=3, min_time=0, warmup=1), clock=clock)
+    # prepare-time first call + warm-up per case, then rounds interleaved A B A B A B.
+    assert log == ["a", "a", "b", "b"] + ["a", "b"] * 3
+    by = {(r["backend"], r["metric"]): r for r in rows}
+    assert set(rows[0]) == set(bench.COLUMNS)
+    assert by[("a", "time")]["value"] == pytest.approx(4.0) and by[("a", "time")]["repeats"] == 3
+    assert by[("b", "time")]["value"] == pytest.approx(1.0)
+    assert by[("b", "first_call_time")]["value"] == pytest.approx(0.001)
+    assert by[("b", "bandwidth")]["value"] == pytest.approx(12.0) and by[("b", "bandwidth")]["unit"] == "GB/s"
+    assert by[("b", "speedup_vs_a")]["value"] == pytest.approx(4.0)
+    assert ("a", "speedup_vs_a") not in by
+    assert json.loads(by[("b", "time")]["params"]) == {"p": 1}
+
+
+def test_statistics_median_min_max_iqr():
+    clock, log = FakeClock(), []
+    times = [0.001, 0.002, 0.003, 0.004, 0.010]
+    # The first call and the warm-up take the first two entries; timed runs see the rest padded.
+    c = make_case("c", clock, [0.5, 0.5] + times, log)
+    rows = bench.measure([c], bench.Settings(repeats=5, min_time=0, warmup=1), clock=clock)
+    t = next(r for r in rows if r["metric"] == "time")
+    assert t["value"] == pytest.approx(3.0)
+    assert t["min"] == pytest.approx(1.0) and t["max"] == pytest.approx(10.0)
+    assert t["iqr"] == pytest.approx(np.percentile(times, 75) * 1e3 - np.percentile(times, 25) * 1e3)
+
+
+def test_min_time_extends_the_run():
+    clock, log = FakeClock(), []
+    c = make_case("c", clock, [0.002], log)
+    rows = bench.measure([c], bench.Settings(repeats=2, min_time=0.0099, warmup=0), clock=clock)
+    assert next(r for r in rows if r["metric"] == "time")["repeats"] == 5
+
+
+def test_failed_check_reports_no_rows():
+    clock, log = FakeClock(), []
+
+    def check(result):
+        assert result == 2.0, "wrong answer"
+
+    c = make_case("c", clock, [0.001], log, check=check)
+    with pytest.raises(bench.CheckFailed, match="c on cpu: result check failed: wrong answer"):
+        bench.measure([c], bench.Settings(repeats=1, min_time=0, warmup=0), clock=clock)
+
+
+def test_bad_case_sets_are_rejected():
+    clock, log = FakeClock(), []
+    with pytest.raises(ValueError, match="at least one case"):
+        bench.measure([])
+    a = make_case("a", clock, [0.001], log, anchor=True)
+    b = make_case("b", clock, [0.001], log, anchor=True)
+    with pytest.raises(ValueError, match="at most one anchor"):
+        bench.measure([a, b])
+    with pytest.raises(ValueError, match="case names must be unique"):
+        bench.measure([make_case("a", clock, [0.001], log), make_case("a", clock, [0.001], log)])
+
+
+@pytest.mark.parametrize(
+    "kw, match",
+    [({"repeats": 0}, "repeats must be"), ({"min_time": -1}, "min_time must be"), ({"warmup": -1}, "warmup must be"),
+     ({"min_time": float("nan")}, "min_time must be"), ({"repeats": 5, "max_repeats": 2}, "max_repeats")],
+)
+def test_settings_are_checked(kw, match):
+    with pytest.raises(ValueError, match=match):
+        bench.Settings(**kw)
+
+
+@pytest.mark.parametrize("suffix", [".json", ".csv", ".parquet"])
+def test_rows_round_trip(tmp_path, suffix):
+    clock, log = FakeClock(), []
+    rows = bench.measure(
+        [make_case("a", clock, [0.002], log, anchor=True), make_case("b", clock, [0.001], log)],
+        bench.Settings(repeats=2, min_time=0, warmup=0),
+        clock=clock,
+    )
+    path = bench.write_rows(rows, tmp_path / f"out{suffix}")
+    back = bench.read_rows(path)
+    assert len(back) == len(rows)
+    sp = [r for r in back if r["metric"] == "speedup_vs_a"]
+    assert len(sp) == 1 and sp[0]["value"] == pytest.approx(2.0)
+    assert list(back[0].keys()) == list(bench.COLUMNS)
+
+
+def test_results_file_suffix_is_checked(tmp_path):
+    with pytest.raises(ValueError, match=r"must end in .json, .csv or .parquet, got 'out.txt'"):
+        bench.write_rows([], tmp_path / "out.txt")
+
+
+def test_markdown_table():
+    clock, log = FakeClock(), []
+    rows = bench.measure([make_case("a", clock, [0.0025], log)], bench.Settings(repeats=1, min_time=0, warmup=0), clock=clock)
+    md = bench.markdown(rows, metrics=["time"])
+    lines = md.strip().splitlines()
+    assert lines[0].startswith("| kernel | impl | backend |")
+    assert len(lines) == 3 and "| time | 2.5 | ms |" in lines[2]
