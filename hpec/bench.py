@@ -9,7 +9,7 @@ A :class:`Case` is defined by three callables:
 :func:`measure` prepares every case, times its first call (compilation, or a cache load)
 apart, warms up, then times ``run`` + device synchronisation inside the timed region, the
 cases interleaved (A B A B ...) so machine drift hits all of them alike, until each has at
-least ``repeats`` samples and ``min_time`` seconds. The anchor case (at most one) is the
+least ``repeats`` samples and the timed runs together last ``min_time`` seconds. The anchor case (at most one) is the
 peer every other case is compared with: the harness writes ``speedup_vs_<anchor>`` rows,
 the median of per-round ratios anchor_time / case_time.
 
@@ -98,7 +98,7 @@ class CheckFailed(AssertionError):
 @dataclass(frozen=True)
 class Settings:
     repeats: int = 10
-    min_time: float = 0.5  # seconds of timed runs per case, at least
+    min_time: float = 0.5  # seconds of timed runs, all cases together, at least
     warmup: int = 2
     max_repeats: int = 100_000
 
@@ -129,7 +129,7 @@ def measure(
 
     Args:
         cases: at least one case; at most one with ``anchor=True``.
-        settings: repeats, minimum timed seconds per case, warm-up runs.
+        settings: repeats, minimum timed seconds (all cases together), warm-up runs.
         progress: show a progress bar on stderr (it stays hidden for runs under two seconds).
         clock: seconds as a float; replaceable so tests can drive the harness deterministically.
 
@@ -169,9 +169,10 @@ def measure(
     bar = tqdm(total=settings.repeats, desc="timing", unit="round", disable=not progress, delay=2.0, leave=False)
     rounds = 0
     try:
-        while rounds < settings.max_repeats and (
-            rounds < settings.repeats or min(total) < settings.min_time
-        ):
+        # Stop once every case has `repeats` samples and the timed runs together lasted
+        # `min_time`: a slow anchor interleaved with a fast GPU case ends the loop early
+        # instead of being run for min_time / (GPU time) rounds.
+        while rounds < settings.max_repeats and (rounds < settings.repeats or sum(total) < settings.min_time):
             for i, c in enumerate(cases):
                 t0 = clock()
                 c.run(states[i])

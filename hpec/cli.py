@@ -44,7 +44,7 @@ def _add_bench_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N (default: cpu)")
     p.add_argument("--size", type=_positive_int, default=None, help="elements per array (default: per device)")
     p.add_argument("--repeats", type=_positive_int, default=10, help="timed runs per case, at least (default: 10)")
-    p.add_argument("--min-time", type=_nonneg_float, default=0.5, help="timed seconds per case, at least (default: 0.5)")
+    p.add_argument("--min-time", type=_nonneg_float, default=0.5, help="timed seconds, all cases together, at least (default: 0.5)")
     p.add_argument("--warmup", type=_nonneg_int, default=2, help="untimed runs after the first call (default: 2)")
     p.add_argument("--json", metavar="FILE", help="write the rows as JSON")
     p.add_argument("--csv", metavar="FILE", help="write the rows as CSV")

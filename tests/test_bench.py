@@ -77,6 +77,16 @@ def test_min_time_extends_the_run():
     assert next(r for r in rows if r["metric"] == "time")["repeats"] == 5
 
 
+def test_min_time_counts_all_cases_together():
+    # A slow anchor beside a fast case: 3 rounds of 0.1 + 0.001 s pass 0.25 s, so the loop
+    # stops at 3 rounds rather than running until the fast case alone has 0.25 s.
+    clock, log = FakeClock(), []
+    a = make_case("a", clock, [0.1], log, anchor=True)
+    b = make_case("b", clock, [0.001], log)
+    rows = bench.measure([a, b], bench.Settings(repeats=1, min_time=0.25, warmup=0), clock=clock)
+    assert {r["repeats"] for r in rows if r["metric"] == "time"} == {3}
+
+
 def test_failed_check_reports_no_rows():
     clock, log = FakeClock(), []
 
