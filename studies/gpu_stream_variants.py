@@ -9,7 +9,7 @@ is installed; it is not a dependency of the project.
 Run on a GPU machine from the project root:  python3 studies/gpu_stream_variants.py OUT.json
 """
 
-import json
+import os
 import sys
 
 import numpy as np
@@ -17,7 +17,8 @@ import numpy as np
 from hpec import backends, bench
 from hpec.kernels.stream.cost import stream_cost
 
-N = 2**27
+N = int(os.environ.get("HPEC_VARIANTS_N", 2**27))  # a smaller N and HPEC_VARIANTS_DEVICE=cpu: a dry run
+DEVICE = os.environ.get("HPEC_VARIANTS_DEVICE", "cuda")
 S = 3.0
 
 
@@ -141,11 +142,11 @@ def main(path):
 
     rows = []
     settings = bench.Settings(repeats=100, min_time=0.5, warmup=3)
-    ti_rt = backends.get_runtime("taichi", "cuda")
+    ti_rt = backends.get_runtime("taichi", DEVICE)
     ti_cases = [make_taichi_case(ti_rt, n, k, w, b, c, check) for n, k, w in taichi_cases(ti_rt)]
     rows += bench.measure(ti_cases, settings)
-    wp_rt = backends.get_runtime("warp", "cuda")
-    peers = [torch_case(b, c, check)]
+    wp_rt = backends.get_runtime("warp", DEVICE)
+    peers = [torch_case(b, c, check)] if DEVICE.startswith("cuda") else []
     rows += bench.measure(warp_cases(wp_rt, b, c, check) + peers, settings)
     bench.write_rows(rows, path)
     print(bench.markdown(rows, metrics=["bandwidth"]))
