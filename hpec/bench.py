@@ -7,9 +7,11 @@ A :class:`Case` is defined by three callables:
 - ``fetch(state)`` downloads the result, which ``check(result)`` verifies (raise on error).
 
 :func:`measure` prepares every case, times its first call (compilation, or a cache load)
-apart, warms up, then times ``run`` + device synchronisation inside the timed region, the
-cases interleaved (A B A B ...) so machine drift hits all of them alike, until each has at
-least ``repeats`` samples and the timed runs together last ``min_time`` seconds. The anchor case (at most one) is the
+apart, warms up, then takes samples: k back-to-back ``run`` calls and one device
+synchronisation inside the timed region, divided by k (k chosen per case so a sample lasts
+``sample_time``; 1 for anything slower). Cases are interleaved (A B A B ...) so machine
+drift hits all of them alike, until each has at least ``repeats`` samples and the timed runs
+together last ``min_time`` seconds. The anchor case (at most one) is the
 peer every other case is compared with: the harness writes ``speedup_vs_<anchor>`` rows,
 the median of per-round ratios anchor_time / case_time.
 
@@ -101,14 +103,23 @@ class Settings:
     min_time: float = 0.5  # seconds of timed runs, all cases together, at least
     warmup: int = 2
     max_repeats: int = 100_000
+    # A sample is the mean of k back-to-back runs synchronised once, k chosen so a sample
+    # lasts at least this long: a GPU kernel of ~1 ms interleaved with a CPU anchor of
+    # ~100 ms would otherwise start each sample on a GPU gone idle (lower clocks).
+    sample_time: float = 0.02
+    max_runs_per_sample: int = 1000
 
     def __post_init__(self):
         for name in ("repeats", "warmup", "max_repeats"):
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < (1 if name != "warmup" else 0):
                 raise ValueError(f"{name} must be an integer >= {1 if name != 'warmup' else 0}, got {v!r}")
-        if not (isinstance(self.min_time, (int, float)) and math.isfinite(self.min_time) and self.min_time >= 0):
-            raise ValueError(f"min_time must be a finite number of seconds >= 0, got {self.min_time!r}")
+        for name in ("min_time", "sample_time"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be a finite number of seconds >= 0, got {v!r}")
+        if not isinstance(self.max_runs_per_sample, int) or self.max_runs_per_sample < 1:
+            raise ValueError(f"max_runs_per_sample must be an integer >= 1, got {self.max_runs_per_sample!r}")
         if self.max_repeats < self.repeats:
             raise ValueError(f"max_repeats ({self.max_repeats}) must be >= repeats ({self.repeats})")
 
@@ -149,7 +160,7 @@ def measure(
 
     from tqdm.auto import tqdm
 
-    states, prepare_s, first_s = [], [], []
+    states, prepare_s, first_s, per_sample = [], [], [], []
     for c in cases:
         t0 = clock()
         s = c.prepare()
@@ -160,9 +171,15 @@ def measure(
         for _ in range(settings.warmup):
             c.run(s)
         c.sync()
+        t3 = clock()
+        c.run(s)
+        c.sync()
+        one = clock() - t3
+        k = 1 if one <= 0 else math.ceil(settings.sample_time / one)
         states.append(s)
         prepare_s.append(t1 - t0)
         first_s.append(t2 - t1)
+        per_sample.append(max(1, min(k, settings.max_runs_per_sample)))
 
     samples: list[list[float]] = [[] for _ in cases]
     total = [0.0 for _ in cases]
@@ -174,11 +191,13 @@ def measure(
         # instead of being run for min_time / (GPU time) rounds.
         while rounds < settings.max_repeats and (rounds < settings.repeats or sum(total) < settings.min_time):
             for i, c in enumerate(cases):
+                k, st = per_sample[i], states[i]
                 t0 = clock()
-                c.run(states[i])
+                for _ in range(k):
+                    c.run(st)
                 c.sync()
                 dt = clock() - t0
-                samples[i].append(dt)
+                samples[i].append(dt / k)
                 total[i] += dt
             rounds += 1
             if rounds > bar.total:
@@ -209,7 +228,7 @@ def measure(
             "device": c.device,
             "device_name": c.device_name,
             "workload": c.workload,
-            "params": json.dumps(c.params, sort_keys=True),
+            "params": json.dumps({**c.params, "runs_per_sample": per_sample[i]}, sort_keys=True),
             "threads": c.threads,
             "versions": json.dumps(c.versions, sort_keys=True),
             **common,

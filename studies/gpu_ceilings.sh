@@ -12,10 +12,10 @@ export PYTHONUNBUFFERED=1
 for backend in taichi warp; do
   for op in triad copy; do
     "$py" -m hpec.cli bench stream --op "$op" --backend "$backend" --device cuda \
-      --repeats 50 --min-time 1 --json "$out/parts/stream_${op}_${backend}.json"
+      --repeats 30 --min-time 1 --json "$out/parts/stream_${op}_${backend}.json"
   done
   "$py" -m hpec.cli bench peak --backend "$backend" --device cuda \
-    --repeats 50 --min-time 1 --json "$out/parts/peak_${backend}.json"
+    --repeats 30 --min-time 1 --json "$out/parts/peak_${backend}.json"
 done
 "$py" - "$out" <<'PY'
 import json, sys

@@ -44,9 +44,9 @@ def test_interleaved_rows_and_speedup_from_the_harness():
     clock, log = FakeClock(), []
     a = make_case("a", clock, [0.004], log, anchor=True)
     b = make_case("b", clock, [0.001], log, work=[bench.Work("bandwidth", 0.012, "GB/s")])
-    rows = bench.measure([a, b], bench.Settings(repeats=3, min_time=0, warmup=1), clock=clock)
-    # prepare-time first call + warm-up per case, then rounds interleaved A B A B A B.
-    assert log == ["a", "a", "b", "b"] + ["a", "b"] * 3
+    rows = bench.measure([a, b], bench.Settings(repeats=3, min_time=0, warmup=1, sample_time=0), clock=clock)
+    # first call, warm-up and one calibration run per case, then rounds interleaved A B A B A B.
+    assert log == ["a"] * 3 + ["b"] * 3 + ["a", "b"] * 3
     by = {(r["backend"], r["metric"]): r for r in rows}
     assert set(rows[0]) == set(bench.COLUMNS)
     assert by[("a", "time")]["value"] == pytest.approx(4.0) and by[("a", "time")]["repeats"] == 3
@@ -55,15 +55,15 @@ def test_interleaved_rows_and_speedup_from_the_harness():
     assert by[("b", "bandwidth")]["value"] == pytest.approx(12.0) and by[("b", "bandwidth")]["unit"] == "GB/s"
     assert by[("b", "speedup_vs_a")]["value"] == pytest.approx(4.0)
     assert ("a", "speedup_vs_a") not in by
-    assert json.loads(by[("b", "time")]["params"]) == {"p": 1}
+    assert json.loads(by[("b", "time")]["params"]) == {"p": 1, "runs_per_sample": 1}
 
 
 def test_statistics_median_min_max_iqr():
     clock, log = FakeClock(), []
     times = [0.001, 0.002, 0.003, 0.004, 0.010]
-    # The first call and the warm-up take the first two entries; timed runs see the rest padded.
-    c = make_case("c", clock, [0.5, 0.5] + times, log)
-    rows = bench.measure([c], bench.Settings(repeats=5, min_time=0, warmup=1), clock=clock)
+    # First call, warm-up and calibration take the first three entries; samples see the rest.
+    c = make_case("c", clock, [0.5, 0.5, 0.5] + times, log)
+    rows = bench.measure([c], bench.Settings(repeats=5, min_time=0, warmup=1, sample_time=0), clock=clock)
     t = next(r for r in rows if r["metric"] == "time")
     assert t["value"] == pytest.approx(3.0)
     assert t["min"] == pytest.approx(1.0) and t["max"] == pytest.approx(10.0)
@@ -73,8 +73,22 @@ def test_statistics_median_min_max_iqr():
 def test_min_time_extends_the_run():
     clock, log = FakeClock(), []
     c = make_case("c", clock, [0.002], log)
-    rows = bench.measure([c], bench.Settings(repeats=2, min_time=0.0099, warmup=0), clock=clock)
+    rows = bench.measure([c], bench.Settings(repeats=2, min_time=0.0099, warmup=0, sample_time=0), clock=clock)
     assert next(r for r in rows if r["metric"] == "time")["repeats"] == 5
+
+
+def test_fast_runs_are_batched_into_samples():
+    # 1 ms runs and 5 ms samples: 5 runs a sample, one sync each, the time divided back out.
+    clock, log = FakeClock(), []
+    syncs = []
+    c = make_case("c", clock, [0.001], log)
+    c.sync = lambda: syncs.append(len(log))
+    rows = bench.measure([c], bench.Settings(repeats=3, min_time=0, warmup=0, sample_time=0.005), clock=clock)
+    t = next(r for r in rows if r["metric"] == "time")
+    assert t["value"] == pytest.approx(1.0) and t["repeats"] == 3
+    assert json.loads(t["params"])["runs_per_sample"] == 5
+    assert len(log) == 2 + 3 * 5
+    assert syncs[-3:] == [7, 12, 17]
 
 
 def test_min_time_counts_all_cases_together():
@@ -83,7 +97,7 @@ def test_min_time_counts_all_cases_together():
     clock, log = FakeClock(), []
     a = make_case("a", clock, [0.1], log, anchor=True)
     b = make_case("b", clock, [0.001], log)
-    rows = bench.measure([a, b], bench.Settings(repeats=1, min_time=0.25, warmup=0), clock=clock)
+    rows = bench.measure([a, b], bench.Settings(repeats=1, min_time=0.25, warmup=0, sample_time=0), clock=clock)
     assert {r["repeats"] for r in rows if r["metric"] == "time"} == {3}
 
 
@@ -113,7 +127,8 @@ def test_bad_case_sets_are_rejected():
 @pytest.mark.parametrize(
     "kw, match",
     [({"repeats": 0}, "repeats must be"), ({"min_time": -1}, "min_time must be"), ({"warmup": -1}, "warmup must be"),
-     ({"min_time": float("nan")}, "min_time must be"), ({"repeats": 5, "max_repeats": 2}, "max_repeats")],
+     ({"min_time": float("nan")}, "min_time must be"), ({"repeats": 5, "max_repeats": 2}, "max_repeats"),
+     ({"sample_time": -0.1}, "sample_time must be"), ({"max_runs_per_sample": 0}, "max_runs_per_sample")],
 )
 def test_settings_are_checked(kw, match):
     with pytest.raises(ValueError, match=match):

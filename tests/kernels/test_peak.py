@@ -53,3 +53,20 @@ def test_cost_model():
 def test_rejects_bad_input(x, it, err, match):
     with pytest.raises(err, match=match):
         peak.fma_chains(x, it)
+
+
+def test_large_benchmark_check_samples_but_still_sees_unwritten_output():
+    from hpec import bench
+
+    n, it = 2**12, 2**14  # past CHECK_ALL_LIMIT: the check samples
+    (case,) = peak.cases(["numpy"], "cpu", n=n, iterations=it)
+    good = peak.fma_chains(np.random.default_rng(0).random(n, dtype=np.float32), it)
+    case.check(good)
+    bad = good.copy()
+    bad[n // 2 + 1] = np.nan
+    with pytest.raises(AssertionError, match="not written or not finite"):
+        case.check(bad)
+    wrong = good * np.float32(1.001)
+    with pytest.raises(AssertionError):
+        case.check(wrong)
+    assert isinstance(case, bench.Case)

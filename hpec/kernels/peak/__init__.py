@@ -22,6 +22,8 @@ __all__ = ["fma_chains", "chains_reference", "default_workload", "cases", "fma_c
 # float32 against the float64 recurrence: a few ulp per step, damped by the 0.9 contraction.
 RTOL = 1e-5
 MAX_ITERATIONS = 2**24
+CHECK_ALL_LIMIT = 2**25  # element-steps up to which a benchmark checks every element
+CHECK_SAMPLE = 4096
 
 
 def _check_x(x) -> np.ndarray:
@@ -75,11 +77,21 @@ def cases(
     dn, di = default_workload(device)
     n = check_count("n", n if n is not None else dn)
     iterations = check_count("iterations", iterations if iterations is not None else di, maximum=MAX_ITERATIONS)
-    x = np.random.default_rng(seed).random(n, dtype=np.float32)
-    expected = chains_reference(x, iterations)
+    rng = np.random.default_rng(seed)
+    x = rng.random(n, dtype=np.float32)
+    # The float64 reference costs n * iterations * 8 steps on the host (minutes for the GPU
+    # workload), so large jobs are checked on a random sample of elements, plus the first
+    # and last; every element must have been written (the output starts as NaN).
+    if n * iterations <= CHECK_ALL_LIMIT:
+        idx = np.arange(n)
+    else:
+        idx = np.unique(np.concatenate([[0, n - 1], rng.integers(0, n, CHECK_SAMPLE)]))
+    expected = chains_reference(x[idx], iterations)
 
     def check(out_):
-        np.testing.assert_allclose(out_, expected, rtol=RTOL, atol=0)
+        assert out_.shape == (n,), f"output shape {out_.shape}, expected ({n},)"
+        assert np.isfinite(out_).all(), f"{np.count_nonzero(~np.isfinite(out_))} element(s) not written or not finite"
+        np.testing.assert_allclose(out_[idx], expected, rtol=RTOL, atol=0)
 
     on_cpu = backends.parse_device(device)[0] == "cpu"
     use_anchor = on_cpu and (anchor == "numpy" or "numpy" in backends_)
