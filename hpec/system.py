@@ -93,7 +93,13 @@ def package_versions(names=PACKAGES) -> dict[str, str | None]:
 
 
 def commit() -> str:
-    """Short commit of the checkout holding this package, ``+dirty`` when it has local changes."""
+    """Short commit of the checkout holding this package, ``+dirty`` when it has local changes.
+
+    ``$HPEC_COMMIT`` names it where the code runs from a copy without ``.git`` (the GPU
+    machine receives the working tree only).
+    """
+    if os.environ.get("HPEC_COMMIT"):
+        return os.environ["HPEC_COMMIT"]
     root = Path(__file__).resolve().parent.parent
     try:
         sha = subprocess.run(
