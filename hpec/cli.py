@@ -90,7 +90,12 @@ def _cmd_bench(args) -> int:
     from hpec import backends, bench
 
     device = backends.normalize_device(args.device)
-    chosen = list(backends.BACKENDS) if args.backend == "all" else [args.backend]
+    if args.backend != "all":
+        chosen = [args.backend]
+    elif device == "cpu":
+        chosen = list(backends.BACKENDS)
+    else:  # numpy has no GPU: "all" means the GPU backends, with numpy as the CPU anchor
+        chosen = [b for b in backends.BACKENDS if b != "numpy"]
     if args.kernel == "stream":
         from hpec.kernels import stream
 

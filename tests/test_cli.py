@@ -76,6 +76,12 @@ def test_cuda_without_driver_is_an_error_not_a_fallback():
     assert r.returncode == 1 and "no CUDA driver" in r.stderr and r.stdout == ""
 
 
+@pytest.mark.parametrize("kernel", ["stream", "peak"])
+def test_numpy_on_a_gpu_is_refused_not_run_on_the_cpu(kernel):
+    r = hpec("bench", kernel, "--backend", "numpy", "--device", "cuda", "--size", "16")
+    assert r.returncode == 1 and "numpy runs on the CPU only" in r.stderr and r.stdout == ""
+
+
 @pytest.mark.parametrize("args", [["bench", "stream", "--size", "0"], ["bench", "peak", "--repeats", "x"],
                                   ["bench", "stream", "--min-time", "inf"], ["bench", "nope"]])
 def test_bad_arguments_exit_nonzero(args):

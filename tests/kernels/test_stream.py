@@ -80,3 +80,10 @@ def test_unknown_backend_and_device_are_rejected():
         stream.triad(b, b, 1.0, backend="cupy")
     with pytest.raises(ValueError, match="device must be 'cpu', 'cuda' or 'cuda:N', got 'gpu'"):
         stream.triad(b, b, 1.0, device="gpu")
+
+
+def test_numpy_cases_on_a_gpu_are_refused():
+    from hpec import backends
+
+    with pytest.raises(backends.BackendUnavailable, match="numpy runs on the CPU only"):
+        stream.cases("triad", ["numpy"], "cuda", n=16)

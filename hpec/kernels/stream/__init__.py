@@ -97,9 +97,11 @@ def cases(
     work = [Work("bandwidth", cost.bytes_min / 1e9, "GB/s")]
     if cost.flops:
         work.append(Work("throughput", cost.flops / 1e9, "GFLOP/s"))
+    if "numpy" in backends_:
+        backends.get_runtime("numpy", device)  # numpy asked for on a GPU: an error, not the CPU
     targets = [(b_, device) for b_ in backends_ if b_ != "numpy"]
     if anchor == "numpy" or "numpy" in backends_:
-        targets.insert(0, ("numpy", "cpu"))
+        targets.insert(0, ("numpy", "cpu"))  # the anchor always runs on the host CPU
     out = []
     for backend, dev in targets:
         rt = backends.get_runtime(backend, dev)
