@@ -260,12 +260,24 @@ def to_frame(rows: Sequence[dict[str, Any]]):
     return pd.DataFrame(list(rows), columns=list(COLUMNS))
 
 
-def write_rows(rows: Sequence[dict[str, Any]], path: str | Path) -> Path:
-    """Write rows to ``path``; the format follows the suffix: .json, .csv or .parquet."""
+FORMATS = ("json", "csv", "parquet")
+
+
+def results_format(path: str | Path, fmt: str | None = None) -> str:
+    """The format rows go to ``path`` in: ``fmt`` if given, else the suffix (.json, .csv, .parquet)."""
+    if fmt is None:
+        fmt = Path(path).suffix.lower().lstrip(".")
+        if fmt not in FORMATS:
+            raise ValueError(f"results file must end in .json, .csv or .parquet, got {Path(path).name!r}")
+    elif fmt not in FORMATS:
+        raise ValueError(f"results format must be one of {', '.join(FORMATS)}, got {fmt!r}")
+    return fmt
+
+
+def write_rows(rows: Sequence[dict[str, Any]], path: str | Path, fmt: str | None = None) -> Path:
+    """Write rows to ``path`` as ``fmt`` (json, csv, parquet), by default as the suffix says."""
     path = Path(path)
-    suffix = path.suffix.lower()
-    if suffix not in (".json", ".csv", ".parquet"):
-        raise ValueError(f"results file must end in .json, .csv or .parquet, got {path.name!r}")
+    suffix = "." + results_format(path, fmt)
     path.parent.mkdir(parents=True, exist_ok=True)
     if suffix == ".json":
         path.write_text(json.dumps([{k: r.get(k) for k in COLUMNS} for r in rows], indent=1) + "\n")

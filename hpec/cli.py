@@ -86,6 +86,22 @@ def _cmd_info(args) -> int:
     return 0
 
 
+def _check_writable(path: str) -> None:
+    """Make the results file's folder and write a scratch file there, before the run."""
+    import tempfile
+    from pathlib import Path
+
+    p = Path(path)
+    if p.is_dir():
+        raise ValueError(f"results file {path!r} is a directory")
+    try:
+        p.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=p.parent):
+            pass
+    except OSError as e:
+        raise ValueError(f"cannot write results to {path!r}: {e.strerror or e}") from e
+
+
 def _cmd_bench(args) -> int:
     from hpec import backends, bench
 
@@ -106,11 +122,13 @@ def _cmd_bench(args) -> int:
 
         cases = peak.cases(chosen, device, args.size, args.iterations)
         shown = ["time", "throughput"]
+    outputs = [(p, fmt) for p, fmt in ((args.json, "json"), (args.csv, "csv"), (args.parquet, "parquet")) if p]
+    for path, _ in outputs:
+        _check_writable(path)  # before the run, so its results are not lost at the end
     settings = bench.Settings(repeats=args.repeats, min_time=args.min_time, warmup=args.warmup)
     rows = bench.measure(cases, settings, progress=sys.stderr.isatty())
-    for path in (args.json, args.csv, args.parquet):
-        if path:
-            bench.write_rows(rows, path)
+    for path, fmt in outputs:
+        bench.write_rows(rows, path, fmt)
     print(bench.markdown(rows, metrics=shown + ["first_call_time"]), end="")
     for c in cases:
         if c.threads is not None:

@@ -163,3 +163,12 @@ def test_markdown_table():
     lines = md.strip().splitlines()
     assert lines[0].startswith("| kernel | impl | backend |")
     assert len(lines) == 3 and "| time | 2.5 | ms |" in lines[2]
+
+
+def test_explicit_format_wins_over_suffix(tmp_path):
+    clock, log = FakeClock(), []
+    rows = bench.measure([make_case("a", clock, [0.001], log)], bench.Settings(repeats=1, min_time=0, warmup=0), clock=clock)
+    path = bench.write_rows(rows, tmp_path / "rows.dat", "csv")
+    assert path.read_text().startswith("kernel,impl,backend")
+    with pytest.raises(ValueError, match="results format must be one of json, csv, parquet, got 'xml'"):
+        bench.write_rows(rows, tmp_path / "rows.xml", "xml")

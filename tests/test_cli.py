@@ -60,7 +60,8 @@ def test_bench_csv_and_parquet(tmp_path):
 
 @pytest.mark.parametrize("args, match", [
     (["bench", "stream", "--device", "tpu"], "device must be 'cpu', 'cuda' or 'cuda:N', got 'tpu'"),
-    (["bench", "stream", "--backend", "numpy", "--size", "10", "--json", "/tmp/x.txt"], "must end in .json"),
+    (["bench", "stream", "--backend", "numpy", "--size", "10", "--json", "/proc/hpec-nope/x.json"], "cannot write results to"),
+    (["bench", "stream", "--backend", "numpy", "--size", "10", "--csv", "/"], "is a directory"),
 ])
 def test_errors_are_one_line_with_nonzero_exit(args, match):
     r = hpec(*args)
@@ -87,3 +88,10 @@ def test_numpy_on_a_gpu_is_refused_not_run_on_the_cpu(kernel):
 def test_bad_arguments_exit_nonzero(args):
     r = hpec(*args)
     assert r.returncode == 2 and "error" in r.stderr
+
+
+def test_format_follows_the_option_not_the_suffix(tmp_path):
+    out = tmp_path / "rows.txt"
+    r = hpec("bench", "stream", "--backend", "numpy", "--size", "100", "--repeats", "1", "--min-time", "0", "--json", str(out))
+    assert r.returncode == 0, r.stderr
+    assert isinstance(json.loads(out.read_text()), list)
