@@ -1,0 +1,235 @@
+"""Taichi SGM stages (CPU: all hardware threads; CUDA). Same integer arithmetic as _numpy.py.
+
+Parallelism: census, cost, selection and median per pixel; aggregation per path line (each
+line walked serially, its previous costs in a scratch row).
+"""
+# No "from __future__ import annotations": the JIT reads kernel annotations as objects.
+
+import numpy as np
+
+from hpec.backends import import_taichi
+from hpec.kernels.sgm._lines import path_starts
+from hpec.kernels.sgm.params import DISP_SCALE, PATHS, SGMParams
+
+ti = import_taichi()
+
+BIG = 1 << 28
+_i32_2 = ti.types.ndarray(dtype=ti.i32, ndim=2)
+_i32_1 = ti.types.ndarray(dtype=ti.i32, ndim=1)
+_i16_2 = ti.types.ndarray(dtype=ti.i16, ndim=2)
+_u64_2 = ti.types.ndarray(dtype=ti.u64, ndim=2)
+_u8_3 = ti.types.ndarray(dtype=ti.u8, ndim=3)
+_i32_3 = ti.types.ndarray(dtype=ti.i32, ndim=3)
+
+
+@ti.kernel
+def _census(img: _i32_2, out: _u64_2, rx: ti.i32, ry: ti.i32):
+    h, w = img.shape[0], img.shape[1]
+    for y, x in ti.ndrange(h, w):
+        c = img[y, x]
+        code = ti.u64(0)
+        for dy in range(-ry, ry + 1):
+            for dx in range(-rx, rx + 1):
+                if dy != 0 or dx != 0:
+                    yy = ti.min(ti.max(y + dy, 0), h - 1)
+                    xx = ti.min(ti.max(x + dx, 0), w - 1)
+                    code = (code << ti.u64(1)) | ti.cast(img[yy, xx] < c, ti.u64)
+        out[y, x] = code
+
+
+@ti.kernel
+def _cost(cl: _u64_2, cr: _u64_2, cost: _u8_3, min_d: ti.i32, bits: ti.i32):
+    h, w, nd = cost.shape[0], cost.shape[1], cost.shape[2]
+    for y, x, k in ti.ndrange(h, w, nd):
+        xr = x - (min_d + k)
+        v = bits
+        if 0 <= xr < w:
+            v = ti.cast(ti.math.popcnt(cl[y, x] ^ cr[y, xr]), ti.i32)
+        cost[y, x, k] = ti.cast(v, ti.u8)
+
+
+@ti.kernel
+def _fill3(a: _i32_3, v: ti.i32):
+    for i, j, k in a:
+        a[i, j, k] = v
+
+
+@ti.kernel
+def _aggregate(
+    cost: _u8_3, img: _i32_2, s: _i32_3, buf: _i32_2, ys: _i32_1, xs: _i32_1,
+    dy: ti.i32, dx: ti.i32, p1: ti.i32, p2: ti.i32, adaptive: ti.i32,
+):
+    h, w, nd = cost.shape[0], cost.shape[1], cost.shape[2]
+    for i in range(ys.shape[0]):
+        y = ys[i]
+        x = xs[i]
+        minp = 0
+        for k in range(nd):  # the path starts here: L = C
+            v = ti.cast(cost[y, x, k], ti.i32)
+            buf[i, k] = v
+            s[y, x, k] += v
+            minp = v if k == 0 else ti.min(minp, v)
+        py = y
+        px = x
+        y += dy
+        x += dx
+        while 0 <= y < h and 0 <= x < w:
+            p2e = p2
+            if adaptive != 0:
+                p2e = ti.max(p1, p2 // ti.max(ti.abs(img[y, x] - img[py, px]), 1))
+            prev_dm1 = BIG  # L(q, k - 1) before this pixel overwrote it
+            new_min = BIG
+            for k in range(nd):
+                lp = buf[i, k]
+                lnext = BIG
+                if k + 1 < nd:
+                    lnext = buf[i, k + 1]
+                cand = ti.min(ti.min(lp, prev_dm1 + p1), ti.min(lnext + p1, minp + p2e))
+                v = ti.cast(cost[y, x, k], ti.i32) + cand - minp
+                prev_dm1 = lp
+                buf[i, k] = v
+                s[y, x, k] += v
+                new_min = ti.min(new_min, v)
+            minp = new_min
+            py = y
+            px = x
+            y += dy
+            x += dx
+
+
+@ti.kernel
+def _select(s: _i32_3, disp: _i16_2, kout: _i32_2, min_d: ti.i32, uniq: ti.i64, subpixel: ti.i32):
+    h, w, nd = s.shape[0], s.shape[1], s.shape[2]
+    for y, x in ti.ndrange(h, w):
+        best = BIG
+        kb = 0
+        for k in range(nd):
+            v = s[y, x, k]
+            if v < best:
+                best = v
+                kb = k
+        second = BIG
+        for k in range(nd):
+            if k < kb - 1 or k > kb + 1:
+                second = ti.min(second, s[y, x, k])
+        d16 = (min_d + kb) * DISP_SCALE
+        if subpixel != 0 and 0 < kb < nd - 1:
+            sp = s[y, x, kb - 1]
+            sn = s[y, x, kb + 1]
+            denom2 = ti.max(sp + sn - 2 * best, 1)
+            d16 += ((sp - sn) * DISP_SCALE + 17 * denom2) // (2 * denom2) - 8
+        if ti.cast(best, ti.i64) * 10000 > ti.cast(second, ti.i64) * uniq:
+            d16 = (min_d - 1) * DISP_SCALE
+        disp[y, x] = ti.cast(d16, ti.i16)
+        kout[y, x] = kb
+
+
+@ti.kernel
+def _right_winner(s: _i32_3, dr: _i32_2, min_d: ti.i32):
+    h, w, nd = s.shape[0], s.shape[1], s.shape[2]
+    for y, xr in ti.ndrange(h, w):
+        best = BIG
+        kb = 0
+        for k in range(nd):
+            x = xr + min_d + k
+            v = BIG
+            if 0 <= x < w:
+                v = s[y, x, k]
+            if v < best:
+                best = v
+                kb = k
+        dr[y, xr] = min_d + kb
+
+
+@ti.kernel
+def _lr_check(disp: _i16_2, out: _i16_2, kin: _i32_2, dr: _i32_2, min_d: ti.i32, max_diff: ti.i32):
+    h, w = disp.shape[0], disp.shape[1]
+    for y, x in ti.ndrange(h, w):
+        dl = min_d + kin[y, x]
+        xr = x - dl
+        v = ti.cast((min_d - 1) * DISP_SCALE, ti.i16)
+        if 0 <= xr < w:
+            if ti.abs(dl - dr[y, xr]) <= max_diff:
+                v = disp[y, x]
+        out[y, x] = v
+
+
+@ti.kernel
+def _median3(src: _i16_2, dst: _i16_2):
+    h, w = src.shape[0], src.shape[1]
+    for y, x in ti.ndrange(h, w):
+        # The median of 9 is the value with at most 4 smaller and at least 5 no larger.
+        med = ti.i32(0)
+        for i in range(9):
+            vi = ti.cast(src[ti.min(ti.max(y + i // 3 - 1, 0), h - 1), ti.min(ti.max(x + i % 3 - 1, 0), w - 1)], ti.i32)
+            less = 0
+            leq = 0
+            for j in range(9):
+                vj = ti.cast(src[ti.min(ti.max(y + j // 3 - 1, 0), h - 1), ti.min(ti.max(x + j % 3 - 1, 0), w - 1)], ti.i32)
+                if vj < vi:
+                    less += 1
+                if vj <= vi:
+                    leq += 1
+            if less <= 4 and leq >= 5:
+                med = vi
+        dst[y, x] = ti.cast(med, ti.i16)
+
+
+class SGMPlan:
+    """Device buffers for one image size and disparity range; ``run`` launches every stage."""
+
+    def __init__(self, rt, shape, min_d: int, num_d: int, params: SGMParams):
+        h, w = shape
+        self.shape, self.min_d, self.num_d, self.params = shape, min_d, num_d, params
+        nd = num_d
+        self.left = ti.ndarray(ti.i32, shape=(h, w))
+        self.right = ti.ndarray(ti.i32, shape=(h, w))
+        self.cl = ti.ndarray(ti.u64, shape=(h, w))
+        self.cr = ti.ndarray(ti.u64, shape=(h, w))
+        self.cost = ti.ndarray(ti.u8, shape=(h, w, nd))
+        self.s = ti.ndarray(ti.i32, shape=(h, w, nd))
+        self.k = ti.ndarray(ti.i32, shape=(h, w))
+        self.dr = ti.ndarray(ti.i32, shape=(h, w))
+        self.sel = ti.ndarray(ti.i16, shape=(h, w))
+        self.chk = ti.ndarray(ti.i16, shape=(h, w))
+        self.out = ti.ndarray(ti.i16, shape=(h, w))
+        self.lines = []
+        for dy, dx in PATHS[params.paths]:
+            ys, xs = path_starts(h, w, dy, dx)
+            tys, txs = ti.ndarray(ti.i32, shape=ys.shape), ti.ndarray(ti.i32, shape=xs.shape)
+            tys.from_numpy(ys)
+            txs.from_numpy(xs)
+            self.lines.append((dy, dx, tys, txs, ti.ndarray(ti.i32, shape=(ys.shape[0], nd))))
+
+    def upload(self, left: np.ndarray, right: np.ndarray) -> None:
+        self.left.from_numpy(left.astype(np.int32))
+        self.right.from_numpy(right.astype(np.int32))
+
+    def run(self) -> None:
+        p = self.params
+        rx, ry = p.census_width // 2, p.census_height // 2
+        _census(self.left, self.cl, rx, ry)
+        _census(self.right, self.cr, rx, ry)
+        _cost(self.cl, self.cr, self.cost, self.min_d, p.census_bits)
+        _fill3(self.s, 0)
+        for dy, dx, ys, xs, buf in self.lines:
+            _aggregate(self.cost, self.left, self.s, buf, ys, xs, dy, dx, p.p1, p.p2, int(p.adaptive_p2))
+        _select(self.s, self.sel, self.k, self.min_d, p.uniqueness_x10000, int(p.subpixel))
+        last = self.sel
+        if p.lr_check:
+            _right_winner(self.s, self.dr, self.min_d)
+            _lr_check(self.sel, self.chk, self.k, self.dr, self.min_d, p.lr_max_diff)
+            last = self.chk
+        if p.median:
+            _median3(last, self.out)
+            last = self.out
+        self._last = last
+
+    def fetch(self) -> np.ndarray:
+        return self._last.to_numpy()
+
+    def fetch_stage(self, name: str) -> np.ndarray:
+        table = {"census_left": self.cl, "census_right": self.cr, "cost": self.cost, "summed": self.s,
+                 "selected": self.sel, "right": self.dr, "checked": self.chk if self.params.lr_check else self.sel,
+                 "disparity16": self._last}
+        return table[name].to_numpy()
