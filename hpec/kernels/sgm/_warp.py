@@ -1,0 +1,236 @@
+"""Warp SGM stages (CPU: one thread; CUDA). Same integer arithmetic as _numpy.py.
+
+Parallelism: census, cost, selection and median per pixel; aggregation per path line (each
+line walked serially, its previous costs in a scratch row).
+"""
+# No "from __future__ import annotations": the JIT reads kernel annotations as objects.
+
+import numpy as np
+
+from hpec.backends import import_warp
+from hpec.kernels.sgm._lines import path_starts
+from hpec.kernels.sgm.params import DISP_SCALE, PATHS, SGMParams
+
+wp = import_warp()
+
+BIG = wp.constant(1 << 28)
+SCALE = wp.constant(DISP_SCALE)
+
+
+@wp.func
+def _clamp(v: int, lo: int, hi: int):
+    return wp.min(wp.max(v, lo), hi)
+
+
+@wp.kernel
+def _census(img: wp.array2d(dtype=wp.int32), out: wp.array2d(dtype=wp.uint64), rx: int, ry: int):
+    y, x = wp.tid()
+    h = img.shape[0]
+    w = img.shape[1]
+    c = img[y, x]
+    code = wp.uint64(0)
+    one = wp.uint64(1)
+    zero = wp.uint64(0)
+    for dy in range(-ry, ry + 1):
+        for dx in range(-rx, rx + 1):
+            if dy != 0 or dx != 0:
+                v = img[_clamp(y + dy, 0, h - 1), _clamp(x + dx, 0, w - 1)]
+                bit = zero
+                if v < c:
+                    bit = one
+                code = (code << one) | bit
+    out[y, x] = code
+
+
+@wp.kernel
+def _cost(cl: wp.array2d(dtype=wp.uint64), cr: wp.array2d(dtype=wp.uint64), cost: wp.array3d(dtype=wp.uint8),
+          min_d: int, bits: int):
+    y, x, k = wp.tid()
+    w = cl.shape[1]
+    xr = x - (min_d + k)
+    v = bits
+    if xr >= 0 and xr < w:
+        v = int(wp.bit_count(cl[y, x] ^ cr[y, xr]))
+    cost[y, x, k] = wp.uint8(v)
+
+
+@wp.kernel
+def _aggregate(cost: wp.array3d(dtype=wp.uint8), img: wp.array2d(dtype=wp.int32), s: wp.array3d(dtype=wp.int32),
+               buf: wp.array2d(dtype=wp.int32), ys: wp.array(dtype=wp.int32), xs: wp.array(dtype=wp.int32),
+               dy: int, dx: int, p1: int, p2: int, adaptive: int):
+    i = wp.tid()
+    h = cost.shape[0]
+    w = cost.shape[1]
+    nd = cost.shape[2]
+    y = ys[i]
+    x = xs[i]
+    minp = int(BIG)
+    for k in range(nd):  # the path starts here: L = C
+        v = int(cost[y, x, k])
+        buf[i, k] = v
+        s[y, x, k] = s[y, x, k] + v
+        minp = wp.min(minp, v)
+    py = y
+    px = x
+    y = y + dy
+    x = x + dx
+    while y >= 0 and y < h and x >= 0 and x < w:
+        p2e = p2
+        if adaptive != 0:
+            p2e = wp.max(p1, p2 // wp.max(wp.abs(img[y, x] - img[py, px]), 1))
+        prev_dm1 = int(BIG)  # L(q, k - 1) before this pixel overwrote it
+        new_min = int(BIG)
+        for k in range(nd):
+            lp = buf[i, k]
+            lnext = int(BIG)
+            if k + 1 < nd:
+                lnext = buf[i, k + 1]
+            cand = wp.min(wp.min(lp, prev_dm1 + p1), wp.min(lnext + p1, minp + p2e))
+            v = int(cost[y, x, k]) + cand - minp
+            prev_dm1 = lp
+            buf[i, k] = v
+            s[y, x, k] = s[y, x, k] + v
+            new_min = wp.min(new_min, v)
+        minp = new_min
+        py = y
+        px = x
+        y = y + dy
+        x = x + dx
+
+
+@wp.kernel
+def _select(s: wp.array3d(dtype=wp.int32), disp: wp.array2d(dtype=wp.int16), kout: wp.array2d(dtype=wp.int32),
+            min_d: int, uniq: wp.int64, subpixel: int):
+    y, x = wp.tid()
+    nd = s.shape[2]
+    best = int(BIG)
+    kb = int(0)
+    for k in range(nd):
+        v = s[y, x, k]
+        if v < best:
+            best = v
+            kb = k
+    second = int(BIG)
+    for k in range(nd):
+        if k < kb - 1 or k > kb + 1:
+            second = wp.min(second, s[y, x, k])
+    d16 = (min_d + kb) * SCALE
+    if subpixel != 0 and kb > 0 and kb < nd - 1:
+        sp = s[y, x, kb - 1]
+        sn = s[y, x, kb + 1]
+        denom2 = wp.max(sp + sn - 2 * best, 1)
+        d16 = d16 + ((sp - sn) * SCALE + 17 * denom2) // (2 * denom2) - 8
+    if wp.int64(best) * wp.int64(10000) > wp.int64(second) * uniq:
+        d16 = (min_d - 1) * SCALE
+    disp[y, x] = wp.int16(d16)
+    kout[y, x] = kb
+
+
+@wp.kernel
+def _right_winner(s: wp.array3d(dtype=wp.int32), dr: wp.array2d(dtype=wp.int32), min_d: int):
+    y, xr = wp.tid()
+    w = s.shape[1]
+    nd = s.shape[2]
+    best = int(BIG)
+    kb = int(0)
+    for k in range(nd):
+        x = xr + min_d + k
+        v = int(BIG)
+        if x >= 0 and x < w:
+            v = s[y, x, k]
+        if v < best:
+            best = v
+            kb = k
+    dr[y, xr] = min_d + kb
+
+
+@wp.kernel
+def _lr_check(disp: wp.array2d(dtype=wp.int16), out: wp.array2d(dtype=wp.int16), kin: wp.array2d(dtype=wp.int32),
+              dr: wp.array2d(dtype=wp.int32), min_d: int, max_diff: int):
+    y, x = wp.tid()
+    w = disp.shape[1]
+    dl = min_d + kin[y, x]
+    xr = x - dl
+    v = wp.int16((min_d - 1) * SCALE)
+    if xr >= 0 and xr < w:
+        if wp.abs(dl - dr[y, xr]) <= max_diff:
+            v = disp[y, x]
+    out[y, x] = v
+
+
+@wp.kernel
+def _median3(src: wp.array2d(dtype=wp.int16), dst: wp.array2d(dtype=wp.int16)):
+    y, x = wp.tid()
+    h = src.shape[0]
+    w = src.shape[1]
+    # The median of 9 is the value with at most 4 smaller and at least 5 no larger.
+    med = int(0)
+    for i in range(9):
+        vi = int(src[_clamp(y + i // 3 - 1, 0, h - 1), _clamp(x + i % 3 - 1, 0, w - 1)])
+        less = int(0)
+        leq = int(0)
+        for j in range(9):
+            vj = int(src[_clamp(y + j // 3 - 1, 0, h - 1), _clamp(x + j % 3 - 1, 0, w - 1)])
+            if vj < vi:
+                less = less + 1
+            if vj <= vi:
+                leq = leq + 1
+        if less <= 4 and leq >= 5:
+            med = vi
+    dst[y, x] = wp.int16(med)
+
+
+class SGMPlan:
+    """Device buffers for one image size and disparity range; ``run`` launches every stage."""
+
+    def __init__(self, rt, shape, min_d: int, num_d: int, params: SGMParams):
+        h, w = shape
+        dev = rt.device
+        self.dev, self.shape, self.min_d, self.num_d, self.params = dev, shape, min_d, num_d, params
+        z = lambda shp, dt: wp.zeros(shp, dtype=dt, device=dev)  # noqa: E731
+        self.left, self.right = z((h, w), wp.int32), z((h, w), wp.int32)
+        self.cl, self.cr = z((h, w), wp.uint64), z((h, w), wp.uint64)
+        self.cost = z((h, w, num_d), wp.uint8)
+        self.s = z((h, w, num_d), wp.int32)
+        self.k, self.dr = z((h, w), wp.int32), z((h, w), wp.int32)
+        self.sel, self.chk, self.out = z((h, w), wp.int16), z((h, w), wp.int16), z((h, w), wp.int16)
+        self.lines = []
+        for dy, dx in PATHS[params.paths]:
+            ys, xs = path_starts(h, w, dy, dx)
+            self.lines.append((dy, dx, wp.array(ys, dtype=wp.int32, device=dev), wp.array(xs, dtype=wp.int32, device=dev),
+                               z((ys.shape[0], num_d), wp.int32)))
+
+    def upload(self, left: np.ndarray, right: np.ndarray) -> None:
+        wp.copy(self.left, wp.array(left.astype(np.int32), dtype=wp.int32, device=self.dev))
+        wp.copy(self.right, wp.array(right.astype(np.int32), dtype=wp.int32, device=self.dev))
+
+    def run(self) -> None:
+        p, dev = self.params, self.dev
+        h, w = self.shape
+        rx, ry = p.census_width // 2, p.census_height // 2
+        wp.launch(_census, dim=(h, w), inputs=[self.left, self.cl, rx, ry], device=dev)
+        wp.launch(_census, dim=(h, w), inputs=[self.right, self.cr, rx, ry], device=dev)
+        wp.launch(_cost, dim=(h, w, self.num_d), inputs=[self.cl, self.cr, self.cost, self.min_d, p.census_bits], device=dev)
+        self.s.zero_()
+        for dy, dx, ys, xs, buf in self.lines:
+            wp.launch(_aggregate, dim=ys.shape[0],
+                      inputs=[self.cost, self.left, self.s, buf, ys, xs, dy, dx, p.p1, p.p2, int(p.adaptive_p2)], device=dev)
+        wp.launch(_select, dim=(h, w), inputs=[self.s, self.sel, self.k, self.min_d, wp.int64(p.uniqueness_x10000), int(p.subpixel)], device=dev)
+        last = self.sel
+        if p.lr_check:
+            wp.launch(_right_winner, dim=(h, w), inputs=[self.s, self.dr, self.min_d], device=dev)
+            wp.launch(_lr_check, dim=(h, w), inputs=[self.sel, self.chk, self.k, self.dr, self.min_d, p.lr_max_diff], device=dev)
+            last = self.chk
+        if p.median:
+            wp.launch(_median3, dim=(h, w), inputs=[last, self.out], device=dev)
+            last = self.out
+        self._last = last
+
+    def fetch(self) -> np.ndarray:
+        return self._last.numpy()
+
+    def fetch_stage(self, name: str) -> np.ndarray:
+        table = {"census_left": self.cl, "census_right": self.cr, "cost": self.cost, "summed": self.s,
+                 "selected": self.sel, "right": self.dr, "checked": self.chk if self.params.lr_check else self.sel,
+                 "disparity16": self._last}
+        return table[name].numpy()
