@@ -11,9 +11,10 @@ apart, warms up, then takes samples: k back-to-back ``run`` calls and one device
 synchronisation inside the timed region, divided by k (k chosen per case so a sample lasts
 ``sample_time``; 1 for anything slower). Cases are interleaved (A B A B ...) so machine
 drift hits all of them alike, until each has at least ``repeats`` samples and the timed runs
-together last ``min_time`` seconds. The anchor case (at most one) is the
-peer every other case is compared with: the harness writes ``speedup_vs_<anchor>`` rows,
-the median of per-round ratios anchor_time / case_time.
+together last ``min_time`` seconds. Anchor cases are the peers every other case is compared
+with: the harness writes a ``speedup_vs_<anchor>`` row per anchor, the median of per-round
+ratios anchor_time / case_time. A case's ``score`` turns its fetched result into accuracy
+rows (one sample each).
 
 Rows have the columns in :data:`COLUMNS`; :func:`write_rows` writes JSON, CSV or Parquet and
 :func:`markdown` renders the table for a terminal.
@@ -87,6 +88,8 @@ class Case:
     init_s: float | None = None
     anchor: bool = False
     label: str | None = None
+    # Accuracy of the fetched result, e.g. {"bad2_total": (18.3, "%")}: one row each.
+    score: Callable[[Any], dict[str, tuple[float, str]]] | None = None
 
     @property
     def name(self) -> str:
@@ -139,21 +142,18 @@ def measure(
     """Time ``cases`` interleaved and return tidy rows (see the module docstring).
 
     Args:
-        cases: at least one case; at most one with ``anchor=True``.
+        cases: at least one case; any number with ``anchor=True``.
         settings: repeats, minimum timed seconds (all cases together), warm-up runs.
         progress: show a progress bar on stderr (it stays hidden for runs under two seconds).
         clock: seconds as a float; replaceable so tests can drive the harness deterministically.
 
     Raises:
-        ValueError: no cases, several anchors, or duplicate case names.
+        ValueError: no cases, or duplicate case names.
         CheckFailed: a case's result failed its check.
     """
     cases = list(cases)
     if not cases:
         raise ValueError("measure() needs at least one case")
-    anchors = [c for c in cases if c.anchor]
-    if len(anchors) > 1:
-        raise ValueError(f"at most one anchor case, got {len(anchors)}: {[c.name for c in anchors]}")
     names = [c.name for c in cases]
     if len(set(names)) != len(names):
         raise ValueError(f"case names must be unique, got {names}")
@@ -206,7 +206,9 @@ def measure(
     finally:
         bar.close()
 
+    scores: list[dict[str, tuple[float, str]]] = []
     for c, s in zip(cases, states):
+        scores.append({})
         if c.fetch is not None:
             result = c.fetch(s)
             if c.check is not None:
@@ -214,11 +216,13 @@ def measure(
                     c.check(result)
                 except AssertionError as e:
                     raise CheckFailed(f"{c.name} on {c.device}: result check failed: {e}") from e
+            if c.score is not None:
+                scores[-1] = c.score(result)
 
     stamp = datetime.now(timezone.utc).isoformat(timespec="seconds")
     common = {"commit": system.commit(), "host": system.host(), "timestamp": stamp}
     rows: list[dict[str, Any]] = []
-    anchor_idx = cases.index(anchors[0]) if anchors else None
+    anchor_idx = [i for i, c in enumerate(cases) if c.anchor]
     for i, c in enumerate(cases):
         t = np.asarray(samples[i])
         base = {
@@ -242,12 +246,15 @@ def measure(
             row("init_time", "s", single(c.init_s), 1)
         row("prepare_time", "s", single(prepare_s[i]), 1)
         row("first_call_time", "s", single(first_s[i]), 1)
-        row("time", "ms", _stats(t * 1e3), len(t))
+        row("ms_median", "ms", _stats(t * 1e3), len(t))
         for w in c.work:
             row(w.metric, w.unit, _stats(w.amount / t), len(t))
-        if anchor_idx is not None and i != anchor_idx:
-            ratio = np.asarray(samples[anchor_idx]) / t
-            row(f"speedup_vs_{cases[anchor_idx].name}", "x", _stats(ratio), len(t))
+        for name, (value, unit) in scores[i].items():
+            row(name, unit, single(value), 1)
+        if not c.anchor:
+            for j in anchor_idx:
+                ratio = np.asarray(samples[j]) / t
+                row(f"speedup_vs_{cases[j].name}", "x", _stats(ratio), len(t))
     return rows
 
 

@@ -116,12 +116,12 @@ def _cmd_bench(args) -> int:
         from hpec.kernels import stream
 
         cases = stream.cases(args.op, chosen, device, args.size)
-        shown = ["time", "bandwidth"]
+        shown = ["ms_median", "bandwidth"]
     else:
         from hpec.kernels import peak
 
         cases = peak.cases(chosen, device, args.size, args.iterations)
-        shown = ["time", "throughput"]
+        shown = ["ms_median", "throughput"]
     outputs = [(p, fmt) for p, fmt in ((args.json, "json"), (args.csv, "csv"), (args.parquet, "parquet")) if p]
     for path, _ in outputs:
         _check_writable(path)  # before the run, so its results are not lost at the end

@@ -28,7 +28,7 @@ from hpec import bench
 out = Path(sys.argv[1])
 rows = [r for p in sorted((out / "parts").glob("*.json")) for r in json.loads(p.read_text())]
 bench.write_rows(rows, out / "ceilings.json")
-(out / "ceilings.md").write_text(bench.markdown(rows, metrics=["time", "bandwidth", "throughput", "first_call_time", "init_time"]))
+(out / "ceilings.md").write_text(bench.markdown(rows, metrics=["ms_median", "bandwidth", "throughput", "first_call_time", "init_time"]))
 PY
 rm -r "$out/parts"
 cat "$out/ceilings.md"

@@ -49,13 +49,13 @@ def test_interleaved_rows_and_speedup_from_the_harness():
     assert log == ["a"] * 3 + ["b"] * 3 + ["a", "b"] * 3
     by = {(r["backend"], r["metric"]): r for r in rows}
     assert set(rows[0]) == set(bench.COLUMNS)
-    assert by[("a", "time")]["value"] == pytest.approx(4.0) and by[("a", "time")]["repeats"] == 3
-    assert by[("b", "time")]["value"] == pytest.approx(1.0)
+    assert by[("a", "ms_median")]["value"] == pytest.approx(4.0) and by[("a", "ms_median")]["repeats"] == 3
+    assert by[("b", "ms_median")]["value"] == pytest.approx(1.0)
     assert by[("b", "first_call_time")]["value"] == pytest.approx(0.001)
     assert by[("b", "bandwidth")]["value"] == pytest.approx(12.0) and by[("b", "bandwidth")]["unit"] == "GB/s"
     assert by[("b", "speedup_vs_a")]["value"] == pytest.approx(4.0)
     assert ("a", "speedup_vs_a") not in by
-    assert json.loads(by[("b", "time")]["params"]) == {"p": 1, "runs_per_sample": 1}
+    assert json.loads(by[("b", "ms_median")]["params"]) == {"p": 1, "runs_per_sample": 1}
 
 
 def test_statistics_median_min_max_iqr():
@@ -64,7 +64,7 @@ def test_statistics_median_min_max_iqr():
     # First call, warm-up and calibration take the first three entries; samples see the rest.
     c = make_case("c", clock, [0.5, 0.5, 0.5] + times, log)
     rows = bench.measure([c], bench.Settings(repeats=5, min_time=0, warmup=1, sample_time=0), clock=clock)
-    t = next(r for r in rows if r["metric"] == "time")
+    t = next(r for r in rows if r["metric"] == "ms_median")
     assert t["value"] == pytest.approx(3.0)
     assert t["min"] == pytest.approx(1.0) and t["max"] == pytest.approx(10.0)
     assert t["iqr"] == pytest.approx(np.percentile(times, 75) * 1e3 - np.percentile(times, 25) * 1e3)
@@ -74,7 +74,7 @@ def test_min_time_extends_the_run():
     clock, log = FakeClock(), []
     c = make_case("c", clock, [0.002], log)
     rows = bench.measure([c], bench.Settings(repeats=2, min_time=0.0099, warmup=0, sample_time=0), clock=clock)
-    assert next(r for r in rows if r["metric"] == "time")["repeats"] == 5
+    assert next(r for r in rows if r["metric"] == "ms_median")["repeats"] == 5
 
 
 def test_fast_runs_are_batched_into_samples():
@@ -84,7 +84,7 @@ def test_fast_runs_are_batched_into_samples():
     c = make_case("c", clock, [0.001], log)
     c.sync = lambda: syncs.append(len(log))
     rows = bench.measure([c], bench.Settings(repeats=3, min_time=0, warmup=0, sample_time=0.005), clock=clock)
-    t = next(r for r in rows if r["metric"] == "time")
+    t = next(r for r in rows if r["metric"] == "ms_median")
     assert t["value"] == pytest.approx(1.0) and t["repeats"] == 3
     assert json.loads(t["params"])["runs_per_sample"] == 5
     assert len(log) == 2 + 3 * 5
@@ -98,7 +98,7 @@ def test_min_time_counts_all_cases_together():
     a = make_case("a", clock, [0.1], log, anchor=True)
     b = make_case("b", clock, [0.001], log)
     rows = bench.measure([a, b], bench.Settings(repeats=1, min_time=0.25, warmup=0, sample_time=0), clock=clock)
-    assert {r["repeats"] for r in rows if r["metric"] == "time"} == {3}
+    assert {r["repeats"] for r in rows if r["metric"] == "ms_median"} == {3}
 
 
 def test_failed_check_reports_no_rows():
@@ -116,10 +116,6 @@ def test_bad_case_sets_are_rejected():
     clock, log = FakeClock(), []
     with pytest.raises(ValueError, match="at least one case"):
         bench.measure([])
-    a = make_case("a", clock, [0.001], log, anchor=True)
-    b = make_case("b", clock, [0.001], log, anchor=True)
-    with pytest.raises(ValueError, match="at most one anchor"):
-        bench.measure([a, b])
     with pytest.raises(ValueError, match="case names must be unique"):
         bench.measure([make_case("a", clock, [0.001], log), make_case("a", clock, [0.001], log)])
 
@@ -159,10 +155,10 @@ def test_results_file_suffix_is_checked(tmp_path):
 def test_markdown_table():
     clock, log = FakeClock(), []
     rows = bench.measure([make_case("a", clock, [0.0025], log)], bench.Settings(repeats=1, min_time=0, warmup=0), clock=clock)
-    md = bench.markdown(rows, metrics=["time"])
+    md = bench.markdown(rows, metrics=["ms_median"])
     lines = md.strip().splitlines()
     assert lines[0].startswith("| kernel | impl | backend |")
-    assert len(lines) == 3 and "| time | 2.5 | ms |" in lines[2]
+    assert len(lines) == 3 and "| ms_median | 2.5 | ms |" in lines[2]
 
 
 def test_explicit_format_wins_over_suffix(tmp_path):
@@ -172,3 +168,17 @@ def test_explicit_format_wins_over_suffix(tmp_path):
     assert path.read_text().startswith("kernel,impl,backend")
     with pytest.raises(ValueError, match="results format must be one of json, csv, parquet, got 'xml'"):
         bench.write_rows(rows, tmp_path / "rows.xml", "xml")
+
+
+def test_every_anchor_gets_a_speedup_row_and_scores_become_rows():
+    clock, log = FakeClock(), []
+    a1 = make_case("a1", clock, [0.004], log, anchor=True)
+    a2 = make_case("a2", clock, [0.002], log, anchor=True)
+    b = make_case("b", clock, [0.001], log, result=0.25)
+    b.score = lambda r: {"bad2_total": (100 * r, "%")}
+    rows = bench.measure([a1, a2, b], bench.Settings(repeats=2, min_time=0, warmup=0, sample_time=0), clock=clock)
+    by = {(r["backend"], r["metric"]): r for r in rows}
+    assert by[("b", "speedup_vs_a1")]["value"] == pytest.approx(4.0)
+    assert by[("b", "speedup_vs_a2")]["value"] == pytest.approx(2.0)
+    assert ("a1", "speedup_vs_a2") not in by and ("a2", "speedup_vs_a1") not in by
+    assert by[("b", "bad2_total")]["value"] == pytest.approx(25.0) and by[("b", "bad2_total")]["unit"] == "%"
