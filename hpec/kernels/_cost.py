@@ -23,6 +23,11 @@ class Cost:
         return sum(weights[k] * v for k, v in self.ops.items() if k in weights)
 
     @property
+    def int_ops(self) -> int:
+        """Integer (and bit) operations: every op type not counted in :attr:`flops`."""
+        return sum(v for k, v in self.ops.items() if k not in ("fma", "fadd", "fmul"))
+
+    @property
     def arithmetic_intensity(self) -> float:
         """Floating-point operations per DRAM byte."""
         return self.flops / self.bytes_min if self.bytes_min else float("inf")

@@ -1,0 +1,40 @@
+"""Cost model of the SGM stages: integer operations by type and the fewest DRAM bytes each
+stage moves as this project implements it (census codes uint64, costs uint8, summed costs
+int32, one pass over the cost volume per path)."""
+
+from __future__ import annotations
+
+from hpec.kernels._cost import Cost
+from hpec.kernels.sgm.params import PATHS, SGMParams
+
+
+def sgm_cost(h: int, w: int, num_d: int, params: SGMParams) -> dict[str, Cost]:
+    """Per stage, for one frame of h x w pixels and num_d disparities (both images' census)."""
+    px, cells = h * w, h * w * num_d
+    bits, paths = params.census_bits, len(PATHS[params.paths])
+    stages = {
+        # per pixel and comparison: compare, shift, or; reads 1 B (uint8 image) and writes 8 B
+        "census": Cost(ops={"int_cmp": 2 * px * bits, "int_shift": 2 * px * bits, "int_or": 2 * px * bits},
+                       bytes_min=2 * px * (1 + 8)),
+        # per cell: xor, popcount, bounds compare; census read once per pixel, cost written
+        "cost": Cost(ops={"int_xor": cells, "popcount": cells, "int_cmp": cells}, bytes_min=2 * px * 8 + cells),
+        # per path and cell: 2 adds of P1, 3 mins for the candidate, add C, subtract the
+        # previous minimum, 1 min for the next minimum, add into S; C read, S read and written
+        "aggregate": Cost(ops={"int_add": 5 * paths * cells, "int_min": 4 * paths * cells},
+                          bytes_min=paths * (cells + 8 * cells)),
+        # two passes over the cell's summed costs (winner, second best), subpixel per pixel
+        "select": Cost(ops={"int_cmp": 2 * cells, "int_add": 8 * px, "int_div": px}, bytes_min=4 * cells + 2 * px + 4 * px),
+    }
+    if params.lr_check:
+        stages["lr_check"] = Cost(ops={"int_cmp": cells + 2 * px, "int_add": cells + 2 * px}, bytes_min=4 * cells + 10 * px)
+    if params.median:
+        stages["median"] = Cost(ops={"int_cmp": 162 * px}, bytes_min=4 * px)
+    return stages
+
+
+def total(stages: dict[str, Cost]) -> Cost:
+    ops: dict[str, int] = {}
+    for c in stages.values():
+        for k, v in c.ops.items():
+            ops[k] = ops.get(k, 0) + v
+    return Cost(ops=ops, bytes_min=sum(c.bytes_min for c in stages.values()))

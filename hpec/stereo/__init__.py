@@ -1,0 +1,116 @@
+"""Dense stereo matching: ``match(left, right, ...)`` on numpy, Taichi or Warp.
+
+Methods: ``"sgm"`` (Semi-Global Matching, :class:`SGMParams`, defaults as libSGM). Output is
+float32 disparity of the left view in pixels, NaN where invalid.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+
+import numpy as np
+
+from hpec import backends
+from hpec.kernels.sgm import DISP_SCALE, SGMParams, make_plan
+
+__all__ = ["match", "to_grey", "SGMParams", "METHODS", "disparity_from_fixed"]
+
+METHODS = ("sgm",)
+_PLANS: OrderedDict = OrderedDict()
+_MAX_PLANS = 4
+
+
+def to_grey(img, name: str = "image") -> np.ndarray:
+    """Grey uint8/uint16 (H, W) from grey or RGB/RGBA input, checked.
+
+    Raises:
+        TypeError: not an array, or a dtype other than uint8/uint16.
+        ValueError: empty, or not (H, W), (H, W, 1), (H, W, 3) or (H, W, 4).
+    """
+    import cv2
+
+    if not isinstance(img, np.ndarray):
+        raise TypeError(f"{name} must be a numpy array, got {type(img).__name__}")
+    if img.dtype not in (np.uint8, np.uint16):
+        hint = " (float images, with their possible NaN/inf, are not accepted)" if img.dtype.kind == "f" else ""
+        raise TypeError(f"{name} must be uint8 or uint16, got {img.dtype}{hint}")
+    if img.size == 0:
+        raise ValueError(f"{name} must not be empty, got shape {img.shape}")
+    if img.ndim == 2:
+        return np.ascontiguousarray(img)
+    if img.ndim == 3 and img.shape[2] in (1, 3, 4):
+        if img.shape[2] == 1:
+            return np.ascontiguousarray(img[..., 0])
+        code = cv2.COLOR_RGB2GRAY if img.shape[2] == 3 else cv2.COLOR_RGBA2GRAY
+        return cv2.cvtColor(np.ascontiguousarray(img), code)
+    raise ValueError(f"{name} must be 2-D (H, W) or 3-D (H, W, 1|3|4), got shape {img.shape}")
+
+
+def disparity_from_fixed(disp16: np.ndarray, min_disparity: int) -> np.ndarray:
+    """float32 pixels from 1/16-px fixed point; the invalid code becomes NaN."""
+    out = disp16.astype(np.float32) / np.float32(DISP_SCALE)
+    out[disp16 == (min_disparity - 1) * DISP_SCALE] = np.nan
+    return out
+
+
+def _check_int(name: str, v, lo=None) -> int:
+    if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
+        raise TypeError(f"{name} must be an integer, got {type(v).__name__}")
+    v = int(v)
+    if lo is not None and v < lo:
+        raise ValueError(f"{name} must be >= {lo}, got {v}")
+    return v
+
+
+def match(
+    left,
+    right,
+    *,
+    method: str = "sgm",
+    num_disparities: int,
+    min_disparity: int = 0,
+    params: SGMParams | None = None,
+    backend: str = "numpy",
+    device: str = "cpu",
+) -> np.ndarray:
+    """Disparity of the left view.
+
+    Args:
+        left, right: rectified images, uint8 or uint16, grey (H, W) or colour (H, W, 3|4, RGB
+            order; converted with OpenCV's RGB2GRAY); same shape.
+        method: ``"sgm"``.
+        num_disparities: how many disparities to search, 1 <= n < width.
+        min_disparity: first disparity; the range is [min, min + n).
+        params: :class:`SGMParams` (defaults as libSGM).
+        backend, device: where to run (see :mod:`hpec.backends`); never falls back.
+
+    Returns:
+        float32 (H, W), pixels, NaN where invalid.
+    """
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    backend = backends.check_backend(backend)
+    device = backends.normalize_device(device)
+    params = SGMParams() if params is None else params
+    if not isinstance(params, SGMParams):
+        raise TypeError(f"params for method 'sgm' must be SGMParams, got {type(params).__name__}")
+    gl, gr = to_grey(left, "left"), to_grey(right, "right")
+    if gl.shape != gr.shape:
+        raise ValueError(f"left and right must have the same shape, got {gl.shape} and {gr.shape}")
+    if gl.dtype != gr.dtype:
+        raise TypeError(f"left and right must have the same dtype, got {gl.dtype} and {gr.dtype}")
+    h, w = gl.shape
+    num_d = _check_int("num_disparities", num_disparities, 1)
+    if num_d >= w:
+        raise ValueError(f"num_disparities must be < image width {w}, got {num_d}")
+    min_d = _check_int("min_disparity", min_disparity)
+    if abs(min_d) >= w:
+        raise ValueError(f"min_disparity must lie within (-{w}, {w}), got {min_d}")
+    key = (backend, device, gl.shape, min_d, num_d, params)
+    plan = _PLANS.pop(key, None) or make_plan(gl.shape, min_d, num_d, params, backend=backend, device=device)
+    _PLANS[key] = plan
+    while len(_PLANS) > _MAX_PLANS:
+        _PLANS.popitem(last=False)
+    plan.upload(gl, gr)
+    plan.run()
+    return disparity_from_fixed(plan.fetch(), min_d)

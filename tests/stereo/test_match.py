@@ -1,0 +1,113 @@
+import numpy as np
+import pytest
+
+from hpec import stereo
+from hpec.kernels.sgm import SGMParams, sgm_cost, total
+from hpec.stereo.data import SCENES, load_pair
+from hpec.stereo.metrics import evaluate
+
+ANCHOR_SGBM_HH = dict(minDisparity=0, blockSize=5, P1=8 * 25, P2=32 * 25, disp12MaxDiff=1, preFilterCap=0,
+                      uniquenessRatio=10, speckleWindowSize=100, speckleRange=2)
+
+
+def _pair(scene):
+    try:
+        return load_pair(scene)
+    except FileNotFoundError as e:
+        pytest.skip(str(e))
+
+
+@pytest.mark.parametrize("scene", SCENES)
+def test_sgm_beats_opencv_sgbm_hh_on_bad2_total(scene):
+    import cv2
+
+    cv2.setNumThreads(2)
+    pair = _pair(scene)
+    ours = evaluate(stereo.match(pair.left, pair.right, num_disparities=64), pair.gt)
+    grey = [cv2.cvtColor(im, cv2.COLOR_RGB2GRAY) for im in (pair.left, pair.right)]
+    sgbm = cv2.StereoSGBM_create(numDisparities=64, mode=cv2.STEREO_SGBM_MODE_HH, **ANCHOR_SGBM_HH)
+    d = sgbm.compute(*grey).astype(np.float32) / 16
+    d[d <= 0] = np.nan
+    theirs = evaluate(d, pair.gt)
+    assert ours["bad2_total"] <= theirs["bad2_total"], (ours, theirs)
+    assert ours["bad2_valid"] < 10.0 and ours["density"] > 85.0, ours
+
+
+def test_match_on_a_synthetic_shift():
+    # A textured plane shifted by 7 px: every checked pixel away from the border finds 7.
+    rng = np.random.default_rng(3)
+    base = (rng.random((60, 120)) * 255).astype(np.uint8)
+    left, right = base[:, 10:110], base[:, 17:117]
+    d = stereo.match(left, right, num_disparities=16)
+    inner = d[5:-5, 25:-5]
+    assert np.nanmedian(inner) == pytest.approx(7.0, abs=0.1)
+    assert np.mean(np.abs(inner - 7) < 0.5) > 0.95
+
+
+def test_colour_and_grey_give_the_same_result():
+    import cv2
+
+    pair = _pair("tsukuba")
+    a = stereo.match(pair.left, pair.right, num_disparities=16)
+    grey = [cv2.cvtColor(im, cv2.COLOR_RGB2GRAY) for im in (pair.left, pair.right)]
+    b = stereo.match(*grey, num_disparities=16)
+    np.testing.assert_array_equal(a, b)
+    assert a.dtype == np.float32 and a.shape == pair.gt.shape
+
+
+def test_min_disparity_shifts_the_range():
+    rng = np.random.default_rng(4)
+    base = (rng.random((50, 100)) * 255).astype(np.uint8)
+    left, right = base[:, 0:80], base[:, 12:92]  # true disparity 12
+    d = stereo.match(left, right, num_disparities=8, min_disparity=8)
+    assert np.nanmedian(d[5:-5, 25:-5]) == pytest.approx(12.0, abs=0.1)
+    assert np.nanmin(d) >= 8 - 0.5 and np.nanmax(d) <= 15 + 0.5
+
+
+G = np.zeros((10, 20), np.uint8)
+
+
+@pytest.mark.parametrize(
+    "left, right, kw, err, match",
+    [
+        (G, G[:, :19], {}, ValueError, r"left and right must have the same shape, got \(10, 20\) and \(10, 19\)"),
+        (G.astype(np.float32), G, {}, TypeError, "left must be uint8 or uint16, got float32"),
+        (G, G.astype(np.uint16), {}, TypeError, "same dtype"),
+        (G[None, None], G, {}, ValueError, "left must be 2-D"),
+        (np.zeros((10, 20, 2), np.uint8), G, {}, ValueError, r"3-D \(H, W, 1\|3\|4\)"),
+        (np.zeros((0, 20), np.uint8), G, {}, ValueError, "left must not be empty"),
+        ([[1, 2]], G, {}, TypeError, "left must be a numpy array"),
+        (G, G, {"num_disparities": 0}, ValueError, "num_disparities must be >= 1"),
+        (G, G, {"num_disparities": 20}, ValueError, "num_disparities must be < image width 20"),
+        (G, G, {"num_disparities": 4.0}, TypeError, "num_disparities must be an integer"),
+        (G, G, {"min_disparity": 25}, ValueError, "min_disparity must lie within"),
+        (G, G, {"method": "census"}, ValueError, "method must be one of sgm"),
+        (G, G, {"backend": "cupy"}, ValueError, "backend must be one of"),
+        (G, G, {"device": "gpu"}, ValueError, "device must be"),
+        (G, G, {"params": {"p1": 3}}, TypeError, "params for method 'sgm' must be SGMParams"),
+    ],
+)
+def test_bad_input(left, right, kw, err, match):
+    kw = {"num_disparities": 4, **kw}
+    with pytest.raises(err, match=match):
+        stereo.match(left, right, **kw)
+
+
+@pytest.mark.parametrize(
+    "kw, match",
+    [({"census_width": 8}, "census_width must be an odd integer"), ({"census_height": 1}, "census_height must be an odd"),
+     ({"census_width": 11, "census_height": 7}, "more than 64"), ({"p1": 20, "p2": 10}, "p1 <= p2"),
+     ({"paths": 6}, "paths must be 4 or 8"), ({"uniqueness": 0}, "uniqueness must be in"), ({"lr_max_diff": -1}, "lr_max_diff")],
+)
+def test_bad_params(kw, match):
+    with pytest.raises(ValueError, match=match):
+        SGMParams(**kw)
+
+
+def test_cost_model_scales_with_the_volume():
+    a = total(sgm_cost(480, 640, 64, SGMParams()))
+    b = total(sgm_cost(480, 640, 128, SGMParams()))
+    assert 1.9 < b.int_ops / a.int_ops < 2.0 and 1.9 < b.bytes_min / a.bytes_min < 2.0
+    four = total(sgm_cost(480, 640, 64, SGMParams(paths=4)))
+    assert four.int_ops < a.int_ops
+    assert sgm_cost(480, 640, 64, SGMParams())["cost"].bytes_min == 2 * 480 * 640 * 8 + 480 * 640 * 64

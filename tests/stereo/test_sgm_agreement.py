@@ -1,0 +1,73 @@
+"""Every SGM stage on Taichi and Warp equals the numpy reference bit for bit."""
+
+import functools
+
+import numpy as np
+import pytest
+
+from hpec.kernels.sgm import STAGES, SGMParams, make_plan
+from hpec.stereo import to_grey
+from hpec.stereo.data import SCENES, load_pair
+
+
+def _run(shape, min_d, num_d, params, left, right, backend, device):
+    plan = make_plan(shape, min_d, num_d, params, backend=backend, device=device)
+    plan.upload(left, right)
+    plan.run()
+    return {s: plan.fetch_stage(s) for s in STAGES if params.lr_check or s != "right"}
+
+
+def _assert_stages_equal(ref, got):
+    for stage, want in ref.items():
+        have = got[stage]
+        assert have.dtype == want.dtype and have.shape == want.shape, stage
+        diff = np.count_nonzero(have != want)
+        assert diff == 0, f"stage {stage}: {diff} of {want.size} elements differ"
+
+
+@pytest.mark.parametrize(
+    "shape, min_d, num_d, params",
+    [
+        ((37, 53), 0, 11, SGMParams()),
+        ((29, 61), 3, 17, SGMParams(census_width=5, census_height=5, paths=8, adaptive_p2=True)),
+        ((40, 33), -4, 9, SGMParams(paths=4, uniqueness=0.8, lr_max_diff=0)),
+        ((23, 47), 1, 2, SGMParams(census_width=7, census_height=3, subpixel=False, median=False, lr_check=False)),
+        ((16, 20), 0, 1, SGMParams(census_width=3, census_height=3)),
+    ],
+)
+def test_random_images(target, rng, shape, min_d, num_d, params):
+    if target.backend == "numpy":
+        pytest.skip("numpy is the reference")
+    left = rng.integers(0, 256, shape).astype(np.uint8)
+    # The right view: the left shifted by a few pixels plus noise, so matches exist.
+    right = np.clip(np.roll(left, -5, axis=1).astype(int) + rng.integers(-8, 9, shape), 0, 255).astype(np.uint8)
+    ref = _run(shape, min_d, num_d, params, left, right, "numpy", "cpu")
+    _assert_stages_equal(ref, _run(shape, min_d, num_d, params, left, right, target.backend, target.device))
+
+
+def test_uint16_images(target, rng):
+    if target.backend == "numpy":
+        pytest.skip("numpy is the reference")
+    shape, params = (31, 45), SGMParams(adaptive_p2=True)
+    left = rng.integers(0, 65536, shape).astype(np.uint16)
+    right = np.roll(left, -3, axis=1)
+    ref = _run(shape, 0, 12, params, left, right, "numpy", "cpu")
+    _assert_stages_equal(ref, _run(shape, 0, 12, params, left, right, target.backend, target.device))
+
+
+@functools.lru_cache(maxsize=None)
+def _reference(scene):
+    pair = load_pair(scene)
+    left, right = to_grey(pair.left), to_grey(pair.right)
+    return left, right, _run(left.shape, 0, 64, SGMParams(), left, right, "numpy", "cpu")
+
+
+@pytest.mark.parametrize("scene", SCENES)
+def test_real_pairs(target, scene):
+    if target.backend == "numpy":
+        pytest.skip("numpy is the reference")
+    try:
+        left, right, ref = _reference(scene)
+    except FileNotFoundError as e:
+        pytest.skip(str(e))
+    _assert_stages_equal(ref, _run(left.shape, 0, 64, SGMParams(), left, right, target.backend, target.device))
