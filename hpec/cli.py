@@ -29,10 +29,11 @@ _nonneg_int = _checked(int, lambda v: v >= 0, "an integer >= 0")
 _nonneg_float = _checked(float, lambda v: 0 <= v < float("inf"), "a finite number of seconds >= 0")
 
 
-def _add_bench_options(p: argparse.ArgumentParser) -> None:
+def _add_bench_options(p: argparse.ArgumentParser, size: bool = True) -> None:
     p.add_argument("--backend", default="all", choices=BACKEND_CHOICES, help="backend to time (default: all)")
     p.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N (default: cpu)")
-    p.add_argument("--size", type=_positive_int, default=None, help="elements per array (default: per device)")
+    if size:
+        p.add_argument("--size", type=_positive_int, default=None, help="elements per array (default: per device)")
     p.add_argument("--repeats", type=_positive_int, default=10, help="timed runs per case, at least (default: 10)")
     p.add_argument("--min-time", type=_nonneg_float, default=0.5, help="timed seconds, all cases together, at least (default: 0.5)")
     p.add_argument("--warmup", type=_nonneg_int, default=2, help="untimed runs after the first call (default: 2)")
@@ -48,6 +49,20 @@ def build_parser() -> argparse.ArgumentParser:
     info = sub.add_parser("info", help="backends and devices available here, with versions and hardware")
     info.add_argument("--json", action="store_true", help="print JSON instead of tables")
 
+    sm = sub.add_parser("stereo", help="disparity of a rectified pair: PFM, 16-bit PNG (x16) and a preview PNG")
+    sm.add_argument("left")
+    sm.add_argument("right")
+    sm.add_argument("-o", "--out", required=True, help="output folder (made if missing)")
+    sm.add_argument("--method", default="sgm", choices=("sgm",))
+    sm.add_argument("--num-disparities", type=_positive_int, default=64)
+    sm.add_argument("--min-disparity", type=int, default=0)
+    sm.add_argument("--paths", type=int, default=8, choices=(4, 8))
+    sm.add_argument("--p1", type=_nonneg_int, default=None, help="SGM P1 (default: libSGM's 10)")
+    sm.add_argument("--p2", type=_nonneg_int, default=None, help="SGM P2 (default: libSGM's 120)")
+    sm.add_argument("--census", default="9x7", help="census window WxH, odd sides (default: 9x7)")
+    sm.add_argument("--backend", default="numpy", choices=("numpy", "taichi", "warp"))
+    sm.add_argument("--device", default="cpu")
+
     bench = sub.add_parser("bench", help="time a kernel against its anchor")
     bsub = bench.add_subparsers(dest="kernel", required=True)
     stream = bsub.add_parser("stream", help="STREAM bandwidth ceiling (float32 triad or copy)")
@@ -56,7 +71,41 @@ def build_parser() -> argparse.ArgumentParser:
     peak = bsub.add_parser("peak", help="float32 compute ceiling (independent FMA chains)")
     peak.add_argument("--iterations", type=_positive_int, default=None, help="FMA steps per chain (default: per device)")
     _add_bench_options(peak)
+    st = bsub.add_parser("stereo", help="SGM against OpenCV StereoBM / StereoSGBM, timed and scored on real pairs")
+    st.add_argument("--scene", default="motorcycle", choices=("motorcycle", "tsukuba", "venus", "teddy", "cones", "all"))
+    st.add_argument("--method", default="sgm", choices=("sgm",), help="the project's method (default: sgm)")
+    st.add_argument("--paths", type=int, default=8, choices=(4, 8), help="SGM aggregation paths (default: 8)")
+    st.add_argument("--num-disparities", type=_positive_int, default=64, help="disparities searched (default: 64)")
+    _add_bench_options(st, size=False)
     return parser
+
+
+def _cmd_stereo(args) -> int:
+    from pathlib import Path
+
+    import numpy as np
+
+    from hpec import stereo
+    from hpec.stereo import io
+
+    try:
+        cw, ch = (int(v) for v in args.census.lower().split("x"))
+    except ValueError:
+        raise ValueError(f"--census must look like 9x7, got {args.census!r}") from None
+    defaults = stereo.SGMParams()
+    params = stereo.SGMParams(census_width=cw, census_height=ch, paths=args.paths,
+                              p1=defaults.p1 if args.p1 is None else args.p1, p2=defaults.p2 if args.p2 is None else args.p2)
+    left, right = io.read_image(args.left), io.read_image(args.right)
+    disp = stereo.match(left, right, method=args.method, num_disparities=args.num_disparities,
+                        min_disparity=args.min_disparity, params=params, backend=args.backend, device=args.device)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    io.write_pfm(out / "disparity.pfm", disp)
+    io.write_png16(out / "disparity16.png", disp)
+    io.write_preview(out / "preview.png", disp, args.min_disparity + args.num_disparities)
+    valid = float(np.isfinite(disp).mean() * 100)
+    print(f"{out / 'disparity.pfm'}: {disp.shape[1]}x{disp.shape[0]}, {valid:.1f} % valid; also disparity16.png, preview.png")
+    return 0
 
 
 def _cmd_info(args) -> int:
@@ -112,26 +161,37 @@ def _cmd_bench(args) -> int:
         chosen = list(backends.BACKENDS)
     else:  # numpy has no GPU: "all" means the GPU backends, with numpy as the CPU anchor
         chosen = [b for b in backends.BACKENDS if b != "numpy"]
-    if args.kernel == "stream":
+    if args.kernel == "stereo":
+        from hpec.stereo import bench as stereo_bench
+        from hpec.stereo.data import SCENES, load_pair
+
+        scenes = SCENES if args.scene == "all" else (args.scene,)
+        groups = [stereo_bench.cases(load_pair(sc), backends_=chosen, device=device, num_d=args.num_disparities,
+                                     paths=args.paths) for sc in scenes]
+        shown = ["ms_median", "bad2_total", "bad2_valid", "density", "avgerr"]
+    elif args.kernel == "stream":
         from hpec.kernels import stream
 
-        cases = stream.cases(args.op, chosen, device, args.size)
+        groups = [stream.cases(args.op, chosen, device, args.size)]
         shown = ["ms_median", "bandwidth"]
     else:
         from hpec.kernels import peak
 
-        cases = peak.cases(chosen, device, args.size, args.iterations)
+        groups = [peak.cases(chosen, device, args.size, args.iterations)]
         shown = ["ms_median", "throughput"]
     outputs = [(p, fmt) for p, fmt in ((args.json, "json"), (args.csv, "csv"), (args.parquet, "parquet")) if p]
     for path, _ in outputs:
         _check_writable(path)  # before the run, so its results are not lost at the end
     settings = bench.Settings(repeats=args.repeats, min_time=args.min_time, warmup=args.warmup)
-    rows = bench.measure(cases, settings, progress=sys.stderr.isatty())
+    # One measurement per group: a group's cases are interleaved and compared with its anchors.
+    rows = [r for cases in groups for r in bench.measure(cases, settings, progress=sys.stderr.isatty())]
     for path, fmt in outputs:
         bench.write_rows(rows, path, fmt)
     print(bench.markdown(rows, metrics=shown + ["first_call_time"]), end="")
-    for c in cases:
-        if c.threads is not None:
+    seen = set()
+    for c in (c for cases in groups for c in cases):
+        if c.threads is not None and (c.backend, c.device) not in seen:
+            seen.add((c.backend, c.device))
             print(f"note: {c.backend} on {c.device} used {c.threads} CPU thread(s)")
     return 0
 
@@ -142,6 +202,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "info":
             return _cmd_info(args)
+        if args.command == "stereo":
+            return _cmd_stereo(args)
         return _cmd_bench(args)
     except KeyboardInterrupt:
         print("hpec: interrupted", file=sys.stderr)

@@ -1,0 +1,95 @@
+"""Benchmark cases for `hpec bench stereo`: the project's SGM and OpenCV's matchers on the same
+pair and disparity range, timed interleaved, every one scored against the ground truth.
+
+OpenCV settings are those of ``../shared/ANCHORS.md``: grey by RGB2GRAY, ``cv2.setNumThreads(2)``,
+disparity = output / 16, invalid where output <= 0.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hpec import backends, system
+from hpec.bench import Case
+from hpec.kernels._bench import versions_for
+from hpec.kernels.sgm import SGMParams, make_plan
+from hpec.stereo import disparity_from_fixed, to_grey
+from hpec.stereo.data import StereoPair
+from hpec.stereo.metrics import evaluate
+
+OPENCV_IMPLS = ("opencv_bm", "opencv_sgbm_hh", "opencv_sgbm", "opencv_sgbm_3way")
+SCORES = (("bad2_total", "%"), ("bad2_valid", "%"), ("density", "%"), ("avgerr", "px"))
+
+
+def _score(gt):
+    def score(disp):
+        m = evaluate(disp, gt)
+        return {k: (m[k], unit) for k, unit in SCORES}
+
+    return score
+
+
+def opencv_matcher(impl: str, num_d: int, min_d: int = 0):
+    import cv2
+
+    if impl == "opencv_bm":
+        return cv2.StereoBM_create(numDisparities=num_d, blockSize=9)
+    modes = {"opencv_sgbm_hh": cv2.STEREO_SGBM_MODE_HH, "opencv_sgbm": cv2.STEREO_SGBM_MODE_SGBM,
+             "opencv_sgbm_3way": cv2.STEREO_SGBM_MODE_SGBM_3WAY}
+    if impl not in modes:
+        raise ValueError(f"OpenCV matcher must be one of {', '.join(OPENCV_IMPLS)}, got {impl!r}")
+    return cv2.StereoSGBM_create(minDisparity=min_d, numDisparities=num_d, blockSize=5, P1=8 * 25, P2=32 * 25,
+                                 disp12MaxDiff=1, preFilterCap=0, uniquenessRatio=10, speckleWindowSize=100,
+                                 speckleRange=2, mode=modes[impl])
+
+
+def opencv_case(impl: str, pair: StereoPair, num_d: int, workload: str) -> Case:
+    import cv2
+
+    if num_d % 16:
+        raise ValueError(f"OpenCV needs num_disparities divisible by 16, got {num_d}")
+    cv2.setNumThreads(2)
+    grey = [cv2.cvtColor(im, cv2.COLOR_RGB2GRAY) for im in (pair.left, pair.right)]
+
+    def prepare():
+        return {"m": opencv_matcher(impl, num_d), "out": None}
+
+    def run(st):
+        st["out"] = st["m"].compute(grey[0], grey[1])
+
+    def fetch(st):
+        d = st["out"].astype(np.float32) / 16
+        d[d <= 0] = np.nan
+        return d
+
+    return Case(kernel="stereo", impl=impl, backend="opencv", device="cpu", device_name=system.cpu_model(),
+                workload=workload, prepare=prepare, run=run, fetch=fetch, score=_score(pair.gt),
+                params={"num_disparities": num_d, "threads": 2}, threads=2,
+                versions=system.package_versions(("numpy", "opencv-python-headless")), anchor=True, label=impl)
+
+
+def sgm_case(backend: str, device: str, pair: StereoPair, num_d: int, params: SGMParams, workload: str) -> Case:
+    rt = backends.get_runtime(backend, device)
+    left, right = to_grey(pair.left), to_grey(pair.right)
+
+    def prepare():
+        plan = make_plan(left.shape, 0, num_d, params, backend=backend, device=device)
+        plan.upload(left, right)
+        return plan
+
+    return Case(kernel="stereo", impl=f"hpec_sgm{params.paths}", backend=rt.backend, device=rt.device,
+                device_name=rt.device_name, workload=workload, prepare=prepare, run=lambda plan: plan.run(),
+                sync=rt.synchronize, fetch=lambda plan: disparity_from_fixed(plan.fetch(), 0), score=_score(pair.gt),
+                params={"num_disparities": num_d, **{k: getattr(params, k) for k in params.__dataclass_fields__}, **rt.notes},
+                threads=rt.threads, versions=versions_for(rt.backend), init_s=rt.init_s, label=f"{rt.backend}_sgm{params.paths}")
+
+
+def cases(pair: StereoPair, *, backends_: list[str], device: str, num_d: int, paths: int = 8,
+          params: SGMParams | None = None, anchors=OPENCV_IMPLS) -> list[Case]:
+    """The project's SGM on each backend, and the OpenCV anchors, on one pair."""
+    params = params or SGMParams(paths=paths)
+    h, w = pair.gt.shape
+    workload = f"{pair.name} {w}x{h} D={num_d}"
+    out = [opencv_case(impl, pair, num_d, workload) for impl in anchors]
+    out += [sgm_case(b, device, pair, num_d, params, workload) for b in backends_]
+    return out
