@@ -49,15 +49,9 @@ def _cost(cl: _u64_2, cr: _u64_2, cost: _u8_3, min_d: ti.i32, bits: ti.i32):
 
 
 @ti.kernel
-def _fill3(a: _i32_3, v: ti.i32):
-    for i, j, k in a:
-        a[i, j, k] = v
-
-
-@ti.kernel
 def _aggregate(
     cost: _u8_3, img: _i32_2, s: _i32_3, buf: _i32_2, ys: _i32_1, xs: _i32_1,
-    dy: ti.i32, dx: ti.i32, p1: ti.i32, p2: ti.i32, adaptive: ti.i32,
+    dy: ti.i32, dx: ti.i32, p1: ti.i32, p2: ti.i32, adaptive: ti.i32, accumulate: ti.i32,
 ):
     h, w, nd = cost.shape[0], cost.shape[1], cost.shape[2]
     for i in range(ys.shape[0]):
@@ -67,7 +61,7 @@ def _aggregate(
         for k in range(nd):  # the path starts here: L = C
             v = ti.cast(cost[y, x, k], ti.i32)
             buf[i, k] = v
-            s[y, x, k] += v
+            s[y, x, k] = v + accumulate * s[y, x, k]
             minp = v if k == 0 else ti.min(minp, v)
         py = y
         px = x
@@ -88,7 +82,9 @@ def _aggregate(
                 v = ti.cast(cost[y, x, k], ti.i32) + cand - minp
                 prev_dm1 = lp
                 buf[i, k] = v
-                s[y, x, k] += v
+                # Plain read-add-write: `+=` on a global is atomic in Taichi (1.6x slower here),
+                # and no other line of this direction touches (y, x).
+                s[y, x, k] = v + accumulate * s[y, x, k]
                 new_min = ti.min(new_min, v)
             minp = new_min
             py = y
@@ -211,9 +207,8 @@ class SGMPlan:
         _census(self.left, self.cl, rx, ry)
         _census(self.right, self.cr, rx, ry)
         _cost(self.cl, self.cr, self.cost, self.min_d, p.census_bits)
-        _fill3(self.s, 0)
-        for dy, dx, ys, xs, buf in self.lines:
-            _aggregate(self.cost, self.left, self.s, buf, ys, xs, dy, dx, p.p1, p.p2, int(p.adaptive_p2))
+        for n, (dy, dx, ys, xs, buf) in enumerate(self.lines):  # the first path writes S, the others add
+            _aggregate(self.cost, self.left, self.s, buf, ys, xs, dy, dx, p.p1, p.p2, int(p.adaptive_p2), int(n > 0))
         _select(self.s, self.sel, self.k, self.min_d, p.uniqueness_x10000, int(p.subpixel))
         last = self.sel
         if p.lr_check:

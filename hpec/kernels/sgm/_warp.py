@@ -57,7 +57,7 @@ def _cost(cl: wp.array2d(dtype=wp.uint64), cr: wp.array2d(dtype=wp.uint64), cost
 @wp.kernel
 def _aggregate(cost: wp.array3d(dtype=wp.uint8), img: wp.array2d(dtype=wp.int32), s: wp.array3d(dtype=wp.int32),
                buf: wp.array2d(dtype=wp.int32), ys: wp.array(dtype=wp.int32), xs: wp.array(dtype=wp.int32),
-               dy: int, dx: int, p1: int, p2: int, adaptive: int):
+               dy: int, dx: int, p1: int, p2: int, adaptive: int, accumulate: int):
     i = wp.tid()
     h = cost.shape[0]
     w = cost.shape[1]
@@ -68,7 +68,7 @@ def _aggregate(cost: wp.array3d(dtype=wp.uint8), img: wp.array2d(dtype=wp.int32)
     for k in range(nd):  # the path starts here: L = C
         v = int(cost[y, x, k])
         buf[i, k] = v
-        s[y, x, k] = s[y, x, k] + v
+        s[y, x, k] = v + accumulate * s[y, x, k]
         minp = wp.min(minp, v)
     py = y
     px = x
@@ -89,7 +89,7 @@ def _aggregate(cost: wp.array3d(dtype=wp.uint8), img: wp.array2d(dtype=wp.int32)
             v = int(cost[y, x, k]) + cand - minp
             prev_dm1 = lp
             buf[i, k] = v
-            s[y, x, k] = s[y, x, k] + v
+            s[y, x, k] = v + accumulate * s[y, x, k]
             new_min = wp.min(new_min, v)
         minp = new_min
         py = y
@@ -211,10 +211,10 @@ class SGMPlan:
         wp.launch(_census, dim=(h, w), inputs=[self.left, self.cl, rx, ry], device=dev)
         wp.launch(_census, dim=(h, w), inputs=[self.right, self.cr, rx, ry], device=dev)
         wp.launch(_cost, dim=(h, w, self.num_d), inputs=[self.cl, self.cr, self.cost, self.min_d, p.census_bits], device=dev)
-        self.s.zero_()
-        for dy, dx, ys, xs, buf in self.lines:
+        for n, (dy, dx, ys, xs, buf) in enumerate(self.lines):  # the first path writes S, the others add
             wp.launch(_aggregate, dim=ys.shape[0],
-                      inputs=[self.cost, self.left, self.s, buf, ys, xs, dy, dx, p.p1, p.p2, int(p.adaptive_p2)], device=dev)
+                      inputs=[self.cost, self.left, self.s, buf, ys, xs, dy, dx, p.p1, p.p2, int(p.adaptive_p2), int(n > 0)],
+                      device=dev)
         wp.launch(_select, dim=(h, w), inputs=[self.s, self.sel, self.k, self.min_d, wp.int64(p.uniqueness_x10000), int(p.subpixel)], device=dev)
         last = self.sel
         if p.lr_check:
