@@ -53,7 +53,8 @@ def build_parser() -> argparse.ArgumentParser:
     sm.add_argument("left")
     sm.add_argument("right")
     sm.add_argument("-o", "--out", required=True, help="output folder (made if missing)")
-    sm.add_argument("--method", default="sgm", choices=("sgm",))
+    sm.add_argument("--method", default="sgm", choices=("sgm", "bm"))
+    sm.add_argument("--block-size", type=_positive_int, default=None, help="BM window (default: OpenCV's 21)")
     sm.add_argument("--num-disparities", type=_positive_int, default=64)
     sm.add_argument("--min-disparity", type=int, default=0)
     sm.add_argument("--paths", type=int, default=8, choices=(4, 8))
@@ -73,7 +74,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_bench_options(peak)
     st = bsub.add_parser("stereo", help="SGM against OpenCV StereoBM / StereoSGBM, timed and scored on real pairs")
     st.add_argument("--scene", default="motorcycle", choices=("motorcycle", "tsukuba", "venus", "teddy", "cones", "all"))
-    st.add_argument("--method", default="sgm", choices=("sgm",), help="the project's method (default: sgm)")
+    st.add_argument("--method", default="sgm", choices=("sgm", "bm"), help="the project's method (default: sgm)")
     st.add_argument("--paths", type=int, default=8, choices=(4, 8), help="SGM aggregation paths (default: 8)")
     st.add_argument("--num-disparities", type=_positive_int, default=64, help="disparities searched (default: 64)")
     _add_bench_options(st, size=False)
@@ -92,9 +93,12 @@ def _cmd_stereo(args) -> int:
         cw, ch = (int(v) for v in args.census.lower().split("x"))
     except ValueError:
         raise ValueError(f"--census must look like 9x7, got {args.census!r}") from None
-    defaults = stereo.SGMParams()
-    params = stereo.SGMParams(census_width=cw, census_height=ch, paths=args.paths,
-                              p1=defaults.p1 if args.p1 is None else args.p1, p2=defaults.p2 if args.p2 is None else args.p2)
+    if args.method == "sgm":
+        defaults = stereo.SGMParams()
+        params = stereo.SGMParams(census_width=cw, census_height=ch, paths=args.paths,
+                                  p1=defaults.p1 if args.p1 is None else args.p1, p2=defaults.p2 if args.p2 is None else args.p2)
+    else:
+        params = stereo.BMParams() if args.block_size is None else stereo.BMParams(block_size=args.block_size)
     left, right = io.read_image(args.left), io.read_image(args.right)
     disp = stereo.match(left, right, method=args.method, num_disparities=args.num_disparities,
                         min_disparity=args.min_disparity, params=params, backend=args.backend, device=args.device)
@@ -167,7 +171,7 @@ def _cmd_bench(args) -> int:
 
         scenes = SCENES if args.scene == "all" else (args.scene,)
         groups = [stereo_bench.cases(load_pair(sc), backends_=chosen, device=device, num_d=args.num_disparities,
-                                     paths=args.paths) for sc in scenes]
+                                     method=args.method, paths=args.paths) for sc in scenes]
         shown = ["ms_median", "bad2_total", "bad2_valid", "density", "avgerr"]
     elif args.kernel == "stream":
         from hpec.kernels import stream

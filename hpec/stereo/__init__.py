@@ -1,7 +1,8 @@
 """Dense stereo matching: ``match(left, right, ...)`` on numpy, Taichi or Warp.
 
-Methods: ``"sgm"`` (Semi-Global Matching, :class:`SGMParams`, defaults as libSGM). Output is
-float32 disparity of the left view in pixels, NaN where invalid.
+Methods: ``"sgm"`` (Semi-Global Matching, :class:`SGMParams`, defaults as libSGM) and ``"bm"``
+(SAD block matching, :class:`BMParams`, defaults as OpenCV's StereoBM). Output is float32
+disparity of the left view in pixels, NaN where invalid.
 """
 
 from __future__ import annotations
@@ -11,11 +12,21 @@ from collections import OrderedDict
 import numpy as np
 
 from hpec import backends
-from hpec.kernels.sgm import DISP_SCALE, SGMParams, make_plan
+from hpec.kernels import bm, sgm
+from hpec.kernels.bm import BMParams
+from hpec.kernels.bm._numpy import worst_term
+from hpec.kernels.sgm import DISP_SCALE, SGMParams
 
-__all__ = ["match", "to_grey", "SGMParams", "METHODS", "disparity_from_fixed"]
+__all__ = ["match", "to_grey", "SGMParams", "BMParams", "METHODS", "disparity_from_fixed", "make_plan"]
 
-METHODS = ("sgm",)
+METHODS = ("sgm", "bm")
+_PARAMS = {"sgm": SGMParams, "bm": BMParams}
+
+
+def make_plan(method: str, shape, min_d: int, num_d: int, params, *, backend: str = "numpy", device: str = "cpu"):
+    """A plan (upload / run / fetch) of ``method`` for images of ``shape`` on (backend, device)."""
+    module = {"sgm": sgm, "bm": bm}[method]
+    return module.make_plan(shape, min_d, num_d, params, backend=backend, device=device)
 _PLANS: OrderedDict = OrderedDict()
 _MAX_PLANS = 4
 
@@ -78,10 +89,11 @@ def match(
     Args:
         left, right: rectified images, uint8 or uint16, grey (H, W) or colour (H, W, 3|4, RGB
             order; converted with OpenCV's RGB2GRAY); same shape.
-        method: ``"sgm"``.
+        method: ``"sgm"`` or ``"bm"``.
         num_disparities: how many disparities to search, 1 <= n < width.
         min_disparity: first disparity; the range is [min, min + n).
-        params: :class:`SGMParams` (defaults as libSGM).
+        params: :class:`SGMParams` for sgm (defaults as libSGM), :class:`BMParams` for bm
+            (defaults as OpenCV StereoBM).
         backend, device: where to run (see :mod:`hpec.backends`); never falls back.
 
     Returns:
@@ -91,9 +103,10 @@ def match(
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     backend = backends.check_backend(backend)
     device = backends.normalize_device(device)
-    params = SGMParams() if params is None else params
-    if not isinstance(params, SGMParams):
-        raise TypeError(f"params for method 'sgm' must be SGMParams, got {type(params).__name__}")
+    kind = _PARAMS[method]
+    params = kind() if params is None else params
+    if not isinstance(params, kind):
+        raise TypeError(f"params for method {method!r} must be {kind.__name__}, got {type(params).__name__}")
     gl, gr = to_grey(left, "left"), to_grey(right, "right")
     if gl.shape != gr.shape:
         raise ValueError(f"left and right must have the same shape, got {gl.shape} and {gr.shape}")
@@ -106,8 +119,12 @@ def match(
     min_d = _check_int("min_disparity", min_disparity)
     if abs(min_d) >= w:
         raise ValueError(f"min_disparity must lie within (-{w}, {w}), got {min_d}")
-    key = (backend, device, gl.shape, min_d, num_d, params)
-    plan = _PLANS.pop(key, None) or make_plan(gl.shape, min_d, num_d, params, backend=backend, device=device)
+    if method == "bm":
+        worst = worst_term(params, gl.dtype)
+        if params.block_size**2 * worst >= 2**31:
+            raise ValueError(f"block_size {params.block_size} with unfiltered {gl.dtype} input overflows int32 window sums")
+    key = (method, backend, device, gl.shape, min_d, num_d, params)
+    plan = _PLANS.pop(key, None) or make_plan(method, gl.shape, min_d, num_d, params, backend=backend, device=device)
     _PLANS[key] = plan
     while len(_PLANS) > _MAX_PLANS:
         _PLANS.popitem(last=False)

@@ -1,4 +1,4 @@
-"""Benchmark cases for `hpec bench stereo`: the project's SGM and OpenCV's matchers on the same
+"""Benchmark cases for `hpec bench stereo`: the project's SGM or BM and OpenCV's matchers on the same
 pair and disparity range, timed interleaved, every one scored against the ground truth.
 
 OpenCV settings are those of ``../shared/ANCHORS.md``: grey by RGB2GRAY, ``cv2.setNumThreads(2)``,
@@ -12,8 +12,9 @@ import numpy as np
 from hpec import backends, system
 from hpec.bench import Case
 from hpec.kernels._bench import versions_for
-from hpec.kernels.sgm import SGMParams, make_plan
-from hpec.stereo import disparity_from_fixed, to_grey
+from hpec.kernels.bm import BMParams
+from hpec.kernels.sgm import SGMParams
+from hpec.stereo import disparity_from_fixed, make_plan, to_grey
 from hpec.stereo.data import StereoPair
 from hpec.stereo.metrics import evaluate
 
@@ -68,28 +69,35 @@ def opencv_case(impl: str, pair: StereoPair, num_d: int, workload: str) -> Case:
                 versions=system.package_versions(("numpy", "opencv-python-headless")), anchor=True, label=impl)
 
 
-def sgm_case(backend: str, device: str, pair: StereoPair, num_d: int, params: SGMParams, workload: str) -> Case:
+def project_case(method: str, backend: str, device: str, pair: StereoPair, num_d: int, params, workload: str) -> Case:
+    """The project's ``method`` ("sgm" or "bm") with ``params`` on (backend, device)."""
     rt = backends.get_runtime(backend, device)
     left, right = to_grey(pair.left), to_grey(pair.right)
+    impl = f"hpec_sgm{params.paths}" if method == "sgm" else "hpec_bm"
 
     def prepare():
-        plan = make_plan(left.shape, 0, num_d, params, backend=backend, device=device)
+        plan = make_plan(method, left.shape, 0, num_d, params, backend=backend, device=device)
         plan.upload(left, right)
         return plan
 
-    return Case(kernel="stereo", impl=f"hpec_sgm{params.paths}", backend=rt.backend, device=rt.device,
+    return Case(kernel="stereo", impl=impl, backend=rt.backend, device=rt.device,
                 device_name=rt.device_name, workload=workload, prepare=prepare, run=lambda plan: plan.run(),
                 sync=rt.synchronize, fetch=lambda plan: disparity_from_fixed(plan.fetch(), 0), score=_score(pair.gt),
-                params={"num_disparities": num_d, **{k: getattr(params, k) for k in params.__dataclass_fields__}, **rt.notes},
-                threads=rt.threads, versions=versions_for(rt.backend), init_s=rt.init_s, label=f"{rt.backend}_sgm{params.paths}")
+                params={"method": method, "num_disparities": num_d,
+                        **{k: getattr(params, k) for k in params.__dataclass_fields__}, **rt.notes},
+                threads=rt.threads, versions=versions_for(rt.backend), init_s=rt.init_s, label=f"{rt.backend}_{impl}")
 
 
-def cases(pair: StereoPair, *, backends_: list[str], device: str, num_d: int, paths: int = 8,
-          params: SGMParams | None = None, anchors=OPENCV_IMPLS) -> list[Case]:
-    """The project's SGM on each backend, and the OpenCV anchors, on one pair."""
-    params = params or SGMParams(paths=paths)
+def cases(pair: StereoPair, *, backends_: list[str], device: str, num_d: int, method: str = "sgm", paths: int = 8,
+          params=None, anchors=OPENCV_IMPLS) -> list[Case]:
+    """The project's matcher on each backend, and the OpenCV anchors, on one pair.
+
+    Default parameters: SGM as libSGM with ``paths``; BM as the anchors' StereoBM (block 9).
+    """
+    if params is None:
+        params = SGMParams(paths=paths) if method == "sgm" else BMParams(block_size=9)
     h, w = pair.gt.shape
     workload = f"{pair.name} {w}x{h} D={num_d}"
     out = [opencv_case(impl, pair, num_d, workload) for impl in anchors]
-    out += [sgm_case(b, device, pair, num_d, params, workload) for b in backends_]
+    out += [project_case(method, b, device, pair, num_d, params, workload) for b in backends_]
     return out
