@@ -1,0 +1,73 @@
+"""Stereo on one device: agreement with the numpy reference and timing, 640x480, 128 disparities.
+
+The input is the first EuRoC pair, rectified and centre-cropped to 640x480 (real texture, as
+the libSGM anchor figures are for 640x480). For each of SGM 8 paths, SGM 4 paths and BM the
+script checks the device's int16 disparity against numpy's bit for bit, then times it with
+the harness (GPU-resident input and output: ``run`` launches only, synchronised).
+
+Usage (project root):  python3 studies/gpu_stereo.py BACKEND OUT.json [DEVICE]
+A dry run on a CPU:     HPEC_STEREO_DISPARITIES=16 python3 studies/gpu_stereo.py taichi /tmp/x.json cpu
+"""
+
+import os
+import sys
+
+import cv2
+import numpy as np
+
+from hpec import backends, bench
+from hpec.kernels._bench import versions_for
+from hpec.stereo import BMParams, SGMParams, make_plan
+from hpec.stereo import geometry as g
+from hpec.stereo.data import data_dir
+
+ND = int(os.environ.get("HPEC_STEREO_DISPARITIES", 128))
+
+
+def euroc_640x480():
+    mav0 = data_dir() / "euroc_v1_01" / "mav0"
+    f = sorted((mav0 / "cam0" / "data").glob("*.png"))[0]
+    left = cv2.imread(str(f), cv2.IMREAD_GRAYSCALE)
+    right = cv2.imread(str(mav0 / "cam1" / "data" / f.name), cv2.IMREAD_GRAYSCALE)
+    lr, rr = g.Rectifier(g.load_euroc(mav0)).rectify(left, right)
+    x0 = (lr.shape[1] - 640) // 2
+    return np.ascontiguousarray(lr[:, x0 : x0 + 640]), np.ascontiguousarray(rr[:, x0 : x0 + 640])
+
+
+def main(backend, path, device="cuda"):
+    rt = backends.get_runtime(backend, device)
+    left, right = euroc_640x480()
+    configs = [("sgm", SGMParams(paths=8)), ("sgm", SGMParams(paths=4)), ("bm", BMParams(block_size=9))]
+    cases, agree = [], {}
+    for method, params in configs:
+        ref = make_plan(method, left.shape, 0, ND, params)
+        ref.upload(left, right)
+        ref.run()
+        want = ref.fetch()
+        impl = f"hpec_sgm{params.paths}" if method == "sgm" else "hpec_bm"
+
+        def prepare(method=method, params=params):
+            plan = make_plan(method, left.shape, 0, ND, params, backend=backend, device=device)
+            plan.upload(left, right)
+            return plan
+
+        def check(got, want=want, impl=impl):
+            diff = int(np.count_nonzero(got != want))
+            agree[impl] = diff
+            assert diff == 0, f"{diff} of {want.size} disparities differ from numpy"
+
+        cases.append(bench.Case(
+            kernel="stereo", impl=impl, backend=backend, device=rt.device, device_name=rt.device_name,
+            workload=f"euroc 640x480 D={ND}", prepare=prepare, run=lambda p: p.run(), sync=rt.synchronize,
+            fetch=lambda p: p.fetch(), check=check, threads=rt.threads, versions=versions_for(backend),
+            init_s=rt.init_s, label=impl,
+            params={"method": method, "num_disparities": ND, **{k: getattr(params, k) for k in params.__dataclass_fields__},
+                    **rt.notes}))
+    rows = bench.measure(cases, bench.Settings(repeats=10, min_time=1.0, warmup=1))
+    bench.write_rows(rows, path)
+    print(bench.markdown(rows, metrics=["ms_median", "first_call_time"]))
+    print("differences from numpy:", agree)
+
+
+if __name__ == "__main__":
+    main(*sys.argv[1:])
