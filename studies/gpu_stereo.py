@@ -63,7 +63,8 @@ def main(backend, path, device="cuda"):
             init_s=rt.init_s, label=impl,
             params={"method": method, "num_disparities": ND, **{k: getattr(params, k) for k in params.__dataclass_fields__},
                     **rt.notes}))
-    rows = bench.measure(cases, bench.Settings(repeats=10, min_time=1.0, warmup=1))
+    reps = int(os.environ.get("HPEC_STEREO_REPEATS", 10))
+    rows = bench.measure(cases, bench.Settings(repeats=reps, min_time=float(os.environ.get("HPEC_STEREO_MIN_TIME", 1.0)), warmup=1))
     bench.write_rows(rows, path)
     print(bench.markdown(rows, metrics=["ms_median", "first_call_time"]))
     print("differences from numpy:", agree)
