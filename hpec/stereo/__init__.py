@@ -119,6 +119,8 @@ def match(
     min_d = _check_int("min_disparity", min_disparity)
     if abs(min_d) >= w:
         raise ValueError(f"min_disparity must lie within (-{w}, {w}), got {min_d}")
+    if method == "sgm" and params.cost != "census" and gl.dtype != np.uint8:
+        raise TypeError(f"SGM cost {params.cost!r} needs uint8 images, got {gl.dtype}; use census for uint16")
     if method == "bm":
         worst = worst_term(params, gl.dtype)
         if params.block_size**2 * worst >= 2**31:

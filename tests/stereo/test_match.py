@@ -111,3 +111,29 @@ def test_cost_model_scales_with_the_volume():
     four = total(sgm_cost(480, 640, 64, SGMParams(paths=4)))
     assert four.int_ops < a.int_ops
     assert sgm_cost(480, 640, 64, SGMParams())["cost"].bytes_min == 2 * 480 * 640 * 8 + 480 * 640 * 64
+
+
+def test_bt_cost_by_hand():
+    from hpec.kernels.sgm._numpy import intensity_cost
+
+    # Left row 10 20 30 40, right row 10 25 30 40: at x = 1, d = 0 the right pixel's range over
+    # its half-way neighbours is [17.5, 27.5], so BT = max(0, 17.5 - 20, 20 - 27.5) = 0 from the
+    # left; AD is 5.
+    left = np.array([[10, 20, 30, 40]], np.uint8)
+    right = np.array([[10, 25, 30, 40]], np.uint8)
+    assert intensity_cost(left, right, 0, 1, "ad")[0, 1, 0] == 5
+    assert intensity_cost(left, right, 0, 1, "bt")[0, 1, 0] == 0
+    # A step the half pixels cannot explain: left 0 0 0, right 0 100 0 -> d_LR = 100 - 50 = 50
+    # from the left's view, d_RL = 100 - 0 = 100 from the right's; BT = min = 50.
+    left = np.array([[0, 0, 0]], np.uint8)
+    right = np.array([[0, 100, 0]], np.uint8)
+    assert intensity_cost(left, right, 0, 1, "bt")[0, 1, 0] == 50
+    assert intensity_cost(left, right, 1, 1, "ad")[0, 0, 0] == 255  # x - d outside the right image
+
+
+def test_ad_bt_need_uint8():
+    g16 = np.zeros((10, 20), np.uint16)
+    with pytest.raises(TypeError, match="SGM cost 'bt' needs uint8 images"):
+        stereo.match(g16, g16, num_disparities=4, params=SGMParams(cost="bt"))
+    with pytest.raises(ValueError, match="cost must be one of census, ad, bt"):
+        SGMParams(cost="sad")

@@ -14,7 +14,10 @@ def _run(shape, min_d, num_d, params, left, right, backend, device):
     plan = make_plan(shape, min_d, num_d, params, backend=backend, device=device)
     plan.upload(left, right)
     plan.run()
-    return {s: plan.fetch_stage(s) for s in STAGES if params.lr_check or s != "right"}
+    skip = {"right"} if not params.lr_check else set()
+    if params.cost != "census":
+        skip |= {"census_left", "census_right"}
+    return {s: plan.fetch_stage(s) for s in STAGES if s not in skip}
 
 
 def _assert_stages_equal(ref, got):
@@ -33,6 +36,8 @@ def _assert_stages_equal(ref, got):
         ((40, 33), -4, 9, SGMParams(paths=4, uniqueness=0.8, lr_max_diff=0)),
         ((23, 47), 1, 2, SGMParams(census_width=7, census_height=3, subpixel=False, median=False, lr_check=False)),
         ((16, 20), 0, 1, SGMParams(census_width=3, census_height=3)),
+        ((31, 47), 0, 13, SGMParams(cost="ad", p1=8, p2=96)),
+        ((33, 41), 2, 9, SGMParams(cost="bt", p1=8, p2=96, adaptive_p2=True, paths=4)),
     ],
 )
 def test_random_images(target, rng, shape, min_d, num_d, params):

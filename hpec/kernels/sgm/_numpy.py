@@ -49,6 +49,41 @@ def cost_volume(cl: np.ndarray, cr: np.ndarray, min_d: int, num_d: int, bits: in
     return c
 
 
+def intensity_cost(left: np.ndarray, right: np.ndarray, min_d: int, num_d: int, kind: str) -> np.ndarray:
+    """AD or BT costs (H, W, D) uint8, capped at 255; 255 where x - d leaves the right image.
+
+    BT (Birchfield & Tomasi 1998) in doubled units so half-pixel means stay integers:
+    d_LR = max(0, 2 I_L - 2 max(R), 2 min(R) - 2 I_L) over R in {R(x'), (R(x')+R(x'-1))/2,
+    (R(x')+R(x'+1))/2}, the same the other way round; cost = (min(d_LR, d_RL) + 1) // 2.
+    """
+    h, w = left.shape
+    L, R = left.astype(np.int32), right.astype(np.int32)
+    c = np.full((h, w, num_d), 255, np.uint8)
+
+    def half_range(img):  # doubled min and max of the pixel and its half-way neighbours
+        pad = np.pad(img, ((0, 0), (1, 1)), mode="edge")
+        two = 2 * img
+        lo_mid, hi_mid = img + pad[:, :-2], img + pad[:, 2:]
+        return np.minimum(np.minimum(two, lo_mid), hi_mid), np.maximum(np.maximum(two, lo_mid), hi_mid)
+
+    lmin, lmax = half_range(L)
+    rmin, rmax = half_range(R)
+    for k in range(num_d):
+        d = min_d + k
+        lo, hi = max(0, d), min(w, w + d)
+        if lo >= hi:
+            continue
+        il, ir = L[:, lo:hi], R[:, lo - d : hi - d]
+        if kind == "ad":
+            v = np.abs(il - ir)
+        else:
+            d_lr = np.maximum(0, np.maximum(2 * il - rmax[:, lo - d : hi - d], rmin[:, lo - d : hi - d] - 2 * il))
+            d_rl = np.maximum(0, np.maximum(2 * ir - lmax[:, lo:hi], lmin[:, lo:hi] - 2 * ir))
+            v = (np.minimum(d_lr, d_rl) + 1) // 2
+        c[:, lo:hi, k] = np.minimum(v, 255)
+    return c
+
+
 def _step(cs, lp, p1, p2e):
     minp = lp.min(axis=-1, keepdims=True)
     up = np.full_like(lp, BIG)
@@ -182,9 +217,12 @@ class SGMPlan:
 
     def run(self) -> None:
         p, st = self.params, self.stages
-        st["census_left"] = census(self.left, p.census_width, p.census_height)
-        st["census_right"] = census(self.right, p.census_width, p.census_height)
-        st["cost"] = cost_volume(st["census_left"], st["census_right"], self.min_d, self.num_d, p.census_bits)
+        if p.cost == "census":
+            st["census_left"] = census(self.left, p.census_width, p.census_height)
+            st["census_right"] = census(self.right, p.census_width, p.census_height)
+            st["cost"] = cost_volume(st["census_left"], st["census_right"], self.min_d, self.num_d, p.census_bits)
+        else:
+            st["cost"] = intensity_cost(self.left, self.right, self.min_d, self.num_d, p.cost)
         st["summed"] = aggregate(st["cost"], self.left, p)
         disp16, k = select(st["summed"], self.min_d, p)
         st["selected"] = disp16

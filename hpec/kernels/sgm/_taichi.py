@@ -48,6 +48,37 @@ def _cost(cl: _u64_2, cr: _u64_2, cost: _u8_3, min_d: ti.i32, bits: ti.i32):
         cost[y, x, k] = ti.cast(v, ti.u8)
 
 
+@ti.func
+def _half_range(img: ti.template(), y, x):
+    """Doubled min and max of a pixel and its half-way neighbours (BT), border replicated."""
+    w = img.shape[1]
+    c = img[y, x]
+    a = c + img[y, ti.max(x - 1, 0)]
+    b = c + img[y, ti.min(x + 1, w - 1)]
+    return ti.min(ti.min(2 * c, a), b), ti.max(ti.max(2 * c, a), b)
+
+
+@ti.kernel
+def _intensity_cost(left: _i32_2, right: _i32_2, cost: _u8_3, min_d: ti.i32, bt: ti.i32):
+    h, w, nd = cost.shape[0], cost.shape[1], cost.shape[2]
+    for y, x, k in ti.ndrange(h, w, nd):
+        xr = x - (min_d + k)
+        v = 255
+        if 0 <= xr < w:
+            il = left[y, x]
+            ir = right[y, xr]
+            if bt == 0:
+                v = ti.abs(il - ir)
+            else:
+                rmin, rmax = _half_range(right, y, xr)
+                lmin, lmax = _half_range(left, y, x)
+                d_lr = ti.max(0, ti.max(2 * il - rmax, rmin - 2 * il))
+                d_rl = ti.max(0, ti.max(2 * ir - lmax, lmin - 2 * ir))
+                v = (ti.min(d_lr, d_rl) + 1) // 2
+            v = ti.min(v, 255)
+        cost[y, x, k] = ti.cast(v, ti.u8)
+
+
 @ti.kernel
 def _aggregate(
     cost: _u8_3, img: _i32_2, s: _i32_3, buf: _i32_2, ys: _i32_1, xs: _i32_1,
@@ -204,9 +235,12 @@ class SGMPlan:
     def run(self) -> None:
         p = self.params
         rx, ry = p.census_width // 2, p.census_height // 2
-        _census(self.left, self.cl, rx, ry)
-        _census(self.right, self.cr, rx, ry)
-        _cost(self.cl, self.cr, self.cost, self.min_d, p.census_bits)
+        if p.cost == "census":
+            _census(self.left, self.cl, rx, ry)
+            _census(self.right, self.cr, rx, ry)
+            _cost(self.cl, self.cr, self.cost, self.min_d, p.census_bits)
+        else:
+            _intensity_cost(self.left, self.right, self.cost, self.min_d, int(p.cost == "bt"))
         for n, (dy, dx, ys, xs, buf) in enumerate(self.lines):  # the first path writes S, the others add
             _aggregate(self.cost, self.left, self.s, buf, ys, xs, dy, dx, p.p1, p.p2, int(p.adaptive_p2), int(n > 0))
         _select(self.s, self.sel, self.k, self.min_d, p.uniqueness_x10000, int(p.subpixel))

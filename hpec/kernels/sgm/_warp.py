@@ -54,6 +54,41 @@ def _cost(cl: wp.array2d(dtype=wp.uint64), cr: wp.array2d(dtype=wp.uint64), cost
     cost[y, x, k] = wp.uint8(v)
 
 
+@wp.func
+def _half_min(img: wp.array2d(dtype=wp.int32), y: int, x: int):
+    """Doubled min of a pixel and its half-way neighbours (BT), border replicated."""
+    w = img.shape[1]
+    c = img[y, x]
+    return wp.min(wp.min(2 * c, c + img[y, wp.max(x - 1, 0)]), c + img[y, wp.min(x + 1, w - 1)])
+
+
+@wp.func
+def _half_max(img: wp.array2d(dtype=wp.int32), y: int, x: int):
+    w = img.shape[1]
+    c = img[y, x]
+    return wp.max(wp.max(2 * c, c + img[y, wp.max(x - 1, 0)]), c + img[y, wp.min(x + 1, w - 1)])
+
+
+@wp.kernel
+def _intensity_cost(left: wp.array2d(dtype=wp.int32), right: wp.array2d(dtype=wp.int32),
+                    cost: wp.array3d(dtype=wp.uint8), min_d: int, bt: int):
+    y, x, k = wp.tid()
+    w = left.shape[1]
+    xr = x - (min_d + k)
+    v = int(255)
+    if xr >= 0 and xr < w:
+        il = left[y, x]
+        ir = right[y, xr]
+        if bt == 0:
+            v = wp.abs(il - ir)
+        else:
+            d_lr = wp.max(0, wp.max(2 * il - _half_max(right, y, xr), _half_min(right, y, xr) - 2 * il))
+            d_rl = wp.max(0, wp.max(2 * ir - _half_max(left, y, x), _half_min(left, y, x) - 2 * ir))
+            v = (wp.min(d_lr, d_rl) + 1) // 2
+        v = wp.min(v, 255)
+    cost[y, x, k] = wp.uint8(v)
+
+
 @wp.kernel
 def _aggregate(cost: wp.array3d(dtype=wp.uint8), img: wp.array2d(dtype=wp.int32), s: wp.array3d(dtype=wp.int32),
                buf: wp.array2d(dtype=wp.int32), ys: wp.array(dtype=wp.int32), xs: wp.array(dtype=wp.int32),
@@ -208,9 +243,14 @@ class SGMPlan:
         p, dev = self.params, self.dev
         h, w = self.shape
         rx, ry = p.census_width // 2, p.census_height // 2
-        wp.launch(_census, dim=(h, w), inputs=[self.left, self.cl, rx, ry], device=dev)
-        wp.launch(_census, dim=(h, w), inputs=[self.right, self.cr, rx, ry], device=dev)
-        wp.launch(_cost, dim=(h, w, self.num_d), inputs=[self.cl, self.cr, self.cost, self.min_d, p.census_bits], device=dev)
+        if p.cost == "census":
+            wp.launch(_census, dim=(h, w), inputs=[self.left, self.cl, rx, ry], device=dev)
+            wp.launch(_census, dim=(h, w), inputs=[self.right, self.cr, rx, ry], device=dev)
+            wp.launch(_cost, dim=(h, w, self.num_d), inputs=[self.cl, self.cr, self.cost, self.min_d, p.census_bits],
+                      device=dev)
+        else:
+            wp.launch(_intensity_cost, dim=(h, w, self.num_d),
+                      inputs=[self.left, self.right, self.cost, self.min_d, int(p.cost == "bt")], device=dev)
         for n, (dy, dx, ys, xs, buf) in enumerate(self.lines):  # the first path writes S, the others add
             wp.launch(_aggregate, dim=ys.shape[0],
                       inputs=[self.cost, self.left, self.s, buf, ys, xs, dy, dx, p.p1, p.p2, int(p.adaptive_p2), int(n > 0)],

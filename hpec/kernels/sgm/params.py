@@ -10,6 +10,7 @@ PATHS = {
     8: ((0, 1), (0, -1), (1, 0), (-1, 0), (1, 1), (1, -1), (-1, 1), (-1, -1)),
 }
 DISP_SCALE = 16  # fixed-point disparity: 1/16 px, as OpenCV's
+COSTS = ("census", "ad", "bt")
 
 
 @dataclass(frozen=True)
@@ -17,6 +18,10 @@ class SGMParams:
     """SGM settings (Hirschmüller 2008, census cost as in libSGM).
 
     Attributes:
+        cost: matching cost: ``"census"`` (Hamming distance of census codes, libSGM),
+            ``"ad"`` (absolute intensity difference) or ``"bt"`` (Birchfield-Tomasi's
+            sampling-insensitive difference, rounded half up); AD and BT are capped at 255 and
+            need uint8 images. P1 and P2 should be scaled to the cost's range.
         census_width, census_height: odd census window (9x7 as libSGM; 5x5 also common).
         p1, p2: penalties for a 1-level and a larger disparity step along a path.
         adaptive_p2: divide P2 by the intensity step along the path (``max(p1, p2 // |dI|)``).
@@ -30,6 +35,7 @@ class SGMParams:
         median: 3x3 median of the fixed-point disparity (invalid pixels take part, as in OpenCV).
     """
 
+    cost: str = "census"
     census_width: int = 9
     census_height: int = 7
     p1: int = 10
@@ -43,6 +49,8 @@ class SGMParams:
     median: bool = True
 
     def __post_init__(self):
+        if self.cost not in COSTS:
+            raise ValueError(f"cost must be one of {', '.join(COSTS)}, got {self.cost!r}")
         for name in ("census_width", "census_height"):
             v = getattr(self, name)
             if not isinstance(v, int) or v < 3 or v % 2 == 0:
@@ -63,6 +71,11 @@ class SGMParams:
     @property
     def census_bits(self) -> int:
         return self.census_width * self.census_height - 1
+
+    @property
+    def worst_cost(self) -> int:
+        """The cost where the right pixel falls outside the image (the largest possible)."""
+        return self.census_bits if self.cost == "census" else 255
 
     @property
     def uniqueness_x10000(self) -> int:
