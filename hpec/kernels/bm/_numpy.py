@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from hpec.kernels.bm.params import BMParams
-from hpec.kernels.sgm._numpy import lr_check, right_winner
+from hpec.kernels.sgm._numpy import lr_check, right_winner, subpixel_offset16
 from hpec.kernels.sgm.params import DISP_SCALE
 
 
@@ -84,9 +84,7 @@ def select(vol: np.ndarray, tex: np.ndarray | None, min_d: int, params: BMParams
         inner = (k > 0) & (k < nd - 1)
         sp = np.take_along_axis(vol, np.clip(k - 1, 0, nd - 1)[..., None], 2)[..., 0].astype(np.int64)
         sn = np.take_along_axis(vol, np.clip(k + 1, 0, nd - 1)[..., None], 2)[..., 0].astype(np.int64)
-        denom2 = np.maximum(sp + sn - 2 * best, 1)
-        off = ((sp - sn) * DISP_SCALE + 17 * denom2) // (2 * denom2) - 8
-        disp16 = disp16 + np.where(inner, off, 0)
+        disp16 = disp16 + np.where(inner, subpixel_offset16(sp, sn, best), 0)
     return np.where(ok, disp16, invalid).astype(np.int16), k
 
 

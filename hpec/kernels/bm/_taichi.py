@@ -102,10 +102,7 @@ def _select(sad: _i32_3, tex: _i32_2, disp: _i16_2, kout: _i32_2, min_d: ti.i32,
                     ok = False
         d16 = (min_d + kb) * DISP_SCALE
         if subpixel != 0 and 0 < kb < nd - 1:
-            sp = ti.cast(sad[y, x, kb - 1], ti.i64)
-            sn = ti.cast(sad[y, x, kb + 1], ti.i64)
-            denom2 = ti.max(sp + sn - 2 * ti.cast(best, ti.i64), 1)
-            d16 += ti.cast(((sp - sn) * DISP_SCALE + 17 * denom2) // (2 * denom2) - 8, ti.i32)
+            d16 += sgm.subpixel_offset16(sad[y, x, kb - 1], sad[y, x, kb + 1], best)
         if not ok:
             d16 = (min_d - 1) * DISP_SCALE
         disp[y, x] = ti.cast(d16, ti.i16)

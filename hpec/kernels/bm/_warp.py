@@ -106,12 +106,7 @@ def _select(sad: _i32_3, tex: _i32_2, disp: wp.array2d(dtype=wp.int16), kout: _i
                 ok = False
     d16 = (min_d + kb) * SCALE
     if subpixel != 0 and kb > 0 and kb < nd - 1:
-        sp = wp.int64(sad[y, x, kb - 1])
-        sn = wp.int64(sad[y, x, kb + 1])
-        denom2 = wp.max(sp + sn - wp.int64(2) * wp.int64(best), wp.int64(1))
-        # 16 = DISP_SCALE (a Warp constant would not mix with int64 here)
-        off = ((sp - sn) * wp.int64(16) + wp.int64(17) * denom2) // (wp.int64(2) * denom2) - wp.int64(8)
-        d16 = d16 + wp.int32(off)
+        d16 = d16 + sgm.subpixel_offset16(sad[y, x, kb - 1], sad[y, x, kb + 1], best)
     if not ok:
         d16 = (min_d - 1) * SCALE
     disp[y, x] = wp.int16(d16)

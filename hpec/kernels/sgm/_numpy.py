@@ -147,6 +147,15 @@ def aggregate(c: np.ndarray, img: np.ndarray, params: SGMParams) -> np.ndarray:
     return s
 
 
+def subpixel_offset16(sp, sn, best):
+    """Parabola through the costs at k*-1, k*, k*+1, in 1/16 px, rounded as OpenCV does:
+    floor(((sp - sn) * 16 + denom2) / (2 denom2)), denom2 = max(sp + sn - 2 best, 1). The
+    numerator is shifted by 16 denom2 (and 8 taken off after) so that it is never negative
+    and floor and C's truncating division agree on every backend."""
+    denom2 = np.maximum(sp + sn - 2 * best, 1)
+    return ((sp - sn) * DISP_SCALE + 17 * denom2) // (2 * denom2) - 8
+
+
 def select(s: np.ndarray, min_d: int, params: SGMParams) -> tuple[np.ndarray, np.ndarray]:
     """Left winner: (disp16 int16 before the LR check and median, k* int32). Invalid: (min_d-1)*16."""
     h, w, nd = s.shape
@@ -166,9 +175,7 @@ def select(s: np.ndarray, min_d: int, params: SGMParams) -> tuple[np.ndarray, np
         kp = np.clip(k + 1, 0, nd - 1)[..., None]
         sp = np.take_along_axis(s, km, 2)[..., 0].astype(np.int64)
         sn = np.take_along_axis(s, kp, 2)[..., 0].astype(np.int64)
-        denom2 = np.maximum(sp + sn - 2 * best, 1)
-        off = ((sp - sn) * DISP_SCALE + 17 * denom2) // (2 * denom2) - 8
-        disp16 = disp16 + np.where(inner, off, 0).astype(np.int32)
+        disp16 = disp16 + np.where(inner, subpixel_offset16(sp, sn, best), 0).astype(np.int32)
     disp16 = np.where(ok, disp16, invalid).astype(np.int16)
     return disp16, k
 

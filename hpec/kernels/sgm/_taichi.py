@@ -124,6 +124,14 @@ def _aggregate(
             x += dx
 
 
+@ti.func
+def subpixel_offset16(sp, sn, best) -> ti.i32:
+    """As _numpy.subpixel_offset16 (its numerator is never negative), in 64-bit."""
+    a, b, c = ti.cast(sp, ti.i64), ti.cast(sn, ti.i64), ti.cast(best, ti.i64)
+    denom2 = ti.max(a + b - 2 * c, 1)
+    return ti.cast(((a - b) * DISP_SCALE + 17 * denom2) // (2 * denom2) - 8, ti.i32)
+
+
 @ti.kernel
 def _select(s: _i32_3, disp: _i16_2, kout: _i32_2, min_d: ti.i32, uniq: ti.i64, subpixel: ti.i32):
     h, w, nd = s.shape[0], s.shape[1], s.shape[2]
@@ -141,10 +149,7 @@ def _select(s: _i32_3, disp: _i16_2, kout: _i32_2, min_d: ti.i32, uniq: ti.i64, 
                 second = ti.min(second, s[y, x, k])
         d16 = (min_d + kb) * DISP_SCALE
         if subpixel != 0 and 0 < kb < nd - 1:
-            sp = s[y, x, kb - 1]
-            sn = s[y, x, kb + 1]
-            denom2 = ti.max(sp + sn - 2 * best, 1)
-            d16 += ((sp - sn) * DISP_SCALE + 17 * denom2) // (2 * denom2) - 8
+            d16 += subpixel_offset16(s[y, x, kb - 1], s[y, x, kb + 1], best)
         if ti.cast(best, ti.i64) * 10000 > ti.cast(second, ti.i64) * uniq:
             d16 = (min_d - 1) * DISP_SCALE
         disp[y, x] = ti.cast(d16, ti.i16)

@@ -133,6 +133,16 @@ def _aggregate(cost: wp.array3d(dtype=wp.uint8), img: wp.array2d(dtype=wp.int32)
         x = x + dx
 
 
+@wp.func
+def subpixel_offset16(sp: int, sn: int, best: int):
+    """As _numpy.subpixel_offset16 (its numerator is never negative), in 64-bit."""
+    a = wp.int64(sp)
+    b = wp.int64(sn)
+    denom2 = wp.max(a + b - wp.int64(2) * wp.int64(best), wp.int64(1))
+    # 16 = DISP_SCALE (a Warp constant would not mix with int64 here)
+    return wp.int32(((a - b) * wp.int64(16) + wp.int64(17) * denom2) // (wp.int64(2) * denom2) - wp.int64(8))
+
+
 @wp.kernel
 def _select(s: wp.array3d(dtype=wp.int32), disp: wp.array2d(dtype=wp.int16), kout: wp.array2d(dtype=wp.int32),
             min_d: int, uniq: wp.int64, subpixel: int):
@@ -151,10 +161,7 @@ def _select(s: wp.array3d(dtype=wp.int32), disp: wp.array2d(dtype=wp.int16), kou
             second = wp.min(second, s[y, x, k])
     d16 = (min_d + kb) * SCALE
     if subpixel != 0 and kb > 0 and kb < nd - 1:
-        sp = s[y, x, kb - 1]
-        sn = s[y, x, kb + 1]
-        denom2 = wp.max(sp + sn - 2 * best, 1)
-        d16 = d16 + ((sp - sn) * SCALE + 17 * denom2) // (2 * denom2) - 8
+        d16 = d16 + subpixel_offset16(s[y, x, kb - 1], s[y, x, kb + 1], best)
     if wp.int64(best) * wp.int64(10000) > wp.int64(second) * uniq:
         d16 = (min_d - 1) * SCALE
     disp[y, x] = wp.int16(d16)
