@@ -166,6 +166,9 @@ def import_warp():
     # The library never prints: Warp's start-up banner and its "no CUDA driver" warning are
     # replaced by what availability() and BackendUnavailable say.
     wp.config.log_level = wp.LOG_ERROR
+    # Honour block_dim on the CPU too, so tile kernels (a lane per element) compute the same
+    # thing there as on a GPU and can be tested without one.
+    wp.config.enable_cpu_blocks = True
     cache = os.environ.get(WARP_CACHE_ENV)
     if cache and not getattr(wp, "_hpec_cache_set", False):
         os.makedirs(cache, exist_ok=True)

@@ -76,3 +76,37 @@ def test_real_pairs(target, scene):
     except FileNotFoundError as e:
         pytest.skip(str(e))
     _assert_stages_equal(ref, _run(left.shape, 0, 64, SGMParams(), left, right, target.backend, target.device))
+
+
+@pytest.mark.parametrize(
+    "shape, min_d, num_d, params",
+    [((37, 53), 0, 11, SGMParams()), ((29, 61), 3, 40, SGMParams(adaptive_p2=True)), ((20, 25), -2, 33, SGMParams(paths=4))],
+)
+def test_warp_tile_aggregation(target, rng, shape, min_d, num_d, params):
+    """Warp's block-per-line aggregation (the CUDA default) equals numpy; on the CPU it runs
+    with Warp's CPU blocks, so it is checked here without a GPU."""
+    if target.backend != "warp":
+        pytest.skip("tile aggregation is Warp's")
+    from hpec.kernels.sgm import _warp
+
+    left = rng.integers(0, 256, shape).astype(np.uint8)
+    right = np.roll(left, -3, axis=1)
+    ref = _run(shape, min_d, num_d, params, left, right, "numpy", "cpu")
+    plan = _warp.SGMPlan(target, shape, min_d, num_d, params, aggregation="tile")
+    plan.upload(left, right)
+    plan.run()
+    assert plan.aggregation == "tile"
+    for stage in ("summed", "disparity16"):
+        np.testing.assert_array_equal(plan.fetch_stage(stage), ref[stage])
+
+
+def test_warp_tile_aggregation_limits(target):
+    if target.backend != "warp":
+        pytest.skip("tile aggregation is Warp's")
+    from hpec.kernels.sgm import _warp
+
+    with pytest.raises(ValueError, match="at most 1024 disparities"):
+        _warp.SGMPlan(target, (8, 1100), 0, 1025, SGMParams(), aggregation="tile")
+    with pytest.raises(ValueError, match="aggregation must be"):
+        _warp.SGMPlan(target, (8, 30), 0, 4, SGMParams(), aggregation="warp")
+    assert _warp.SGMPlan(target, (8, 30), 0, 4, SGMParams()).aggregation == ("tile" if target.is_cuda else "line")

@@ -143,6 +143,63 @@ def subpixel_offset16(sp: int, sn: int, best: int):
     return wp.int32(((a - b) * wp.int64(16) + wp.int64(17) * denom2) // (wp.int64(2) * denom2) - wp.int64(8))
 
 
+_TILED: dict = {}
+
+
+def _tiled_aggregate(block_dim: int):
+    """Aggregation with one block per path line and one lane per disparity (block_dim lanes,
+    lanes >= nd idle): each step shares the previous costs through a tile, takes their minimum
+    with a block reduction and reads the k +- 1 neighbours from it. Meant for GPUs, where the
+    per-line kernel above leaves most of the chip idle; same arithmetic, same results."""
+    if block_dim in _TILED:
+        return _TILED[block_dim]
+
+    @wp.kernel(module="unique")
+    def agg(cost: wp.array3d(dtype=wp.uint8), img: wp.array2d(dtype=wp.int32), s: wp.array3d(dtype=wp.int32),
+            ys: wp.array(dtype=wp.int32), xs: wp.array(dtype=wp.int32),
+            dy: int, dx: int, p1: int, p2: int, adaptive: int, accumulate: int):
+        i, k = wp.tid()
+        h = cost.shape[0]
+        w = cost.shape[1]
+        nd = cost.shape[2]
+        y = ys[i]
+        x = xs[i]
+        live = k < nd
+        v = int(BIG)
+        if live:
+            v = int(cost[y, x, k])
+            s[y, x, k] = v + accumulate * s[y, x, k]
+        py = y
+        px = x
+        y = y + dy
+        x = x + dx
+        # (y, x) is the same in every lane, so every lane takes the same number of steps and
+        # reaches each cooperative tile operation together.
+        while y >= 0 and y < h and x >= 0 and x < w:
+            t = wp.tile(v)
+            minp = wp.tile_min(t)[0]
+            lm = wp.tile_extract(t, wp.max(k - 1, 0))
+            ln = wp.tile_extract(t, wp.min(k + 1, block_dim - 1))
+            if k == 0:
+                lm = int(BIG)
+            if k + 1 >= nd:
+                ln = int(BIG)
+            p2e = p2
+            if adaptive != 0:
+                p2e = wp.max(p1, p2 // wp.max(wp.abs(img[y, x] - img[py, px]), 1))
+            if live:
+                cand = wp.min(wp.min(v, lm + p1), wp.min(ln + p1, minp + p2e))
+                v = int(cost[y, x, k]) + cand - minp
+                s[y, x, k] = v + accumulate * s[y, x, k]
+            py = y
+            px = x
+            y = y + dy
+            x = x + dx
+
+    _TILED[block_dim] = agg
+    return agg
+
+
 @wp.kernel
 def _select(s: wp.array3d(dtype=wp.int32), disp: wp.array2d(dtype=wp.int16), kout: wp.array2d(dtype=wp.int32),
             min_d: int, uniq: wp.int64, subpixel: int):
@@ -222,12 +279,28 @@ def _median3(src: wp.array2d(dtype=wp.int16), dst: wp.array2d(dtype=wp.int16)):
     dst[y, x] = wp.int16(med)
 
 
-class SGMPlan:
-    """Device buffers for one image size and disparity range; ``run`` launches every stage."""
+MAX_TILE_LANES = 1024
 
-    def __init__(self, rt, shape, min_d: int, num_d: int, params: SGMParams):
+
+class SGMPlan:
+    """Device buffers for one image size and disparity range; ``run`` launches every stage.
+
+    ``aggregation``: ``"line"`` (one thread walks each path line), ``"tile"`` (one block per
+    line, a lane per disparity, at most 1024 disparities) or ``"auto"``: tile on CUDA, line on
+    the CPU (where Warp runs one thread and blocks only add overhead).
+    """
+
+    def __init__(self, rt, shape, min_d: int, num_d: int, params: SGMParams, aggregation: str = "auto"):
         h, w = shape
         dev = rt.device
+        if aggregation == "auto":
+            aggregation = "tile" if rt.is_cuda and num_d <= MAX_TILE_LANES else "line"
+        if aggregation not in ("line", "tile"):
+            raise ValueError(f"aggregation must be 'auto', 'line' or 'tile', got {aggregation!r}")
+        if aggregation == "tile" and num_d > MAX_TILE_LANES:
+            raise ValueError(f"tile aggregation takes at most {MAX_TILE_LANES} disparities, got {num_d}")
+        self.aggregation = aggregation
+        self.lanes = -(-num_d // 32) * 32
         self.dev, self.shape, self.min_d, self.num_d, self.params = dev, shape, min_d, num_d, params
         z = lambda shp, dt: wp.zeros(shp, dtype=dt, device=dev)  # noqa: E731
         self.left, self.right = z((h, w), wp.int32), z((h, w), wp.int32)
@@ -259,9 +332,14 @@ class SGMPlan:
             wp.launch(_intensity_cost, dim=(h, w, self.num_d),
                       inputs=[self.left, self.right, self.cost, self.min_d, int(p.cost == "bt")], device=dev)
         for n, (dy, dx, ys, xs, buf) in enumerate(self.lines):  # the first path writes S, the others add
-            wp.launch(_aggregate, dim=ys.shape[0],
-                      inputs=[self.cost, self.left, self.s, buf, ys, xs, dy, dx, p.p1, p.p2, int(p.adaptive_p2), int(n > 0)],
-                      device=dev)
+            if self.aggregation == "tile":
+                wp.launch_tiled(_tiled_aggregate(self.lanes), dim=[ys.shape[0]], block_dim=self.lanes, device=dev,
+                                inputs=[self.cost, self.left, self.s, ys, xs, dy, dx, p.p1, p.p2, int(p.adaptive_p2),
+                                        int(n > 0)])
+            else:
+                wp.launch(_aggregate, dim=ys.shape[0], device=dev,
+                          inputs=[self.cost, self.left, self.s, buf, ys, xs, dy, dx, p.p1, p.p2, int(p.adaptive_p2),
+                                  int(n > 0)])
         wp.launch(_select, dim=(h, w), inputs=[self.s, self.sel, self.k, self.min_d, wp.int64(p.uniqueness_x10000), int(p.subpixel)], device=dev)
         last = self.sel
         if p.lr_check:
