@@ -110,3 +110,20 @@ def test_warp_tile_aggregation_limits(target):
     with pytest.raises(ValueError, match="aggregation must be"):
         _warp.SGMPlan(target, (8, 30), 0, 4, SGMParams(), aggregation="warp")
     assert _warp.SGMPlan(target, (8, 30), 0, 4, SGMParams()).aggregation == ("tile" if target.is_cuda else "line")
+
+
+def test_taichi_cell_parallel_cost_kernel(target, rng):
+    """Taichi's CUDA cost kernel (a thread per cell) equals numpy; run here on any device."""
+    if target.backend != "taichi":
+        pytest.skip("a Taichi kernel variant")
+    from hpec.kernels.sgm import _taichi
+
+    shape, params = (23, 31), SGMParams()
+    left = rng.integers(0, 256, shape).astype(np.uint8)
+    right = np.roll(left, -2, axis=1)
+    ref = _run(shape, 1, 9, params, left, right, "numpy", "cpu")
+    plan = _taichi.SGMPlan(target, shape, 1, 9, params)
+    plan._cost_kernel = _taichi._cost_cells
+    plan.upload(left, right)
+    plan.run()
+    np.testing.assert_array_equal(plan.fetch_stage("cost"), ref["cost"])

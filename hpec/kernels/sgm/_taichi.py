@@ -38,7 +38,8 @@ def _census(img: _i32_2, out: _u64_2, rx: ti.i32, ry: ti.i32):
 
 
 @ti.kernel
-def _cost(cl: _u64_2, cr: _u64_2, cost: _u8_3, min_d: ti.i32, bits: ti.i32):
+def _cost_cells(cl: _u64_2, cr: _u64_2, cost: _u8_3, min_d: ti.i32, bits: ti.i32):
+    """A thread per cell (for GPUs: neighbouring threads write neighbouring bytes)."""
     h, w, nd = cost.shape[0], cost.shape[1], cost.shape[2]
     for y, x, k in ti.ndrange(h, w, nd):
         xr = x - (min_d + k)
@@ -46,6 +47,21 @@ def _cost(cl: _u64_2, cr: _u64_2, cost: _u8_3, min_d: ti.i32, bits: ti.i32):
         if 0 <= xr < w:
             v = ti.cast(ti.math.popcnt(cl[y, x] ^ cr[y, xr]), ti.i32)
         cost[y, x, k] = ti.cast(v, ti.u8)
+
+
+@ti.kernel
+def _cost(cl: _u64_2, cr: _u64_2, cost: _u8_3, min_d: ti.i32, bits: ti.i32):
+    """A thread per pixel, disparities serial (for CPUs: no index division per cell; 3-4x
+    faster than _cost_cells on the 2-core VM, Motorcycle at 64 disparities)."""
+    h, w, nd = cost.shape[0], cost.shape[1], cost.shape[2]
+    for y, x in ti.ndrange(h, w):
+        c = cl[y, x]
+        for k in range(nd):
+            xr = x - (min_d + k)
+            v = bits
+            if 0 <= xr < w:
+                v = ti.cast(ti.math.popcnt(c ^ cr[y, xr]), ti.i32)
+            cost[y, x, k] = ti.cast(v, ti.u8)
 
 
 @ti.func
@@ -213,6 +229,7 @@ class SGMPlan:
     def __init__(self, rt, shape, min_d: int, num_d: int, params: SGMParams):
         h, w = shape
         self.shape, self.min_d, self.num_d, self.params = shape, min_d, num_d, params
+        self._cost_kernel = _cost_cells if rt.is_cuda else _cost
         nd = num_d
         self.left = ti.ndarray(ti.i32, shape=(h, w))
         self.right = ti.ndarray(ti.i32, shape=(h, w))
@@ -243,7 +260,7 @@ class SGMPlan:
         if p.cost == "census":
             _census(self.left, self.cl, rx, ry)
             _census(self.right, self.cr, rx, ry)
-            _cost(self.cl, self.cr, self.cost, self.min_d, p.census_bits)
+            self._cost_kernel(self.cl, self.cr, self.cost, self.min_d, p.census_bits)
         else:
             _intensity_cost(self.left, self.right, self.cost, self.min_d, int(p.cost == "bt"))
         for n, (dy, dx, ys, xs, buf) in enumerate(self.lines):  # the first path writes S, the others add

@@ -45,7 +45,7 @@ def _census(img: wp.array2d(dtype=wp.int32), out: wp.array2d(dtype=wp.uint64), r
 @wp.kernel
 def _cost(cl: wp.array2d(dtype=wp.uint64), cr: wp.array2d(dtype=wp.uint64), cost: wp.array3d(dtype=wp.uint8),
           min_d: int, bits: int):
-    y, x, k = wp.tid()
+    y, x, k = wp.tid()  # a thread per cell: on a GPU the writes of neighbouring threads coalesce
     w = cl.shape[1]
     xr = x - (min_d + k)
     v = bits
