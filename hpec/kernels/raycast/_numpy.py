@@ -1,0 +1,116 @@
+"""numpy reference of OctoMap's scan insertion (``OcTree::insertPointCloud`` with
+``lazy_eval=False``), reproducing its arithmetic: points are float32 (OctoMap's point3d),
+keys ``floor(coord / res) + 32768`` in double, the ray walk of ``computeRayKeys`` (3D DDA by
+Amanatides & Woo in double with float32 direction and length), ``computeUpdate``'s max-range
+rule and the occupied-over-free preference.
+
+Keys are packed into one int64 each (``k0 << 32 | k1 << 16 | k2``) for set operations.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+TREE_MAX = 32768  # OctoMap's tree_max_val for depth 16
+DBL_MAX = np.finfo(np.float64).max
+
+
+def pack(keys: np.ndarray) -> np.ndarray:
+    k = keys.astype(np.int64)
+    return (k[..., 0] << 32) | (k[..., 1] << 16) | k[..., 2]
+
+
+def unpack(codes: np.ndarray) -> np.ndarray:
+    c = np.asarray(codes, np.int64)
+    return np.stack([(c >> 32) & 0xFFFF, (c >> 16) & 0xFFFF, c & 0xFFFF], axis=-1)
+
+
+def coord_to_key(coords: np.ndarray, res: float) -> tuple[np.ndarray, np.ndarray]:
+    """OctoMap's ``coordToKeyChecked``: (keys (..., 3) int64, inside-the-tree mask)."""
+    k = np.floor((1.0 / res) * np.asarray(coords, np.float32).astype(np.float64)).astype(np.int64) + TREE_MAX
+    return k, np.all((k >= 0) & (k < 2 * TREE_MAX), axis=-1)
+
+
+def key_to_coord(keys: np.ndarray, res: float) -> np.ndarray:
+    """Voxel centres (double) of keys, as ``keyToCoord``."""
+    return ((np.asarray(keys, np.int64) - TREE_MAX).astype(np.float64) + 0.5) * res
+
+
+def _norm(v: np.ndarray) -> np.ndarray:
+    """point3d::norm(): the squared sum in float32, its square root in double."""
+    v = v.astype(np.float32)
+    ns = (v[:, 0] * v[:, 0] + v[:, 1] * v[:, 1]) + v[:, 2] * v[:, 2]
+    return np.sqrt(ns.astype(np.float64))
+
+
+def ray_keys(origin: np.ndarray, ends: np.ndarray, res: float) -> np.ndarray:
+    """Packed keys of the voxels ``computeRayKeys(origin, end)`` returns for every end:
+    the origin's voxel and each voxel crossed up to, not including, the end's; nothing for a
+    ray that starts and ends in one voxel or leaves the tree. Duplicates are kept."""
+    o = np.asarray(origin, np.float32)
+    e = np.asarray(ends, np.float32).reshape(-1, 3)
+    ko, ok_o = coord_to_key(o, res)
+    ke, ok_e = coord_to_key(e, res)
+    if not ok_o:
+        raise ValueError(f"origin {o.tolist()} lies outside OctoMap's key range at resolution {res}")
+    sel = ok_e & ~np.all(ke == ko, axis=1)
+    e, ke = e[sel], ke[sel]
+    n = e.shape[0]
+    out = [np.repeat(pack(ko[None])[0], n)]
+    if n == 0:
+        return out[0]
+    d = (e - o).astype(np.float32)
+    length = _norm(d).astype(np.float32)
+    d = d / length[:, None]
+    step = np.sign(d).astype(np.int64)
+    d64 = d.astype(np.float64)
+    border = key_to_coord(ko, res)[None, :] + (step * res * 0.5).astype(np.float32).astype(np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tmax = np.where(step != 0, (border - o.astype(np.float64)[None, :]) / d64, DBL_MAX)
+        tdelta = np.where(step != 0, res / np.abs(d64), DBL_MAX)
+    cur = np.repeat(ko[None], n, axis=0)
+    length64 = length.astype(np.float64)
+    active = np.arange(n)
+    while active.size:
+        tm = tmax[active]
+        dim = np.where(tm[:, 0] < tm[:, 1], np.where(tm[:, 0] < tm[:, 2], 0, 2), np.where(tm[:, 1] < tm[:, 2], 1, 2))
+        cur[active, dim] += step[active, dim]
+        with np.errstate(over="ignore"):
+            tmax[active, dim] += tdelta[active, dim]
+        c = cur[active]
+        reached = np.all(c == ke[active], axis=1)
+        past = tmax[active].min(axis=1) > length64[active]
+        keep = ~reached & ~past
+        out.append(pack(c[keep]))
+        active = active[keep]
+    return np.concatenate(out)
+
+
+def scan_update(points: np.ndarray, origin: np.ndarray, res: float, max_range: float = -1.0) -> tuple[np.ndarray, np.ndarray]:
+    """(free, occupied) sorted unique packed keys of one scan, as ``computeUpdate``: a point
+    within ``max_range`` (or any point when it is < 0) frees its ray and occupies its voxel;
+    a farther one frees the ray cut at ``max_range`` and occupies nothing; voxels both free and
+    occupied are occupied."""
+    p = np.asarray(points, np.float32).reshape(-1, 3)
+    o = np.asarray(origin, np.float32)
+    if max_range < 0:
+        near = np.ones(p.shape[0], bool)
+    else:
+        near = _norm(p - o) <= max_range
+    ends = p.copy()
+    if (~near).any():
+        far = p[~near] - o
+        direction = far / _norm(far).astype(np.float32)[:, None]
+        ends[~near] = o + direction * np.float32(max_range)
+    free = np.unique(ray_keys(o, ends, res))
+    k, ok = coord_to_key(p[near], res)
+    occupied = np.unique(pack(k[ok]))
+    free = np.setdiff1d(free, occupied, assume_unique=True)
+    return free, occupied
+
+
+def discretize(points: np.ndarray, res: float) -> np.ndarray:
+    """``computeDiscreteUpdate``'s end points: one per voxel hit, at the voxel's centre (float32)."""
+    k, ok = coord_to_key(points, res)
+    codes = np.unique(pack(k[ok]))
+    return key_to_coord(unpack(codes), res).astype(np.float32)

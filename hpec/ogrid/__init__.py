@@ -1,0 +1,222 @@
+"""3D log-odds occupancy mapping with OctoMap's semantics (numpy reference map).
+
+:class:`OccupancyGrid` keeps a block of sorted voxel keys with float32 log-odds, grows without
+bound, and inserts scans exactly as ``OcTree::insertPointCloud`` (``lazy_eval=False``) does:
+voxel boundaries on multiples of the resolution from the world origin, the DDA of
+``computeRayKeys``, each voxel updated once per scan, occupied preferred over free, updates
+clamped. Dense bounds, Taichi and Warp, depth images and queries by ray are the rest of issue 4.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hpec.kernels import raycast
+
+
+def logodds(p: float) -> np.float32:
+    """OctoMap's ``logodds``: log(p / (1 - p)) in double, stored as float."""
+    return np.float32(math.log(p / (1.0 - p)))
+
+
+@dataclass(frozen=True)
+class SensorModel:
+    """Inverse sensor model; defaults are OctoMap's (hit 0.7, miss 0.4, clamping 0.1192 / 0.971,
+    occupancy threshold 0.5). Log-odds are float32, as OctoMap stores them."""
+
+    prob_hit: float = 0.7
+    prob_miss: float = 0.4
+    clamping_min: float = 0.1192
+    clamping_max: float = 0.971
+    occupancy_threshold: float = 0.5
+
+    def __post_init__(self):
+        for name in ("prob_hit", "prob_miss", "clamping_min", "clamping_max", "occupancy_threshold"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and 0.0 < v < 1.0):
+                raise ValueError(f"{name} must be a probability in (0, 1), got {v!r}")
+        if not self.prob_miss < 0.5 < self.prob_hit:
+            raise ValueError(f"need prob_miss < 0.5 < prob_hit, got {self.prob_miss} and {self.prob_hit}")
+        if not self.clamping_min < self.clamping_max:
+            raise ValueError(f"clamping_min must be < clamping_max, got {self.clamping_min} and {self.clamping_max}")
+
+    @property
+    def hit(self) -> np.float32:
+        return logodds(self.prob_hit)
+
+    @property
+    def miss(self) -> np.float32:
+        return logodds(self.prob_miss)
+
+    @property
+    def clamp(self) -> tuple[np.float32, np.float32]:
+        return logodds(self.clamping_min), logodds(self.clamping_max)
+
+    @property
+    def threshold(self) -> np.float32:
+        return logodds(self.occupancy_threshold)
+
+
+@dataclass
+class InsertionReport:
+    """What one insertion did: points given, dropped (NaN/inf), outside the key range, beyond
+    max_range (free ray only), and voxels updated free and occupied."""
+
+    points: int = 0
+    non_finite: int = 0
+    outside: int = 0
+    beyond_max_range: int = 0
+    free_voxels: int = 0
+    occupied_voxels: int = 0
+    extra: dict = field(default_factory=dict)
+
+
+class OccupancyGrid:
+    """A growing log-odds voxel map (numpy reference), OctoMap-exact insertion."""
+
+    def __init__(self, resolution: float, *, sensor: SensorModel | None = None):
+        if isinstance(resolution, bool) or not isinstance(resolution, (int, float)) or not math.isfinite(resolution) \
+                or resolution <= 0:
+            raise ValueError(f"resolution must be a positive finite number of metres, got {resolution!r}")
+        self.resolution = float(resolution)
+        self.sensor = sensor or SensorModel()
+        if not isinstance(self.sensor, SensorModel):
+            raise TypeError(f"sensor must be a SensorModel, got {type(self.sensor).__name__}")
+        self._keys = np.empty(0, np.int64)  # sorted packed keys
+        self._values = np.empty(0, np.float32)
+
+    def __len__(self) -> int:
+        return self._keys.size
+
+    def memory_bytes(self) -> int:
+        """Bytes the map holds: 8 per key and 4 per log-odds value."""
+        return self._keys.nbytes + self._values.nbytes
+
+    def insert_point_cloud(self, points, origin, max_range: float = -1.0, discretize: bool = False) -> InsertionReport:
+        """Insert one scan (see the module docstring). ``points`` (N, 3), ``origin`` (3,), metres.
+
+        An empty cloud is a no-op with a report. NaN/inf points are dropped and counted.
+        """
+        pts = np.asarray(points, dtype=np.float64)
+        if pts.ndim != 2 or pts.shape[1] != 3:
+            raise ValueError(f"points must have shape (N, 3), got {pts.shape}")
+        o = np.asarray(origin, dtype=np.float64)
+        if o.shape != (3,) or not np.isfinite(o).all():
+            raise ValueError(f"origin must be 3 finite numbers, got {np.asarray(origin).tolist()}")
+        if isinstance(max_range, bool) or not isinstance(max_range, (int, float)) or math.isnan(max_range):
+            raise ValueError(f"max_range must be a number (< 0: unlimited), got {max_range!r}")
+        report = InsertionReport(points=int(pts.shape[0]))
+        finite = np.isfinite(pts).all(axis=1)
+        report.non_finite = int((~finite).sum())
+        pts = pts[finite]
+        _, inside = raycast.coord_to_key(pts, self.resolution)
+        report.outside = int((~inside).sum())
+        if max_range >= 0:
+            report.beyond_max_range = int((raycast._numpy._norm(pts.astype(np.float32) - o.astype(np.float32)) > max_range).sum())
+        if pts.shape[0] == 0:
+            return report
+        if discretize:
+            pts = raycast.discretize(pts, self.resolution)
+        free, occupied = raycast.scan_update(pts, o, self.resolution, float(max_range))
+        report.free_voxels, report.occupied_voxels = int(free.size), int(occupied.size)
+        self._update(free, self.sensor.miss)
+        self._update(occupied, self.sensor.hit)
+        return report
+
+    def insert_depth_image(self, depth, intrinsics, pose=None, *, depth_scale: float = 1000.0, max_range: float = -1.0,
+                           stride: int = 1) -> InsertionReport:
+        """Insert a depth image as a scan from the camera centre (see :func:`points_from_depth`)."""
+        points, origin = points_from_depth(depth, intrinsics, pose, depth_scale=depth_scale, stride=stride)
+        return self.insert_point_cloud(points, origin, max_range=max_range)
+
+    def _update(self, codes: np.ndarray, delta: np.float32) -> None:
+        lo, hi = self.sensor.clamp
+        pos = np.searchsorted(self._keys, codes)
+        known = (pos < self._keys.size) & (self._keys[np.minimum(pos, self._keys.size - 1)] == codes) if self._keys.size \
+            else np.zeros(codes.size, bool)
+        idx = pos[known]
+        self._values[idx] = np.clip(self._values[idx] + delta, lo, hi).astype(np.float32)
+        new = codes[~known]
+        if new.size:
+            vals = np.clip(np.float32(0) + delta, lo, hi).astype(np.float32)
+            keys = np.concatenate([self._keys, new])
+            values = np.concatenate([self._values, np.full(new.size, vals, np.float32)])
+            order = np.argsort(keys, kind="stable")
+            self._keys, self._values = keys[order], values[order]
+
+    def _lookup(self, points) -> tuple[np.ndarray, np.ndarray]:
+        p = np.asarray(points, dtype=np.float64)
+        if p.ndim != 2 or p.shape[1] != 3:
+            raise ValueError(f"points must have shape (N, 3), got {p.shape}")
+        if not np.isfinite(p).all():
+            raise ValueError("points must be finite")
+        k, inside = raycast.coord_to_key(p, self.resolution)
+        codes = raycast.pack(k)
+        pos = np.searchsorted(self._keys, codes)
+        found = inside & (pos < self._keys.size)
+        if self._keys.size:
+            found &= self._keys[np.minimum(pos, self._keys.size - 1)] == codes
+        return pos, found
+
+    def log_odds(self, points) -> np.ndarray:
+        """float32 log-odds at each point's voxel, NaN where unknown."""
+        pos, found = self._lookup(points)
+        out = np.full(found.shape, np.nan, np.float32)
+        out[found] = self._values[pos[found]]
+        return out
+
+    def occupancy(self, points) -> np.ndarray:
+        """Occupancy probability at each point's voxel, NaN where unknown."""
+        lo = self.log_odds(points).astype(np.float64)
+        return (1.0 - 1.0 / (1.0 + np.exp(lo))).astype(np.float32)
+
+    def occupied_voxels(self) -> np.ndarray:
+        """Centres (M, 3) of voxels whose log-odds exceed the occupancy threshold."""
+        occ = self._values > self.sensor.threshold
+        return raycast.key_to_coord(raycast.unpack(self._keys[occ]), self.resolution)
+
+    def known_voxels(self) -> tuple[np.ndarray, np.ndarray]:
+        """(centres (M, 3), log-odds (M,)) of every voxel the map holds."""
+        return raycast.key_to_coord(raycast.unpack(self._keys), self.resolution), self._values.copy()
+
+    def keys(self) -> tuple[np.ndarray, np.ndarray]:
+        """(packed keys, log-odds), sorted by key: the map's contents for exact comparisons."""
+        return self._keys.copy(), self._values.copy()
+
+
+def points_from_depth(depth: np.ndarray, intrinsics: np.ndarray, pose: np.ndarray | None = None, *,
+                      depth_scale: float = 1000.0, stride: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """World points (N, 3) of a depth image and the camera centre (3,).
+
+    Args:
+        depth: (H, W) uint16 or float depth; 0 or non-finite means no reading.
+        intrinsics: 3x3 pinhole matrix (fx, fy, cx, cy used).
+        pose: 4x4 camera-to-world (identity when None).
+        depth_scale: stored units per metre (1000 for millimetres).
+        stride: take every stride-th pixel in both directions.
+    """
+    d = np.asarray(depth)
+    if d.ndim != 2 or d.size == 0:
+        raise ValueError(f"depth must be a non-empty 2-D image, got shape {d.shape}")
+    if d.dtype.kind not in "uif":
+        raise TypeError(f"depth must be an integer or float image, got {d.dtype}")
+    K = np.asarray(intrinsics, np.float64)
+    if K.shape != (3, 3) or not np.isfinite(K).all() or K[0, 0] <= 0 or K[1, 1] <= 0:
+        raise ValueError(f"intrinsics must be a finite 3x3 matrix with positive focal lengths, got shape {K.shape}")
+    T = np.eye(4) if pose is None else np.asarray(pose, np.float64)
+    if T.shape != (4, 4) or not np.isfinite(T).all():
+        raise ValueError(f"pose must be a finite 4x4 matrix, got shape {T.shape}")
+    if not (isinstance(depth_scale, (int, float)) and depth_scale > 0):
+        raise ValueError(f"depth_scale must be positive, got {depth_scale!r}")
+    if isinstance(stride, bool) or not isinstance(stride, int) or stride < 1:
+        raise ValueError(f"stride must be an integer >= 1, got {stride!r}")
+    v, u = np.mgrid[0 : d.shape[0] : stride, 0 : d.shape[1] : stride]
+    z = d[::stride, ::stride].astype(np.float64) / depth_scale
+    ok = np.isfinite(z) & (z > 0)
+    x = (u[ok] - K[0, 2]) * z[ok] / K[0, 0]
+    y = (v[ok] - K[1, 2]) * z[ok] / K[1, 1]
+    cam = np.stack([x, y, z[ok]], axis=1)
+    return cam @ T[:3, :3].T + T[:3, 3], T[:3, 3].copy()

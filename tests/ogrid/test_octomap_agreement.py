@@ -1,0 +1,120 @@
+"""The numpy map equals OctoMap (pyoctomap's bundled C++ library) voxel for voxel."""
+
+import bz2
+
+import numpy as np
+import pytest
+
+from hpec.kernels.raycast import TREE_MAX, pack
+from hpec.ogrid import OccupancyGrid, SensorModel, points_from_depth
+from hpec.stereo.data import data_dir
+
+pyoctomap = pytest.importorskip("pyoctomap")
+
+
+def octomap_voxels(tree, res):
+    """(packed keys, log-odds) of every voxel of an OcTree, pruned leaves expanded."""
+    keys, values = [np.empty(0, np.int64)], [np.empty(0, np.float32)]
+    for leaf in tree.begin_leafs():
+        c, s = np.array(leaf.getCoordinate(), np.float64), leaf.getSize()
+        n = int(round(s / res))
+        k0 = np.floor((c - s / 2) / res + 0.5).astype(np.int64) + TREE_MAX
+        grid = np.stack(np.meshgrid(*[np.arange(k0[i], k0[i] + n) for i in range(3)], indexing="ij"), -1).reshape(-1, 3)
+        keys.append(pack(grid))
+        values.append(np.full(grid.shape[0], leaf.current_node.getLogOdds(), np.float32))
+    k, v = np.concatenate(keys), np.concatenate(values)
+    order = np.argsort(k)
+    return k[order], v[order]
+
+
+def assert_same_map(grid, tree, res):
+    ko, vo = octomap_voxels(tree, res)
+    kg, vg = grid.keys()
+    assert kg.size == ko.size, f"{kg.size} voxels, OctoMap {ko.size}"
+    assert np.array_equal(kg, ko), f"{np.setxor1d(kg, ko).size} voxels in one map only"
+    assert np.array_equal(vg, vo), f"log-odds differ by up to {np.abs(vg - vo).max()}"
+
+
+@pytest.mark.parametrize("max_range", [-1.0, 3.0])
+@pytest.mark.parametrize("discretize", [False, True])
+@pytest.mark.parametrize("res", [0.05, 0.13])
+def test_synthetic_scans(rng, max_range, discretize, res):
+    tree, grid = pyoctomap.OcTree(res), OccupancyGrid(res)
+    for _ in range(3):
+        pts = rng.uniform([-2, -1.5, 0.5], [2, 1.5, 5], (4000, 3))
+        org = rng.uniform(-0.5, 0.5, 3)
+        tree.insertPointCloud(pts, org, max_range=max_range, lazy_eval=False, discretize=discretize)
+        grid.insert_point_cloud(pts, org, max_range=max_range, discretize=discretize)
+    assert_same_map(grid, tree, res)
+
+
+def test_real_laser_scan():
+    path = data_dir() / "octomap" / "scan.dat.bz2"
+    if not path.is_file():
+        pytest.skip(f"no OctoMap scan at {path}")
+    pts = np.loadtxt(bz2.open(path, "rt"))[::3]
+    origin = np.zeros(3)  # the file records no sensor origin
+    tree, grid = pyoctomap.OcTree(0.1), OccupancyGrid(0.1)
+    tree.insertPointCloud(pts, origin, max_range=-1.0, lazy_eval=False, discretize=False)
+    grid.insert_point_cloud(pts, origin)
+    assert_same_map(grid, tree, 0.1)
+
+
+def test_real_rgbd_frames():
+    import cv2
+
+    folder = data_dir() / "rgbd_3dmatch"
+    if not folder.is_dir():
+        pytest.skip(f"no RGB-D data in {folder}")
+    K = np.loadtxt(folder / "camera-intrinsics.txt")
+    tree, grid = pyoctomap.OcTree(0.05), OccupancyGrid(0.05)
+    for frame in ("000000", "000001"):
+        depth = cv2.imread(str(folder / "seq-01" / f"frame-{frame}.depth.png"), cv2.IMREAD_UNCHANGED)
+        pose = np.loadtxt(folder / "seq-01" / f"frame-{frame}.pose.txt")
+        pts, origin = points_from_depth(depth, K, pose, stride=4)
+        tree.insertPointCloud(pts, origin, max_range=5.0, lazy_eval=False, discretize=False)
+        grid.insert_depth_image(depth, K, pose, max_range=5.0, stride=4)
+    assert_same_map(grid, tree, 0.05)
+    assert len(grid.occupied_voxels()) > 1000
+
+
+def test_report_queries_and_no_op():
+    grid = OccupancyGrid(0.1)
+    pts = np.array([[1.0, 0.0, 0.0], [np.nan, 0, 0], [0.0, 9.0, 0.0], [np.inf, 1, 1]])
+    rep = grid.insert_point_cloud(pts, [0.0, 0.0, 0.0], max_range=5.0)
+    assert rep.points == 4 and rep.non_finite == 2 and rep.beyond_max_range == 1 and rep.occupied_voxels == 1
+    lo = grid.log_odds(np.array([[1.0, 0.0, 0.0], [0.55, 0.0, 0.0], [-3.0, -3.0, -3.0]]))
+    s = SensorModel()
+    assert lo[0] == s.hit and lo[1] == s.miss and np.isnan(lo[2])
+    p = grid.occupancy(np.array([[1.0, 0.0, 0.0]]))
+    assert p[0] == pytest.approx(0.7, abs=1e-6)
+    before = grid.keys()
+    rep = grid.insert_point_cloud(np.zeros((0, 3)), [0.0, 0.0, 0.0])
+    assert rep.points == 0 and all(np.array_equal(a, b) for a, b in zip(before, grid.keys()))
+    np.testing.assert_allclose(grid.occupied_voxels(), [[1.05, 0.05, 0.05]])
+
+
+def test_clamping_after_many_hits():
+    grid = OccupancyGrid(0.1)
+    for _ in range(20):
+        grid.insert_point_cloud(np.array([[1.0, 0.0, 0.0]]), [0.0, 0.0, 0.0])
+    lo, hi = SensorModel().clamp
+    assert grid.log_odds(np.array([[1.0, 0.0, 0.0]]))[0] == hi
+    assert grid.log_odds(np.array([[0.5, 0.0, 0.0]]))[0] == lo
+
+
+@pytest.mark.parametrize("call, err, match", [
+    (lambda: OccupancyGrid(0), ValueError, "resolution must be a positive"),
+    (lambda: OccupancyGrid(float("nan")), ValueError, "resolution must be a positive"),
+    (lambda: OccupancyGrid(0.1).insert_point_cloud(np.zeros((3, 2)), [0, 0, 0]), ValueError, r"points must have shape \(N, 3\)"),
+    (lambda: OccupancyGrid(0.1).insert_point_cloud(np.zeros((3, 3)), [0, np.nan, 0]), ValueError, "origin must be 3 finite"),
+    (lambda: OccupancyGrid(0.1).insert_point_cloud(np.zeros((3, 3)), [0, 0]), ValueError, "origin must be 3 finite"),
+    (lambda: OccupancyGrid(0.1).log_odds(np.zeros(3)), ValueError, r"points must have shape \(N, 3\)"),
+    (lambda: SensorModel(prob_hit=1.2), ValueError, "prob_hit must be a probability"),
+    (lambda: SensorModel(prob_hit=0.4), ValueError, "prob_miss < 0.5 < prob_hit"),
+    (lambda: points_from_depth(np.zeros((4, 4)), np.eye(2)), ValueError, "intrinsics must be"),
+    (lambda: points_from_depth(np.zeros((4, 4)), np.eye(3), stride=0), ValueError, "stride must be"),
+])
+def test_bad_input(call, err, match):
+    with pytest.raises(err, match=match):
+        call()
