@@ -4,7 +4,8 @@
 bound, and inserts scans exactly as ``OcTree::insertPointCloud`` (``lazy_eval=False``) does:
 voxel boundaries on multiples of the resolution from the world origin, the DDA of
 ``computeRayKeys``, each voxel updated once per scan, occupied preferred over free, updates
-clamped. Dense bounds, Taichi and Warp, depth images and queries by ray are the rest of issue 4.
+clamped. Rays are cast on numpy, Taichi or Warp. Dense bounds, a device-resident map, queries by
+ray and export are the rest of issue 4.
 """
 
 from __future__ import annotations
@@ -75,9 +76,14 @@ class InsertionReport:
 
 
 class OccupancyGrid:
-    """A growing log-odds voxel map (numpy reference), OctoMap-exact insertion."""
+    """A growing log-odds voxel map, OctoMap-exact insertion.
 
-    def __init__(self, resolution: float, *, sensor: SensorModel | None = None):
+    ``backend``/``device`` choose where rays are cast (numpy, or Taichi / Warp with a thread per
+    ray); the map itself (sorted keys, float32 log-odds) is merged on the host for now.
+    """
+
+    def __init__(self, resolution: float, *, sensor: SensorModel | None = None, backend: str = "numpy",
+                 device: str = "cpu"):
         if isinstance(resolution, bool) or not isinstance(resolution, (int, float)) or not math.isfinite(resolution) \
                 or resolution <= 0:
             raise ValueError(f"resolution must be a positive finite number of metres, got {resolution!r}")
@@ -85,6 +91,11 @@ class OccupancyGrid:
         self.sensor = sensor or SensorModel()
         if not isinstance(self.sensor, SensorModel):
             raise TypeError(f"sensor must be a SensorModel, got {type(self.sensor).__name__}")
+        from hpec import backends
+
+        self.backend = backends.check_backend(backend)
+        self.device = backends.normalize_device(device)
+        backends.get_runtime(self.backend, self.device)  # unavailable targets fail here, not at the first scan
         self._keys = np.empty(0, np.int64)  # sorted packed keys
         self._values = np.empty(0, np.float32)
 
@@ -120,7 +131,8 @@ class OccupancyGrid:
             return report
         if discretize:
             pts = raycast.discretize(pts, self.resolution)
-        free, occupied = raycast.scan_update(pts, o, self.resolution, float(max_range))
+        free, occupied = raycast.scan_update(pts, o, self.resolution, float(max_range), backend=self.backend,
+                                             device=self.device)
         report.free_voxels, report.occupied_voxels = int(free.size), int(occupied.size)
         self._update(free, self.sensor.miss)
         self._update(occupied, self.sensor.hit)

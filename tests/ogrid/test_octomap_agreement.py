@@ -118,3 +118,33 @@ def test_clamping_after_many_hits():
 def test_bad_input(call, err, match):
     with pytest.raises(err, match=match):
         call()
+
+
+@pytest.mark.parametrize("max_range", [-1.0, 2.5])
+def test_backends_cast_the_same_rays(target, rng, max_range):
+    from hpec.kernels import raycast
+
+    pts = rng.uniform([-2, -1.5, -1], [2, 1.5, 4], (3000, 3))
+    pts[:5] = [0.01, 0.02, 0.03]  # rays that never leave the origin's voxel
+    org = rng.uniform(-0.2, 0.2, 3)
+    want = raycast.scan_update(pts, org, 0.07, max_range)
+    got = raycast.scan_update(pts, org, 0.07, max_range, backend=target.backend, device=target.device)
+    for w, g in zip(want, got):
+        np.testing.assert_array_equal(g, w)
+
+
+def test_backend_maps_equal_octomap_on_a_real_frame(target):
+    import cv2
+
+    folder = data_dir() / "rgbd_3dmatch"
+    if not folder.is_dir():
+        pytest.skip(f"no RGB-D data in {folder}")
+    K = np.loadtxt(folder / "camera-intrinsics.txt")
+    depth = cv2.imread(str(folder / "seq-01" / "frame-000002.depth.png"), cv2.IMREAD_UNCHANGED)
+    pose = np.loadtxt(folder / "seq-01" / "frame-000002.pose.txt")
+    pts, origin = points_from_depth(depth, K, pose, stride=5)
+    tree = pyoctomap.OcTree(0.05)
+    tree.insertPointCloud(pts, origin, max_range=5.0, lazy_eval=False, discretize=False)
+    grid = OccupancyGrid(0.05, backend=target.backend, device=target.device)
+    grid.insert_point_cloud(pts, origin, max_range=5.0)
+    assert_same_map(grid, tree, 0.05)

@@ -86,6 +86,48 @@ def ray_keys(origin: np.ndarray, ends: np.ndarray, res: float) -> np.ndarray:
     return np.concatenate(out)
 
 
+BIG_T = 1e300  # tMax of an axis the ray does not move along (OctoMap: DBL_MAX; never chosen either way)
+
+
+def ray_setup(origin: np.ndarray, ends: np.ndarray, res: float):
+    """The float32/double set-up of ``computeRayKeys`` for every ray, done once on the host so
+    that the device kernels only add, compare and step (no rounding they could do differently).
+
+    Returns (ko (3,), ke (n, 3), step (n, 3) int32, tmax (n, 3), tdelta (n, 3), length (n,)),
+    for the rays that leave their first voxel and end inside the tree (others add nothing).
+    """
+    o = np.asarray(origin, np.float32)
+    e = np.asarray(ends, np.float32).reshape(-1, 3)
+    ko, ok_o = coord_to_key(o, res)
+    if not ok_o:
+        raise ValueError(f"origin {o.tolist()} lies outside OctoMap's key range at resolution {res}")
+    ke, ok_e = coord_to_key(e, res)
+    sel = ok_e & ~np.all(ke == ko, axis=1)
+    e, ke = e[sel], ke[sel]
+    d = (e - o).astype(np.float32)
+    length = _norm(d).astype(np.float32)
+    d = d / length[:, None]
+    step = np.sign(d).astype(np.int32)
+    d64 = d.astype(np.float64)
+    border = key_to_coord(ko, res)[None, :] + (step * res * 0.5).astype(np.float32).astype(np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tmax = np.where(step != 0, (border - o.astype(np.float64)[None, :]) / d64, BIG_T)
+        tdelta = np.where(step != 0, res / np.abs(d64), 0.0)
+    return ko, ke, step, tmax, tdelta, length.astype(np.float64)
+
+
+def scan_ends(points: np.ndarray, origin: np.ndarray, max_range: float):
+    """(ray ends (n, 3) float32, near mask): ``computeUpdate``'s rule for points past max_range."""
+    p = np.asarray(points, np.float32).reshape(-1, 3)
+    o = np.asarray(origin, np.float32)
+    near = np.ones(p.shape[0], bool) if max_range < 0 else _norm(p - o) <= max_range
+    ends = p.copy()
+    if (~near).any():
+        far = p[~near] - o
+        ends[~near] = o + (far / _norm(far).astype(np.float32)[:, None]) * np.float32(max_range)
+    return ends, near
+
+
 def scan_update(points: np.ndarray, origin: np.ndarray, res: float, max_range: float = -1.0) -> tuple[np.ndarray, np.ndarray]:
     """(free, occupied) sorted unique packed keys of one scan, as ``computeUpdate``: a point
     within ``max_range`` (or any point when it is < 0) frees its ray and occupies its voxel;
@@ -93,15 +135,7 @@ def scan_update(points: np.ndarray, origin: np.ndarray, res: float, max_range: f
     occupied are occupied."""
     p = np.asarray(points, np.float32).reshape(-1, 3)
     o = np.asarray(origin, np.float32)
-    if max_range < 0:
-        near = np.ones(p.shape[0], bool)
-    else:
-        near = _norm(p - o) <= max_range
-    ends = p.copy()
-    if (~near).any():
-        far = p[~near] - o
-        direction = far / _norm(far).astype(np.float32)[:, None]
-        ends[~near] = o + direction * np.float32(max_range)
+    ends, near = scan_ends(p, o, max_range)
     free = np.unique(ray_keys(o, ends, res))
     k, ok = coord_to_key(p[near], res)
     occupied = np.unique(pack(k[ok]))
