@@ -78,6 +78,11 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--paths", type=int, default=8, choices=(4, 8), help="SGM aggregation paths (default: 8)")
     st.add_argument("--num-disparities", type=_positive_int, default=64, help="disparities searched (default: 64)")
     _add_bench_options(st, size=False)
+    og = bsub.add_parser("ogrid", help="scan insertion against OctoMap (pyoctomap), timed and scored voxel by voxel")
+    og.add_argument("--scene", default="synthetic", choices=("synthetic", "scan", "3dmatch"))
+    og.add_argument("--resolution", type=float, default=0.05, help="voxel size in metres (default: 0.05)")
+    og.add_argument("--max-range", type=float, default=-1.0, help="metres; < 0: unlimited (default)")
+    _add_bench_options(og, size=False)
     return parser
 
 
@@ -165,7 +170,19 @@ def _cmd_bench(args) -> int:
         chosen = list(backends.BACKENDS)
     else:  # numpy has no GPU: "all" means the GPU backends, with numpy as the CPU anchor
         chosen = [b for b in backends.BACKENDS if b != "numpy"]
-    if args.kernel == "stereo":
+    if args.kernel == "ogrid":
+        from hpec.ogrid import bench as ogrid_bench
+        from hpec.ogrid.scenes import load_scene
+
+        if not (args.resolution > 0 and args.resolution < float("inf")):
+            raise ValueError(f"--resolution must be a positive number of metres, got {args.resolution}")
+        if args.backend == "all":
+            raise ValueError("bench ogrid times one backend against OctoMap: pick --backend numpy, taichi or warp")
+        pts, origin = load_scene(args.scene)
+        groups = [ogrid_bench.cases(pts, origin, res=args.resolution, max_range=args.max_range, backend=args.backend,
+                                    device=device, workload=f"{args.scene} {pts.shape[0]} points")]
+        shown = ["ms_median", "mpoints_per_s", "voxel_agreement", "memory_bytes"]
+    elif args.kernel == "stereo":
         from hpec.stereo import bench as stereo_bench
         from hpec.stereo.data import SCENES, load_pair
 
