@@ -5,30 +5,15 @@ import bz2
 import numpy as np
 import pytest
 
-from hpec.kernels.raycast import TREE_MAX, pack
 from hpec.ogrid import OccupancyGrid, SensorModel, points_from_depth
+from hpec.ogrid.bench import octomap_keys
 from hpec.stereo.data import data_dir
 
 pyoctomap = pytest.importorskip("pyoctomap")
 
 
-def octomap_voxels(tree, res):
-    """(packed keys, log-odds) of every voxel of an OcTree, pruned leaves expanded."""
-    keys, values = [np.empty(0, np.int64)], [np.empty(0, np.float32)]
-    for leaf in tree.begin_leafs():
-        c, s = np.array(leaf.getCoordinate(), np.float64), leaf.getSize()
-        n = int(round(s / res))
-        k0 = np.floor((c - s / 2) / res + 0.5).astype(np.int64) + TREE_MAX
-        grid = np.stack(np.meshgrid(*[np.arange(k0[i], k0[i] + n) for i in range(3)], indexing="ij"), -1).reshape(-1, 3)
-        keys.append(pack(grid))
-        values.append(np.full(grid.shape[0], leaf.current_node.getLogOdds(), np.float32))
-    k, v = np.concatenate(keys), np.concatenate(values)
-    order = np.argsort(k)
-    return k[order], v[order]
-
-
 def assert_same_map(grid, tree, res):
-    ko, vo = octomap_voxels(tree, res)
+    ko, vo = octomap_keys(tree, res)
     kg, vg = grid.keys()
     assert kg.size == ko.size, f"{kg.size} voxels, OctoMap {ko.size}"
     assert np.array_equal(kg, ko), f"{np.setxor1d(kg, ko).size} voxels in one map only"

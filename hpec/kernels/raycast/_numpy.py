@@ -12,7 +12,6 @@ from __future__ import annotations
 import numpy as np
 
 TREE_MAX = 32768  # OctoMap's tree_max_val for depth 16
-DBL_MAX = np.finfo(np.float64).max
 
 
 def pack(keys: np.ndarray) -> np.ndarray:
@@ -47,39 +46,19 @@ def ray_keys(origin: np.ndarray, ends: np.ndarray, res: float) -> np.ndarray:
     """Packed keys of the voxels ``computeRayKeys(origin, end)`` returns for every end:
     the origin's voxel and each voxel crossed up to, not including, the end's; nothing for a
     ray that starts and ends in one voxel or leaves the tree. Duplicates are kept."""
-    o = np.asarray(origin, np.float32)
-    e = np.asarray(ends, np.float32).reshape(-1, 3)
-    ko, ok_o = coord_to_key(o, res)
-    ke, ok_e = coord_to_key(e, res)
-    if not ok_o:
-        raise ValueError(f"origin {o.tolist()} lies outside OctoMap's key range at resolution {res}")
-    sel = ok_e & ~np.all(ke == ko, axis=1)
-    e, ke = e[sel], ke[sel]
-    n = e.shape[0]
+    ko, ke, step, tmax, tdelta, length = ray_setup(origin, ends, res)
+    n = ke.shape[0]
     out = [np.repeat(pack(ko[None])[0], n)]
-    if n == 0:
-        return out[0]
-    d = (e - o).astype(np.float32)
-    length = _norm(d).astype(np.float32)
-    d = d / length[:, None]
-    step = np.sign(d).astype(np.int64)
-    d64 = d.astype(np.float64)
-    border = key_to_coord(ko, res)[None, :] + (step * res * 0.5).astype(np.float32).astype(np.float64)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        tmax = np.where(step != 0, (border - o.astype(np.float64)[None, :]) / d64, DBL_MAX)
-        tdelta = np.where(step != 0, res / np.abs(d64), DBL_MAX)
     cur = np.repeat(ko[None], n, axis=0)
-    length64 = length.astype(np.float64)
     active = np.arange(n)
     while active.size:
         tm = tmax[active]
         dim = np.where(tm[:, 0] < tm[:, 1], np.where(tm[:, 0] < tm[:, 2], 0, 2), np.where(tm[:, 1] < tm[:, 2], 1, 2))
         cur[active, dim] += step[active, dim]
-        with np.errstate(over="ignore"):
-            tmax[active, dim] += tdelta[active, dim]
+        tmax[active, dim] += tdelta[active, dim]
         c = cur[active]
         reached = np.all(c == ke[active], axis=1)
-        past = tmax[active].min(axis=1) > length64[active]
+        past = tmax[active].min(axis=1) > length[active]
         keep = ~reached & ~past
         out.append(pack(c[keep]))
         active = active[keep]
