@@ -2,7 +2,8 @@
 
 Options ``--backend`` and ``--device`` (comma lists; environment fallbacks ``HPEC_TEST_BACKENDS``
 and ``HPEC_TEST_DEVICES``) choose the targets; a test that takes the ``target`` fixture runs
-once per target, and a target that cannot run here is skipped with its reason. Taichi keeps
+once per target (``accel_target``: Taichi and Warp only; ``taichi_target``/``warp_target``: one
+framework's), and a target that cannot run here is skipped with its reason. Taichi keeps
 one arch per process, so a CUDA Taichi target after a CPU one in the same session is skipped
 with that reason too: run ``--device cuda`` in its own pytest process.
 """
@@ -44,19 +45,25 @@ def _split(text: str) -> list[str]:
     return [t.strip() for t in text.split(",") if t.strip()]
 
 
-def pytest_generate_tests(metafunc):
-    if "target" in metafunc.fixturenames:
-        from hpec import backends
+# Fixtures of the matrix: every chosen backend, only the accelerated ones (compared with the
+# numpy reference), or one framework's (tests of a kernel variant only it has).
+_MATRIX = {"target": None, "accel_target": ("taichi", "warp"), "taichi_target": ("taichi",), "warp_target": ("warp",)}
 
+
+def pytest_generate_tests(metafunc):
+    from hpec import backends
+
+    for name, only in _MATRIX.items():
+        if name not in metafunc.fixturenames:
+            continue
         bs = [backends.check_backend(b) for b in _split(metafunc.config.getoption("backend"))]
+        bs = [b for b in bs if only is None or b in only]
         ds = [backends.normalize_device(d) for d in _split(metafunc.config.getoption("device"))]
         pairs = [(b, d) for d in ds for b in bs]
-        metafunc.parametrize("target", pairs, ids=[f"{b}-{d}" for b, d in pairs], indirect=True)
+        metafunc.parametrize(name, pairs, ids=[f"{b}-{d}" for b, d in pairs], indirect=True)
 
 
-@pytest.fixture
-def target(request):
-    """A ready :class:`hpec.backends.Runtime` for this test's (backend, device), or a skip saying why not."""
+def _runtime(request):
     from hpec import backends
 
     backend, device = request.param
@@ -64,6 +71,28 @@ def target(request):
         return backends.get_runtime(backend, device)
     except (backends.BackendUnavailable, backends.BackendConflict) as e:
         pytest.skip(str(e))
+
+
+@pytest.fixture
+def target(request):
+    """A ready :class:`hpec.backends.Runtime` for this test's (backend, device), or a skip saying why not."""
+    return _runtime(request)
+
+
+@pytest.fixture
+def accel_target(request):
+    """As ``target``, over Taichi and Warp only: for tests that compare with the numpy reference."""
+    return _runtime(request)
+
+
+@pytest.fixture
+def taichi_target(request):
+    return _runtime(request)
+
+
+@pytest.fixture
+def warp_target(request):
+    return _runtime(request)
 
 
 @pytest.fixture

@@ -106,14 +106,14 @@ def test_bad_input(call, err, match):
 
 
 @pytest.mark.parametrize("max_range", [-1.0, 2.5])
-def test_backends_cast_the_same_rays(target, rng, max_range):
+def test_backends_cast_the_same_rays(accel_target, rng, max_range):
     from hpec.kernels import raycast
 
     pts = rng.uniform([-2, -1.5, -1], [2, 1.5, 4], (3000, 3))
     pts[:5] = [0.01, 0.02, 0.03]  # rays that never leave the origin's voxel
     org = rng.uniform(-0.2, 0.2, 3)
     want = raycast.scan_update(pts, org, 0.07, max_range)
-    got = raycast.scan_update(pts, org, 0.07, max_range, backend=target.backend, device=target.device)
+    got = raycast.scan_update(pts, org, 0.07, max_range, backend=accel_target.backend, device=accel_target.device)
     for w, g in zip(want, got):
         np.testing.assert_array_equal(g, w)
 

@@ -38,14 +38,12 @@ def _assert_equal(ref, got):
         ((11, 13), 0, 3, BMParams(block_size=21), np.uint8),  # window larger than the image
     ],
 )
-def test_random_images(target, rng, shape, min_d, num_d, params, dtype):
-    if target.backend == "numpy":
-        pytest.skip("numpy is the reference")
+def test_random_images(accel_target, rng, shape, min_d, num_d, params, dtype):
     top = np.iinfo(dtype).max + 1
     left = rng.integers(0, top, shape).astype(dtype)
     right = np.roll(left, -4, axis=1)
     ref = _run(shape, min_d, num_d, params, left, right, "numpy", "cpu")
-    _assert_equal(ref, _run(shape, min_d, num_d, params, left, right, target.backend, target.device))
+    _assert_equal(ref, _run(shape, min_d, num_d, params, left, right, accel_target.backend, accel_target.device))
 
 
 @functools.lru_cache(maxsize=None)
@@ -56,14 +54,12 @@ def _reference(scene):
 
 
 @pytest.mark.parametrize("scene", SCENES)
-def test_real_pairs(target, scene):
-    if target.backend == "numpy":
-        pytest.skip("numpy is the reference")
+def test_real_pairs(accel_target, scene):
     try:
         left, right, ref = _reference(scene)
     except FileNotFoundError as e:
         pytest.skip(str(e))
-    _assert_equal(ref, _run(left.shape, 0, 64, BMParams(block_size=9), left, right, target.backend, target.device))
+    _assert_equal(ref, _run(left.shape, 0, 64, BMParams(block_size=9), left, right, accel_target.backend, accel_target.device))
 
 
 @pytest.mark.parametrize("scene", SCENES)

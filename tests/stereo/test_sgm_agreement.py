@@ -40,24 +40,20 @@ def _assert_stages_equal(ref, got):
         ((33, 41), 2, 9, SGMParams(cost="bt", p1=8, p2=96, adaptive_p2=True, paths=4)),
     ],
 )
-def test_random_images(target, rng, shape, min_d, num_d, params):
-    if target.backend == "numpy":
-        pytest.skip("numpy is the reference")
+def test_random_images(accel_target, rng, shape, min_d, num_d, params):
     left = rng.integers(0, 256, shape).astype(np.uint8)
     # The right view: the left shifted by a few pixels plus noise, so matches exist.
     right = np.clip(np.roll(left, -5, axis=1).astype(int) + rng.integers(-8, 9, shape), 0, 255).astype(np.uint8)
     ref = _run(shape, min_d, num_d, params, left, right, "numpy", "cpu")
-    _assert_stages_equal(ref, _run(shape, min_d, num_d, params, left, right, target.backend, target.device))
+    _assert_stages_equal(ref, _run(shape, min_d, num_d, params, left, right, accel_target.backend, accel_target.device))
 
 
-def test_uint16_images(target, rng):
-    if target.backend == "numpy":
-        pytest.skip("numpy is the reference")
+def test_uint16_images(accel_target, rng):
     shape, params = (31, 45), SGMParams(adaptive_p2=True)
     left = rng.integers(0, 65536, shape).astype(np.uint16)
     right = np.roll(left, -3, axis=1)
     ref = _run(shape, 0, 12, params, left, right, "numpy", "cpu")
-    _assert_stages_equal(ref, _run(shape, 0, 12, params, left, right, target.backend, target.device))
+    _assert_stages_equal(ref, _run(shape, 0, 12, params, left, right, accel_target.backend, accel_target.device))
 
 
 @functools.lru_cache(maxsize=None)
@@ -68,31 +64,27 @@ def _reference(scene):
 
 
 @pytest.mark.parametrize("scene", SCENES)
-def test_real_pairs(target, scene):
-    if target.backend == "numpy":
-        pytest.skip("numpy is the reference")
+def test_real_pairs(accel_target, scene):
     try:
         left, right, ref = _reference(scene)
     except FileNotFoundError as e:
         pytest.skip(str(e))
-    _assert_stages_equal(ref, _run(left.shape, 0, 64, SGMParams(), left, right, target.backend, target.device))
+    _assert_stages_equal(ref, _run(left.shape, 0, 64, SGMParams(), left, right, accel_target.backend, accel_target.device))
 
 
 @pytest.mark.parametrize(
     "shape, min_d, num_d, params",
     [((37, 53), 0, 11, SGMParams()), ((29, 61), 3, 40, SGMParams(adaptive_p2=True)), ((20, 25), -2, 33, SGMParams(paths=4))],
 )
-def test_warp_tile_aggregation(target, rng, shape, min_d, num_d, params):
+def test_warp_tile_aggregation(warp_target, rng, shape, min_d, num_d, params):
     """Warp's block-per-line aggregation (the CUDA default) equals numpy; on the CPU it runs
     with Warp's CPU blocks, so it is checked here without a GPU."""
-    if target.backend != "warp":
-        pytest.skip("tile aggregation is Warp's")
     from hpec.kernels.sgm import _warp
 
     left = rng.integers(0, 256, shape).astype(np.uint8)
     right = np.roll(left, -3, axis=1)
     ref = _run(shape, min_d, num_d, params, left, right, "numpy", "cpu")
-    plan = _warp.SGMPlan(target, shape, min_d, num_d, params, aggregation="tile")
+    plan = _warp.SGMPlan(warp_target, shape, min_d, num_d, params, aggregation="tile")
     plan.upload(left, right)
     plan.run()
     assert plan.aggregation == "tile"
@@ -100,29 +92,25 @@ def test_warp_tile_aggregation(target, rng, shape, min_d, num_d, params):
         np.testing.assert_array_equal(plan.fetch_stage(stage), ref[stage])
 
 
-def test_warp_tile_aggregation_limits(target):
-    if target.backend != "warp":
-        pytest.skip("tile aggregation is Warp's")
+def test_warp_tile_aggregation_limits(warp_target):
     from hpec.kernels.sgm import _warp
 
     with pytest.raises(ValueError, match="at most 1024 disparities"):
-        _warp.SGMPlan(target, (8, 1100), 0, 1025, SGMParams(), aggregation="tile")
+        _warp.SGMPlan(warp_target, (8, 1100), 0, 1025, SGMParams(), aggregation="tile")
     with pytest.raises(ValueError, match="aggregation must be"):
-        _warp.SGMPlan(target, (8, 30), 0, 4, SGMParams(), aggregation="warp")
-    assert _warp.SGMPlan(target, (8, 30), 0, 4, SGMParams()).aggregation == ("tile" if target.is_cuda else "line")
+        _warp.SGMPlan(warp_target, (8, 30), 0, 4, SGMParams(), aggregation="warp")
+    assert _warp.SGMPlan(warp_target, (8, 30), 0, 4, SGMParams()).aggregation == ("tile" if warp_target.is_cuda else "line")
 
 
-def test_taichi_cell_parallel_cost_kernel(target, rng):
+def test_taichi_cell_parallel_cost_kernel(taichi_target, rng):
     """Taichi's CUDA cost kernel (a thread per cell) equals numpy; run here on any device."""
-    if target.backend != "taichi":
-        pytest.skip("a Taichi kernel variant")
     from hpec.kernels.sgm import _taichi
 
     shape, params = (23, 31), SGMParams()
     left = rng.integers(0, 256, shape).astype(np.uint8)
     right = np.roll(left, -2, axis=1)
     ref = _run(shape, 1, 9, params, left, right, "numpy", "cpu")
-    plan = _taichi.SGMPlan(target, shape, 1, 9, params)
+    plan = _taichi.SGMPlan(taichi_target, shape, 1, 9, params)
     plan._cost_kernel = _taichi._cost_cells
     plan.upload(left, right)
     plan.run()
