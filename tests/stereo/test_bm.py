@@ -113,3 +113,16 @@ def test_cost_model():
         assert b[stage].int_ops == 2 * a[stage].int_ops
     assert b["texture"].int_ops == a["texture"].int_ops  # per pixel only
     assert total(b).int_ops > total(a).int_ops
+
+
+def test_window_sums_past_two_to_the_thirty(accel_target):
+    # Unfiltered uint16 with a 151 px window: every SAD is ~1.5e9 (above 2**30) and the best
+    # disparity is often not the first, where a selection seeded with a sentinel picks k = 0.
+    h, w, nd = 160, 170, 4
+    left = np.full((h, w), 65535, np.uint16)
+    right = np.tile(np.maximum(0, 200 - np.arange(w)), (h, 1)).astype(np.uint16)
+    params = BMParams(block_size=151, prefilter="none", uniqueness_ratio=0, texture_threshold=0, lr_max_diff=1)
+    ref = _run((h, w), 0, nd, params, left, right, "numpy", "cpu")
+    big = ref["sad"].min(axis=2) > 2**30  # pixels whose whole window lies inside the image
+    assert (ref["sad"].argmin(axis=2)[big] != 0).any()  # where a sentinel-seeded argmin would go wrong
+    _assert_equal(ref, _run((h, w), 0, nd, params, left, right, accel_target.backend, accel_target.device))

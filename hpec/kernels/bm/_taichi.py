@@ -87,9 +87,10 @@ def _select(sad: _i32_3, tex: _i32_2, disp: _i16_2, kout: _i32_2, min_d: ti.i32,
             tex_thresh: ti.i32, subpixel: ti.i32):
     h, w, nd = sad.shape[0], sad.shape[1], sad.shape[2]
     for y, x in ti.ndrange(h, w):
-        best = BIG
+        # Start from k = 0, not a sentinel: unfiltered uint16 windows can sum past any sentinel.
+        best = sad[y, x, 0]
         kb = 0
-        for k in range(nd):
+        for k in range(1, nd):
             v = sad[y, x, k]
             if v < best:
                 best = v

@@ -91,9 +91,10 @@ def _select(sad: _i32_3, tex: _i32_2, disp: wp.array2d(dtype=wp.int16), kout: _i
             tex_thresh: int, subpixel: int):
     y, x = wp.tid()
     nd = sad.shape[2]
-    best = int(BIG)
+    # Start from k = 0, not a sentinel: unfiltered uint16 windows can sum past any sentinel.
+    best = sad[y, x, 0]
     kb = int(0)
-    for k in range(nd):
+    for k in range(1, nd):
         v = sad[y, x, k]
         if v < best:
             best = v

@@ -19,6 +19,7 @@ import numpy as np
 from hpec.kernels.sgm.params import DISP_SCALE, PATHS, SGMParams
 
 BIG = 1 << 28
+NONE = 2**31 - 1  # "no cell": above any int32 cost, also BM's window sums (which can pass BIG)
 
 
 def census(img: np.ndarray, width: int, height: int) -> np.ndarray:
@@ -183,7 +184,7 @@ def select(s: np.ndarray, min_d: int, params: SGMParams) -> tuple[np.ndarray, np
 def right_winner(s: np.ndarray, min_d: int) -> np.ndarray:
     """Right-view winner (absolute disparity, int32) by the diagonal search: S[y, xr + d, k]."""
     h, w, nd = s.shape
-    sr = np.full(s.shape, BIG, np.int32)
+    sr = np.full(s.shape, NONE, np.int32)
     for k in range(nd):
         d = min_d + k
         lo, hi = max(0, -d), min(w, w - d)  # xr with 0 <= xr + d < w

@@ -14,6 +14,7 @@ from hpec.kernels.sgm.params import DISP_SCALE, PATHS, SGMParams
 ti = import_taichi()
 
 BIG = 1 << 28
+NONE = 2**31 - 1  # "no cell" in the right winner: above any int32 sum (BM's can pass BIG)
 _i32_2 = ti.types.ndarray(dtype=ti.i32, ndim=2)
 _i32_1 = ti.types.ndarray(dtype=ti.i32, ndim=1)
 _i16_2 = ti.types.ndarray(dtype=ti.i16, ndim=2)
@@ -176,11 +177,11 @@ def _select(s: _i32_3, disp: _i16_2, kout: _i32_2, min_d: ti.i32, uniq: ti.i64, 
 def _right_winner(s: _i32_3, dr: _i32_2, min_d: ti.i32):
     h, w, nd = s.shape[0], s.shape[1], s.shape[2]
     for y, xr in ti.ndrange(h, w):
-        best = BIG
+        best = NONE
         kb = 0
         for k in range(nd):
             x = xr + min_d + k
-            v = BIG
+            v = NONE
             if 0 <= x < w:
                 v = s[y, x, k]
             if v < best:

@@ -14,6 +14,7 @@ from hpec.kernels.sgm.params import DISP_SCALE, PATHS, SGMParams
 wp = import_warp()
 
 BIG = wp.constant(1 << 28)
+NONE = wp.constant(2**31 - 1)  # "no cell" in the right winner: above any int32 sum (BM's can pass BIG)
 SCALE = wp.constant(DISP_SCALE)
 
 
@@ -230,11 +231,11 @@ def _right_winner(s: wp.array3d(dtype=wp.int32), dr: wp.array2d(dtype=wp.int32),
     y, xr = wp.tid()
     w = s.shape[1]
     nd = s.shape[2]
-    best = int(BIG)
+    best = int(NONE)
     kb = int(0)
     for k in range(nd):
         x = xr + min_d + k
-        v = int(BIG)
+        v = int(NONE)
         if x >= 0 and x < w:
             v = s[y, x, k]
         if v < best:
