@@ -194,6 +194,62 @@ class OccupancyGrid:
         """(centres (M, 3), log-odds (M,)) of every voxel the map holds."""
         return raycast.key_to_coord(raycast.unpack(self._keys), self.resolution), self._values.copy()
 
+    # ----------------------------------------------------------------------- files and peers
+
+    def save(self, path) -> None:
+        """Write the map losslessly (``.npz``: resolution, sensor model, keys, float32 log-odds)."""
+        s = self.sensor
+        np.savez_compressed(path, format=np.array("hpec-ogrid-1"), resolution=np.float64(self.resolution),
+                            sensor=np.array([s.prob_hit, s.prob_miss, s.clamping_min, s.clamping_max,
+                                             s.occupancy_threshold], np.float64),
+                            keys=self._keys, values=self._values)
+
+    @classmethod
+    def load(cls, path, *, backend: str = "numpy", device: str = "cpu") -> "OccupancyGrid":
+        """Read a map written by :meth:`save`. Raises ValueError naming what is wrong with the file."""
+        with np.load(path, allow_pickle=False) as f:
+            if "format" not in f or str(f["format"]) != "hpec-ogrid-1":
+                raise ValueError(f"{path}: not an hpec occupancy map (format hpec-ogrid-1)")
+            keys, values = f["keys"], f["values"]
+            if keys.dtype != np.int64 or values.dtype != np.float32 or keys.shape != values.shape or keys.ndim != 1:
+                raise ValueError(f"{path}: keys must be int64 and values float32 of one length")
+            if keys.size and (np.any(np.diff(keys) <= 0) or not np.isfinite(values).all()):
+                raise ValueError(f"{path}: keys must be strictly increasing and values finite")
+            hit, miss, cmin, cmax, thr = (float(v) for v in f["sensor"])
+            grid = cls(float(f["resolution"]), sensor=SensorModel(hit, miss, cmin, cmax, thr), backend=backend,
+                       device=device)
+        grid._keys, grid._values = keys.copy(), values.copy()
+        return grid
+
+    def to_octree(self):
+        """A ``pyoctomap.OcTree`` holding the same voxels and log-odds (and this sensor model)."""
+        import pyoctomap
+
+        tree = pyoctomap.OcTree(self.resolution)
+        s = self.sensor
+        tree.setProbHit(s.prob_hit)
+        tree.setProbMiss(s.prob_miss)
+        tree.setClampingThresMin(s.clamping_min)
+        tree.setClampingThresMax(s.clamping_max)
+        tree.setOccupancyThres(s.occupancy_threshold)
+        centres = raycast.key_to_coord(raycast.unpack(self._keys), self.resolution)
+        for c, v in zip(centres, self._values):
+            tree.updateNode(c, float(v), True)  # a new node starts at 0: its value becomes v
+        tree.updateInnerOccupancy()
+        return tree
+
+    def export_bt(self, path) -> None:
+        """OctoMap's binary ``.bt`` file (occupied / free only, as that format stores)."""
+        if not self.to_octree().writeBinary(str(path)):
+            raise OSError(f"could not write {path}")
+
+    def to_open3d(self, occupied_only: bool = True):
+        """An ``open3d.geometry.PointCloud`` of voxel centres (occupied ones by default), for viewing."""
+        import open3d as o3d
+
+        pts = self.occupied_voxels() if occupied_only else self.known_voxels()[0]
+        return o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(pts, np.float64)))
+
     def keys(self) -> tuple[np.ndarray, np.ndarray]:
         """(packed keys, log-odds), sorted by key: the map's contents for exact comparisons."""
         return self._keys.copy(), self._values.copy()

@@ -1,0 +1,49 @@
+import numpy as np
+import pytest
+
+from hpec.ogrid import OccupancyGrid, SensorModel
+from hpec.ogrid.bench import octomap_keys
+
+pyoctomap = pytest.importorskip("pyoctomap")
+
+
+@pytest.fixture
+def grid(rng):
+    g = OccupancyGrid(0.1, sensor=SensorModel(prob_hit=0.8))
+    for _ in range(2):
+        g.insert_point_cloud(rng.uniform([-1, -1, 0.5], [1, 1, 3], (500, 3)), rng.uniform(-0.1, 0.1, 3), max_range=2.5)
+    return g
+
+
+def test_save_load_is_lossless(tmp_path, grid):
+    grid.save(tmp_path / "map.npz")
+    back = OccupancyGrid.load(tmp_path / "map.npz")
+    for a, b in zip(grid.keys(), back.keys()):
+        np.testing.assert_array_equal(a, b)
+    assert back.resolution == grid.resolution and back.sensor == grid.sensor
+
+
+def test_load_rejects_other_files(tmp_path):
+    np.savez(tmp_path / "x.npz", keys=np.zeros(3))
+    with pytest.raises(ValueError, match="not an hpec occupancy map"):
+        OccupancyGrid.load(tmp_path / "x.npz")
+
+
+def test_octree_and_bt_export(tmp_path, grid):
+    tree = grid.to_octree()
+    k, v = octomap_keys(tree, 0.1)
+    gk, gv = grid.keys()
+    np.testing.assert_array_equal(k, gk)
+    np.testing.assert_array_equal(v, gv)
+    grid.export_bt(tmp_path / "map.bt")
+    read = pyoctomap.OcTree(0.1)
+    assert read.readBinary(str(tmp_path / "map.bt"))
+    k2, v2 = octomap_keys(read, 0.1)
+    np.testing.assert_array_equal(k2, gk)
+    np.testing.assert_array_equal(v2 > 0, gv > grid.sensor.threshold)  # .bt keeps the state only
+
+
+def test_open3d_cloud(grid):
+    pc = grid.to_open3d()
+    assert len(pc.points) == len(grid.occupied_voxels()) > 0
+    assert len(grid.to_open3d(occupied_only=False).points) == len(grid)
