@@ -194,6 +194,84 @@ class OccupancyGrid:
         """(centres (M, 3), log-odds (M,)) of every voxel the map holds."""
         return raycast.key_to_coord(raycast.unpack(self._keys), self.resolution), self._values.copy()
 
+    def cast_ray(self, origins, directions, max_range: float = -1.0, ignore_unknown: bool = False):
+        """First occupied voxel along each ray, as ``OcTree::castRay`` finds it.
+
+        Args:
+            origins, directions: (N, 3) (or (3,)) finite; directions need not be unit, not zero.
+            max_range: metres (> 0), or <= 0 for none; with ``ignore_unknown`` and no range a ray
+                walks to the edge of OctoMap's key space, as OctoMap's does.
+            ignore_unknown: step through unknown voxels instead of stopping there.
+
+        Returns:
+            (hit (N,) bool, ends (N, 3) float32): for a hit the occupied voxel's centre; otherwise
+            the centre of the voxel where the walk stopped (unknown, past max_range or the edge).
+        """
+        o = np.atleast_2d(np.asarray(origins, np.float64))
+        d = np.atleast_2d(np.asarray(directions, np.float64))
+        if o.shape[-1] != 3 or d.shape[-1] != 3 or o.ndim != 2 or d.ndim != 2:
+            raise ValueError(f"origins and directions must be (N, 3), got {o.shape} and {d.shape}")
+        o, d = np.broadcast_arrays(o, d)
+        if not (np.isfinite(o).all() and np.isfinite(d).all()):
+            raise ValueError("origins and directions must be finite")
+        o32, d32 = o.astype(np.float32), d.astype(np.float32)
+        if np.any(np.all(d32 == 0, axis=1)):
+            raise ValueError("a ray direction is (0, 0, 0)")
+        res = self.resolution
+        key, inside = raycast.coord_to_key(o32, res)
+        if not inside.all():
+            raise ValueError("an origin lies outside OctoMap's key range")
+        n = o.shape[0]
+        hit = np.zeros(n, bool)
+        ends = raycast.key_to_coord(key, res).astype(np.float32)
+        thr = self.sensor.threshold
+        vals = self._values_at(raycast.pack(key))
+        known = ~np.isnan(vals)
+        hit[known & (vals > thr)] = True
+        active = (known & ~(vals > thr)) | (~known & ignore_unknown)
+        direction = d32 / raycast._numpy._norm(d32).astype(np.float32)[:, None]
+        step = np.sign(direction).astype(np.int64)
+        dir64 = direction.astype(np.float64)
+        border = raycast.key_to_coord(key, res) + step * res * 0.5
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tmax = np.where(step != 0, (border - o32.astype(np.float64)) / dir64, np.finfo(np.float64).max)
+            tdelta = np.where(step != 0, res / np.abs(dir64), np.finfo(np.float64).max)
+        cur = key.copy()
+        idx = np.flatnonzero(active)
+        max_sq = max_range * max_range
+        while idx.size:
+            tm = tmax[idx]
+            dim = np.where(tm[:, 0] < tm[:, 1], np.where(tm[:, 0] < tm[:, 2], 0, 2), np.where(tm[:, 1] < tm[:, 2], 1, 2))
+            c = cur[idx, dim]
+            s = step[idx, dim]
+            edge = ((s < 0) & (c == 0)) | ((s > 0) & (c == 2 * raycast.TREE_MAX - 1))
+            idx, dim = idx[~edge], dim[~edge]  # OctoMap stops at the edge without a hit
+            cur[idx, dim] += step[idx, dim]
+            with np.errstate(over="ignore"):
+                tmax[idx, dim] += tdelta[idx, dim]
+            e = raycast.key_to_coord(cur[idx], res).astype(np.float32)
+            ends[idx] = e
+            go = np.ones(idx.size, bool)
+            if max_range > 0:
+                diff = e - o32[idx]
+                dist_sq = (diff * diff).astype(np.float64).sum(axis=1)
+                go &= ~(dist_sq > max_sq)
+            v = self._values_at(raycast.pack(cur[idx]))
+            kn = ~np.isnan(v)
+            occ = go & kn & (v > thr)
+            hit[idx[occ]] = True
+            go &= ~occ & (kn | ignore_unknown)
+            idx = idx[go]
+        return hit, ends
+
+    def _values_at(self, codes: np.ndarray) -> np.ndarray:
+        out = np.full(codes.shape, np.nan, np.float32)
+        if self._keys.size:
+            pos = np.minimum(np.searchsorted(self._keys, codes), self._keys.size - 1)
+            found = self._keys[pos] == codes
+            out[found] = self._values[pos[found]]
+        return out
+
     # ----------------------------------------------------------------------- files and peers
 
     def save(self, path) -> None:

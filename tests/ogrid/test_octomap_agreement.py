@@ -133,3 +133,33 @@ def test_backend_maps_equal_octomap_on_a_real_frame(target):
     grid = OccupancyGrid(0.05, backend=target.backend, device=target.device)
     grid.insert_point_cloud(pts, origin, max_range=5.0)
     assert_same_map(grid, tree, 0.05)
+
+
+@pytest.mark.parametrize("ignore_unknown, max_range", [(False, -1.0), (True, 3.0), (False, 2.0)])
+def test_cast_ray_matches_octomap(rng, ignore_unknown, max_range):
+    res = 0.1
+    pts = rng.uniform([-2, -1.5, 0.5], [2, 1.5, 4], (3000, 3))
+    org = np.array([0.01, 0.02, 0.03])
+    tree = pyoctomap.OcTree(res)
+    tree.insertPointCloud(pts, org, max_range=-1.0, lazy_eval=False, discretize=False)
+    grid = OccupancyGrid(res)
+    grid.insert_point_cloud(pts, org)
+    origins, dirs = rng.uniform(-0.3, 0.3, (150, 3)), rng.normal(size=(150, 3))
+    hit, ends = grid.cast_ray(origins, dirs, max_range=max_range, ignore_unknown=ignore_unknown)
+    assert hit.any() and not hit.all()
+    for i in range(len(origins)):
+        end = np.zeros(3)
+        h = tree.castRay(origins[i], dirs[i], end, ignore_unknown, max_range)
+        assert h == hit[i], i
+        if h:
+            np.testing.assert_allclose(ends[i], end, atol=1e-6)
+
+
+def test_cast_ray_bad_input():
+    grid = OccupancyGrid(0.1)
+    with pytest.raises(ValueError, match=r"direction is \(0, 0, 0\)"):
+        grid.cast_ray([0, 0, 0], [0, 0, 0])
+    with pytest.raises(ValueError, match="must be finite"):
+        grid.cast_ray([0, np.nan, 0], [1, 0, 0])
+    with pytest.raises(ValueError, match=r"must be \(N, 3\)"):
+        grid.cast_ray(np.zeros((2, 2)), np.ones((2, 2)))
