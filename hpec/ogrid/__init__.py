@@ -328,6 +328,32 @@ class OccupancyGrid:
         pts = self.occupied_voxels() if occupied_only else self.known_voxels()[0]
         return o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(pts, np.float64)))
 
+    def slice_image(self, z: float) -> tuple[np.ndarray, tuple[float, float]]:
+        """The horizontal layer of voxels containing height ``z``: a uint8 (rows = y, cols = x)
+        image, 0 occupied, 255 free, 128 unknown, and the (x, y) of its first pixel's centre."""
+        if not (isinstance(z, (int, float)) and math.isfinite(z)):
+            raise ValueError(f"z must be a finite height in metres, got {z!r}")
+        k = raycast.unpack(self._keys)
+        kz = int(raycast.coord_to_key(np.array([0.0, 0.0, z]), self.resolution)[0][2])
+        layer = k[:, 2] == kz
+        if not layer.any():
+            raise ValueError(f"no known voxel at z = {z} m")
+        kl, vl = k[layer], self._values[layer]
+        x0, y0 = kl[:, 0].min(), kl[:, 1].min()
+        img = np.full((kl[:, 1].max() - y0 + 1, kl[:, 0].max() - x0 + 1), 128, np.uint8)
+        img[kl[:, 1] - y0, kl[:, 0] - x0] = np.where(vl > self.sensor.threshold, 0, 255)
+        origin = raycast.key_to_coord(np.array([[x0, y0, kz]]), self.resolution)[0]
+        return img, (float(origin[0]), float(origin[1]))
+
+    def save_slice_png(self, path, z: float, scale: int = 4) -> None:
+        """:meth:`slice_image` as a PNG, each voxel ``scale`` pixels, y up."""
+        import cv2
+
+        img, _ = self.slice_image(z)
+        big = np.kron(np.flipud(img), np.ones((scale, scale), np.uint8))
+        if not cv2.imwrite(str(path), big):
+            raise OSError(f"could not write {path}")
+
     def keys(self) -> tuple[np.ndarray, np.ndarray]:
         """(packed keys, log-odds), sorted by key: the map's contents for exact comparisons."""
         return self._keys.copy(), self._values.copy()

@@ -47,3 +47,17 @@ def test_open3d_cloud(grid):
     pc = grid.to_open3d()
     assert len(pc.points) == len(grid.occupied_voxels()) > 0
     assert len(grid.to_open3d(occupied_only=False).points) == len(grid)
+
+
+def test_slice_image_and_png(tmp_path):
+    g = OccupancyGrid(0.1)
+    g.insert_point_cloud(np.array([[1.0, 0.0, 0.05], [0.0, 0.55, 0.05]]), [0.0, 0.0, 0.05])
+    img, (x0, y0) = g.slice_image(0.05)
+    # occupied end voxels are black, the rays white, the rest unknown
+    ix, iy = int(round((1.05 - x0) / 0.1)), int(round((0.05 - y0) / 0.1))
+    assert img[iy, ix] == 0 and img[int(round((0.05 - y0) / 0.1)), int(round((0.55 - x0) / 0.1))] == 255
+    assert (img == 128).any() and set(np.unique(img)) <= {0, 128, 255}
+    g.save_slice_png(tmp_path / "s.png", 0.05)
+    assert (tmp_path / "s.png").stat().st_size > 0
+    with pytest.raises(ValueError, match="no known voxel"):
+        g.slice_image(3.0)
