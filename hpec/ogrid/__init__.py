@@ -144,6 +144,19 @@ class OccupancyGrid:
         points, origin = points_from_depth(depth, intrinsics, pose, depth_scale=depth_scale, stride=stride)
         return self.insert_point_cloud(points, origin, max_range=max_range)
 
+    def insert_disparity(self, disparity, Q, pose=None, *, max_range: float = -1.0,
+                         max_depth: float | None = None) -> InsertionReport:
+        """Insert a stereo disparity map (float, NaN invalid, as ``hpec.stereo.match`` gives)
+        through the reprojection matrix ``Q`` of its rectified pair; ``pose`` (4x4, rectified
+        left camera to world) places it, the camera centre being the rays' origin."""
+        from hpec.stereo.geometry import points_from_disparity
+
+        pts, _ = points_from_disparity(disparity, Q, max_depth=max_depth)
+        T = np.eye(4) if pose is None else np.asarray(pose, np.float64)
+        if T.shape != (4, 4) or not np.isfinite(T).all():
+            raise ValueError(f"pose must be a finite 4x4 matrix, got shape {T.shape}")
+        return self.insert_point_cloud(pts @ T[:3, :3].T + T[:3, 3], T[:3, 3], max_range=max_range)
+
     def _update(self, codes: np.ndarray, delta: np.float32) -> None:
         lo, hi = self.sensor.clamp
         pos = np.searchsorted(self._keys, codes)

@@ -61,3 +61,26 @@ def test_slice_image_and_png(tmp_path):
     assert (tmp_path / "s.png").stat().st_size > 0
     with pytest.raises(ValueError, match="no known voxel"):
         g.slice_image(3.0)
+
+
+def test_stereo_disparity_feeds_the_map():
+    import cv2
+
+    from hpec import stereo
+    from hpec.stereo import geometry
+    from hpec.stereo.data import data_dir
+
+    mav0 = data_dir() / "euroc_v1_01" / "mav0"
+    if not mav0.is_dir():
+        pytest.skip(f"no EuRoC data in {mav0}")
+    f = sorted((mav0 / "cam0" / "data").glob("*.png"))[0]
+    rect = geometry.Rectifier(geometry.load_euroc(mav0))
+    left, right = rect.rectify(cv2.imread(str(f), 0), cv2.imread(str(mav0 / "cam1" / "data" / f.name), 0))
+    disp = stereo.match(left, right, num_disparities=64, params=stereo.SGMParams(paths=4))
+    grid = OccupancyGrid(0.1)
+    rep = grid.insert_disparity(disp, rect.Q, max_range=6.0)
+    pts, _ = geometry.points_from_disparity(disp, rect.Q)
+    assert rep.points == pts.shape[0] > 100_000
+    assert rep.occupied_voxels > 1000 and rep.free_voxels > rep.occupied_voxels
+    # the camera's own voxel was seen through: known and free
+    assert grid.log_odds(np.zeros((1, 3)))[0] < 0
