@@ -9,6 +9,7 @@ Usage (project root):  python3 studies/gpu_stereo.py BACKEND OUT.json [DEVICE]
 A dry run on a CPU:     HPEC_STEREO_DISPARITIES=16 python3 studies/gpu_stereo.py taichi /tmp/x.json cpu
 """
 
+import dataclasses
 import os
 import sys
 
@@ -61,7 +62,7 @@ def main(backend, path, device="cuda"):
             workload=f"euroc 640x480 D={ND}", prepare=prepare, run=lambda p: p.run(), sync=rt.synchronize,
             fetch=lambda p: p.fetch(), check=check, threads=rt.threads, versions=versions_for(backend),
             init_s=rt.init_s, label=impl,
-            params={"method": method, "num_disparities": ND, **{k: getattr(params, k) for k in params.__dataclass_fields__},
+            params={"method": method, "num_disparities": ND, **dataclasses.asdict(params),
                     **rt.notes}))
     reps = int(os.environ.get("HPEC_STEREO_REPEATS", 10))
     rows = bench.measure(cases, bench.Settings(repeats=reps, min_time=float(os.environ.get("HPEC_STEREO_MIN_TIME", 1.0)), warmup=1))

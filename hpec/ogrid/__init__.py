@@ -157,11 +157,23 @@ class OccupancyGrid:
             raise ValueError(f"pose must be a finite 4x4 matrix, got shape {T.shape}")
         return self.insert_point_cloud(pts @ T[:3, :3].T + T[:3, 3], T[:3, 3], max_range=max_range)
 
+    def _find(self, codes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(position in the sorted keys, found) of each packed key."""
+        pos = np.searchsorted(self._keys, codes)
+        if not self._keys.size:
+            return pos, np.zeros(codes.shape, bool)
+        return pos, self._keys[np.minimum(pos, self._keys.size - 1)] == codes
+
+    def _values_at(self, codes: np.ndarray) -> np.ndarray:
+        """float32 log-odds of packed keys, NaN where unknown."""
+        pos, found = self._find(codes)
+        out = np.full(codes.shape, np.nan, np.float32)
+        out[found] = self._values[pos[found]]
+        return out
+
     def _update(self, codes: np.ndarray, delta: np.float32) -> None:
         lo, hi = self.sensor.clamp
-        pos = np.searchsorted(self._keys, codes)
-        known = (pos < self._keys.size) & (self._keys[np.minimum(pos, self._keys.size - 1)] == codes) if self._keys.size \
-            else np.zeros(codes.size, bool)
+        pos, known = self._find(codes)
         idx = pos[known]
         self._values[idx] = np.clip(self._values[idx] + delta, lo, hi).astype(np.float32)
         new = codes[~known]
@@ -172,25 +184,16 @@ class OccupancyGrid:
             order = np.argsort(keys, kind="stable")
             self._keys, self._values = keys[order], values[order]
 
-    def _lookup(self, points) -> tuple[np.ndarray, np.ndarray]:
+    def log_odds(self, points) -> np.ndarray:
+        """float32 log-odds at each point's voxel, NaN where unknown."""
         p = np.asarray(points, dtype=np.float64)
         if p.ndim != 2 or p.shape[1] != 3:
             raise ValueError(f"points must have shape (N, 3), got {p.shape}")
         if not np.isfinite(p).all():
             raise ValueError("points must be finite")
         k, inside = raycast.coord_to_key(p, self.resolution)
-        codes = raycast.pack(k)
-        pos = np.searchsorted(self._keys, codes)
-        found = inside & (pos < self._keys.size)
-        if self._keys.size:
-            found &= self._keys[np.minimum(pos, self._keys.size - 1)] == codes
-        return pos, found
-
-    def log_odds(self, points) -> np.ndarray:
-        """float32 log-odds at each point's voxel, NaN where unknown."""
-        pos, found = self._lookup(points)
-        out = np.full(found.shape, np.nan, np.float32)
-        out[found] = self._values[pos[found]]
+        out = self._values_at(raycast.pack(k))
+        out[~inside] = np.nan
         return out
 
     def occupancy(self, points) -> np.ndarray:
@@ -276,14 +279,6 @@ class OccupancyGrid:
             go &= ~occ & (kn | ignore_unknown)
             idx = idx[go]
         return hit, ends
-
-    def _values_at(self, codes: np.ndarray) -> np.ndarray:
-        out = np.full(codes.shape, np.nan, np.float32)
-        if self._keys.size:
-            pos = np.minimum(np.searchsorted(self._keys, codes), self._keys.size - 1)
-            found = self._keys[pos] == codes
-            out[found] = self._values[pos[found]]
-        return out
 
     # ----------------------------------------------------------------------- files and peers
 

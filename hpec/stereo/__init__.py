@@ -13,6 +13,7 @@ import numpy as np
 
 from hpec import backends
 from hpec.kernels import bm, sgm
+from hpec.kernels._checks import check_count
 from hpec.kernels.bm import BMParams
 from hpec.kernels.bm._numpy import worst_term
 from hpec.kernels.sgm import DISP_SCALE, SGMParams
@@ -64,15 +65,6 @@ def disparity_from_fixed(disp16: np.ndarray, min_disparity: int) -> np.ndarray:
     return out
 
 
-def _check_int(name: str, v, lo=None) -> int:
-    if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
-        raise TypeError(f"{name} must be an integer, got {type(v).__name__}")
-    v = int(v)
-    if lo is not None and v < lo:
-        raise ValueError(f"{name} must be >= {lo}, got {v}")
-    return v
-
-
 def match(
     left,
     right,
@@ -113,10 +105,10 @@ def match(
     if gl.dtype != gr.dtype:
         raise TypeError(f"left and right must have the same dtype, got {gl.dtype} and {gr.dtype}")
     h, w = gl.shape
-    num_d = _check_int("num_disparities", num_disparities, 1)
+    num_d = check_count("num_disparities", num_disparities, minimum=1)
     if num_d >= w:
         raise ValueError(f"num_disparities must be < image width {w}, got {num_d}")
-    min_d = _check_int("min_disparity", min_disparity)
+    min_d = check_count("min_disparity", min_disparity, minimum=-(2**31))
     if abs(min_d) >= w:
         raise ValueError(f"min_disparity must lie within (-{w}, {w}), got {min_d}")
     if method == "sgm" and params.cost != "census" and gl.dtype != np.uint8:

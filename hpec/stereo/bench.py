@@ -7,6 +7,8 @@ disparity = output / 16, invalid where output <= 0.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from hpec import backends, system
@@ -84,7 +86,7 @@ def project_case(method: str, backend: str, device: str, pair: StereoPair, num_d
                 device_name=rt.device_name, workload=workload, prepare=prepare, run=lambda plan: plan.run(),
                 sync=rt.synchronize, fetch=lambda plan: disparity_from_fixed(plan.fetch(), 0), score=_score(pair.gt),
                 params={"method": method, "num_disparities": num_d,
-                        **{k: getattr(params, k) for k in params.__dataclass_fields__}, **rt.notes},
+                        **dataclasses.asdict(params), **rt.notes},
                 threads=rt.threads, versions=versions_for(rt.backend), init_s=rt.init_s, label=f"{rt.backend}_{impl}")
 
 
