@@ -82,6 +82,8 @@ def build_parser() -> argparse.ArgumentParser:
     og.add_argument("--scene", default="synthetic", choices=("synthetic", "scan", "3dmatch"))
     og.add_argument("--resolution", type=float, default=0.05, help="voxel size in metres (default: 0.05)")
     og.add_argument("--max-range", type=float, default=-1.0, help="metres; < 0: unlimited (default)")
+    og.add_argument("--layout", default="both", choices=("sparse", "dense", "both"),
+                    help="map layout: sparse (unbounded, host-merged), dense (a box around the scan) or both")
     _add_bench_options(og, size=False)
     return parser
 
@@ -180,7 +182,8 @@ def _cmd_bench(args) -> int:
             raise ValueError("bench ogrid times one backend against OctoMap: pick --backend numpy, taichi or warp")
         pts, origin = load_scene(args.scene)
         groups = [ogrid_bench.cases(pts, origin, res=args.resolution, max_range=args.max_range, backend=args.backend,
-                                    device=device, workload=f"{args.scene} {pts.shape[0]} points")]
+                                    device=device, workload=f"{args.scene} {pts.shape[0]} points",
+                                    layout=args.layout)]
         shown = ["ms_median", "mpoints_per_s", "voxel_agreement", "memory_bytes"]
     elif args.kernel == "stereo":
         from hpec.stereo import bench as stereo_bench

@@ -1,11 +1,19 @@
-"""3D log-odds occupancy mapping with OctoMap's semantics (numpy reference map).
+"""3D log-odds occupancy mapping with OctoMap's semantics.
 
-:class:`OccupancyGrid` keeps a block of sorted voxel keys with float32 log-odds, grows without
-bound, and inserts scans exactly as ``OcTree::insertPointCloud`` (``lazy_eval=False``) does:
-voxel boundaries on multiples of the resolution from the world origin, the DDA of
+:class:`OccupancyGrid` inserts scans exactly as ``OcTree::insertPointCloud`` (``lazy_eval=False``)
+does: voxel boundaries on multiples of the resolution from the world origin, the DDA of
 ``computeRayKeys``, each voxel updated once per scan, occupied preferred over free, updates
-clamped. Rays are cast on numpy, Taichi or Warp. Dense bounds, a device-resident map, queries by
-ray and export are the rest of issue 4.
+clamped. Two layouts, one API:
+
+- ``bounds=None``: sorted voxel keys with float32 log-odds on the host, growing without bound;
+  rays are cast on numpy, Taichi or Warp and the scan's voxels merged on the host.
+- ``bounds=(min corner, max corner)``: a dense box of float32 log-odds on the backend's device
+  (:class:`hpec.kernels.raycast.BoxMap`), the whole insertion done there; voxels outside the
+  box are clipped and counted in the report.
+
+Where OctoMap's arithmetic is ambiguous (a ray through a voxel edge or corner, where two tMax
+are equal), the walk takes OctoMap's choice (the last axis of the tie), because the same
+float32/double operations are done in the same order; maps agree voxel for voxel.
 """
 
 from __future__ import annotations
@@ -64,25 +72,32 @@ class SensorModel:
 @dataclass
 class InsertionReport:
     """What one insertion did: points given, dropped (NaN/inf), outside the key range, beyond
-    max_range (free ray only), and voxels updated free and occupied."""
+    max_range (free ray only), clipped by a bounded grid (end voxels outside it; rays that
+    crossed its edge), and voxels updated free and occupied."""
 
     points: int = 0
     non_finite: int = 0
     outside: int = 0
     beyond_max_range: int = 0
+    clipped_points: int = 0
+    clipped_rays: int = 0
     free_voxels: int = 0
     occupied_voxels: int = 0
     extra: dict = field(default_factory=dict)
 
 
 class OccupancyGrid:
-    """A growing log-odds voxel map, OctoMap-exact insertion.
+    """A log-odds voxel map, OctoMap-exact insertion (see the module docstring).
 
-    ``backend``/``device`` choose where rays are cast (numpy, or Taichi / Warp with a thread per
-    ray); the map itself (sorted keys, float32 log-odds) is merged on the host for now.
+    Args:
+        resolution: voxel edge in metres.
+        bounds: None (grows without bound, host-merged) or (min corner, max corner) in metres: a
+            dense box of the voxels containing those corners and all between, on the device.
+        sensor: inverse sensor model (OctoMap's defaults).
+        backend, device: where rays are cast (and, with bounds, where the map lives).
     """
 
-    def __init__(self, resolution: float, *, sensor: SensorModel | None = None, backend: str = "numpy",
+    def __init__(self, resolution: float, *, bounds=None, sensor: SensorModel | None = None, backend: str = "numpy",
                  device: str = "cpu"):
         if isinstance(resolution, bool) or not isinstance(resolution, (int, float)) or not math.isfinite(resolution) \
                 or resolution <= 0:
@@ -96,14 +111,41 @@ class OccupancyGrid:
         self.backend = backends.check_backend(backend)
         self.device = backends.normalize_device(device)
         backends.get_runtime(self.backend, self.device)  # unavailable targets fail here, not at the first scan
-        self._keys = np.empty(0, np.int64)  # sorted packed keys
+        self._keys = np.empty(0, np.int64)  # sorted packed keys (with bounds: a view of the box, see _view)
         self._values = np.empty(0, np.float32)
+        self._box = None
+        self.bounds = None
+        if bounds is not None:
+            try:
+                b = np.asarray(bounds, np.float64)
+            except (TypeError, ValueError):
+                b = np.empty(0)
+            if b.shape != (2, 3) or not np.isfinite(b).all() or np.any(b[0] >= b[1]):
+                raise ValueError(f"bounds must be (min corner, max corner), 3 finite numbers each with min < max, "
+                                 f"got {bounds!r}")
+            (klo, ilo), (khi, ihi) = (raycast.coord_to_key(c, self.resolution) for c in b)
+            if not (ilo and ihi):
+                raise ValueError(f"bounds {b.tolist()} reach outside OctoMap's key range at resolution {self.resolution}")
+            self.bounds = b
+            self._box = raycast.BoxMap(klo, khi - klo + 1, backend=self.backend, device=self.device)
+        self._stale = False
+
+    def _view(self) -> None:
+        """Refresh the host view (sorted keys, log-odds) of a bounded map after insertions."""
+        if self._box is not None and self._stale:
+            self._keys, self._values = self._box.contents()
+            self._stale = False
 
     def __len__(self) -> int:
+        """Known voxels."""
+        self._view()
         return self._keys.size
 
     def memory_bytes(self) -> int:
-        """Bytes the map holds: 8 per key and 4 per log-odds value."""
+        """Bytes the map holds: with bounds the dense box (4 B of log-odds a voxel, and 4 B of
+        scan stamp on Taichi / Warp), else 8 per key and 4 per log-odds value."""
+        if self._box is not None:
+            return self._box.memory_bytes()
         return self._keys.nbytes + self._values.nbytes
 
     def insert_point_cloud(self, points, origin, max_range: float = -1.0, discretize: bool = False) -> InsertionReport:
@@ -123,19 +165,26 @@ class OccupancyGrid:
         finite = np.isfinite(pts).all(axis=1)
         report.non_finite = int((~finite).sum())
         pts = pts[finite]
-        _, inside = raycast.coord_to_key(pts, self.resolution)
-        report.outside = int((~inside).sum())
-        if max_range >= 0:
-            report.beyond_max_range = int((raycast._numpy._norm(pts.astype(np.float32) - o.astype(np.float32)) > max_range).sum())
         if pts.shape[0] == 0:
             return report
+        outside = None
         if discretize:
+            outside = int((~raycast.coord_to_key(pts, self.resolution)[1]).sum())  # discretize drops them
             pts = raycast.discretize(pts, self.resolution)
-        free, occupied = raycast.scan_update(pts, o, self.resolution, float(max_range), backend=self.backend,
-                                             device=self.device)
-        report.free_voxels, report.occupied_voxels = int(free.size), int(occupied.size)
-        self._update(free, self.sensor.miss)
-        self._update(occupied, self.sensor.hit)
+        if self._box is not None:
+            counts = self._box.insert(self._box.upload(pts), o, self.resolution, float(max_range), self.sensor)
+            self._stale = True
+            free_n, occ_n = int(counts[4]), int(counts[5])
+        else:
+            free, occupied, counts = raycast.scan_update(pts, o, self.resolution, float(max_range),
+                                                         backend=self.backend, device=self.device)
+            free_n, occ_n = int(free.size), int(occupied.size)
+            self._update(free, self.sensor.miss)
+            self._update(occupied, self.sensor.hit)
+        report.outside, report.beyond_max_range, report.clipped_points, report.clipped_rays = (int(v) for v in counts[:4])
+        if outside is not None:
+            report.outside = outside
+        report.free_voxels, report.occupied_voxels = free_n, occ_n
         return report
 
     def insert_depth_image(self, depth, intrinsics, pose=None, *, depth_scale: float = 1000.0, max_range: float = -1.0,
@@ -159,6 +208,7 @@ class OccupancyGrid:
 
     def _find(self, codes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(position in the sorted keys, found) of each packed key."""
+        self._view()
         pos = np.searchsorted(self._keys, codes)
         if not self._keys.size:
             return pos, np.zeros(codes.shape, bool)
@@ -203,11 +253,13 @@ class OccupancyGrid:
 
     def occupied_voxels(self) -> np.ndarray:
         """Centres (M, 3) of voxels whose log-odds exceed the occupancy threshold."""
+        self._view()
         occ = self._values > self.sensor.threshold
         return raycast.key_to_coord(raycast.unpack(self._keys[occ]), self.resolution)
 
     def known_voxels(self) -> tuple[np.ndarray, np.ndarray]:
         """(centres (M, 3), log-odds (M,)) of every voxel the map holds."""
+        self._view()
         return raycast.key_to_coord(raycast.unpack(self._keys), self.resolution), self._values.copy()
 
     def cast_ray(self, origins, directions, max_range: float = -1.0, ignore_unknown: bool = False):
@@ -283,11 +335,14 @@ class OccupancyGrid:
     # ----------------------------------------------------------------------- files and peers
 
     def save(self, path) -> None:
-        """Write the map losslessly (``.npz``: resolution, sensor model, keys, float32 log-odds)."""
+        """Write the map losslessly (``.npz``: resolution, sensor model, bounds (NaN when none),
+        keys, float32 log-odds)."""
+        self._view()
         s = self.sensor
         np.savez_compressed(path, format=np.array("hpec-ogrid-1"), resolution=np.float64(self.resolution),
                             sensor=np.array([s.prob_hit, s.prob_miss, s.clamping_min, s.clamping_max,
                                              s.occupancy_threshold], np.float64),
+                            bounds=np.full((2, 3), np.nan) if self.bounds is None else self.bounds,
                             keys=self._keys, values=self._values)
 
     @classmethod
@@ -302,8 +357,11 @@ class OccupancyGrid:
             if keys.size and (np.any(np.diff(keys) <= 0) or not np.isfinite(values).all()):
                 raise ValueError(f"{path}: keys must be strictly increasing and values finite")
             hit, miss, cmin, cmax, thr = (float(v) for v in f["sensor"])
-            grid = cls(float(f["resolution"]), sensor=SensorModel(hit, miss, cmin, cmax, thr), backend=backend,
-                       device=device)
+            bounds = f["bounds"] if "bounds" in f else np.full((2, 3), np.nan)
+            grid = cls(float(f["resolution"]), bounds=None if np.isnan(bounds).all() else bounds,
+                       sensor=SensorModel(hit, miss, cmin, cmax, thr), backend=backend, device=device)
+        if grid._box is not None:
+            grid._box.set_contents(keys, values)
         grid._keys, grid._values = keys.copy(), values.copy()
         return grid
 
@@ -318,6 +376,7 @@ class OccupancyGrid:
         tree.setClampingThresMin(s.clamping_min)
         tree.setClampingThresMax(s.clamping_max)
         tree.setOccupancyThres(s.occupancy_threshold)
+        self._view()
         centres = raycast.key_to_coord(raycast.unpack(self._keys), self.resolution)
         for c, v in zip(centres, self._values):
             tree.updateNode(c, float(v), True)  # a new node starts at 0: its value becomes v
@@ -341,6 +400,7 @@ class OccupancyGrid:
         image, 0 occupied, 255 free, 128 unknown, and the (x, y) of its first pixel's centre."""
         if not (isinstance(z, (int, float)) and math.isfinite(z)):
             raise ValueError(f"z must be a finite height in metres, got {z!r}")
+        self._view()
         k = raycast.unpack(self._keys)
         kz = int(raycast.coord_to_key(np.array([0.0, 0.0, z]), self.resolution)[0][2])
         layer = k[:, 2] == kz
@@ -364,6 +424,7 @@ class OccupancyGrid:
 
     def keys(self) -> tuple[np.ndarray, np.ndarray]:
         """(packed keys, log-odds), sorted by key: the map's contents for exact comparisons."""
+        self._view()
         return self._keys.copy(), self._values.copy()
 
 

@@ -39,7 +39,16 @@ def agreement(keys, values, ref_keys, ref_values, threshold: float = 0.0) -> flo
     return 100.0 * float(same.sum()) / union.size
 
 
-def cases(points, origin, *, res: float, max_range: float, backend: str, device: str, workload: str) -> list[Case]:
+LAYOUTS = ("sparse", "dense", "both")
+
+
+def cases(points, origin, *, res: float, max_range: float, backend: str, device: str, workload: str,
+          layout: str = "both") -> list[Case]:
+    """OctoMap (discretize off, on) and the project's map: ``layout`` sparse (no bounds), dense
+    (a box around the scan, see :func:`scan_bounds`) or both; on a GPU also the dense insertion
+    of device-resident points."""
+    if layout not in LAYOUTS:
+        raise ValueError(f"layout must be one of {', '.join(LAYOUTS)}, got {layout!r}")
     import pyoctomap
 
     pts = np.ascontiguousarray(points, np.float64)
@@ -65,17 +74,58 @@ def cases(points, origin, *, res: float, max_range: float, backend: str, device:
                         work=mpoints, params={**params, "discretize": disc}, threads=1,
                         versions=system.package_versions(("numpy", "pyoctomap")), anchor=True, label=label))
     rt = backends.get_runtime(backend, device)
-
-    def run_ours(state):
-        state["grid"] = OccupancyGrid(res, backend=backend, device=device)
-        state["grid"].insert_point_cloud(pts, o, max_range=max_range)
+    common = dict(kernel="ogrid_insert", backend=rt.backend, device=rt.device, device_name=rt.device_name,
+                  workload=workload, sync=rt.synchronize, work=mpoints, threads=rt.threads,
+                  versions=versions_for(rt.backend), init_s=rt.init_s)
 
     def score_ours(grid):
         k, v = grid.keys()
         return {"voxel_agreement": (agreement(k, v, *ref), "%"), "memory_bytes": (float(grid.memory_bytes()), "B")}
 
-    out.append(Case(kernel="ogrid_insert", impl="hpec", backend=rt.backend, device=rt.device, device_name=rt.device_name,
-                    workload=workload, prepare=lambda: {}, run=run_ours, sync=rt.synchronize, fetch=lambda st: st["grid"],
-                    score=score_ours, work=mpoints, params={**params, "discretize": False, **rt.notes},
-                    threads=rt.threads, versions=versions_for(rt.backend), init_s=rt.init_s, label=rt.backend))
+    if layout in ("sparse", "both"):
+        def run_sparse(state):
+            state["grid"] = OccupancyGrid(res, backend=backend, device=device)
+            state["grid"].insert_point_cloud(pts, o, max_range=max_range)
+
+        out.append(Case(impl="hpec_sparse", prepare=lambda: {}, run=run_sparse, fetch=lambda st: st["grid"],
+                        score=score_ours, params={**params, "discretize": False, "layout": "sparse (host-merged keys)",
+                                                  **rt.notes}, label="hpec_sparse", **common))
+    if layout in ("dense", "both"):
+        bounds = scan_bounds(pts, o, res, max_range)
+
+        def fresh():  # one frame into an empty map: what is scored against OctoMap's map of that frame
+            g = OccupancyGrid(res, bounds=bounds, backend=backend, device=device)
+            g.insert_point_cloud(pts, o, max_range=max_range)
+            return g
+
+        def prepare_dense():
+            g = OccupancyGrid(res, bounds=bounds, backend=backend, device=device)
+            return {"grid": g, "points": g._box.upload(pts[np.isfinite(pts).all(axis=1)])}
+
+        dense = {**params, "discretize": False, "bounds": np.asarray(bounds).tolist(), **rt.notes}
+        # The API call: host points in, report out (waits for the device); the map persists
+        # between frames, as in a mapping run.
+        out.append(Case(impl="hpec_dense", prepare=prepare_dense,
+                        run=lambda st: st["grid"].insert_point_cloud(pts, o, max_range=max_range),
+                        fetch=lambda st: fresh(), score=score_ours,
+                        params={**dense, "layout": "dense box, API call (host points, report read)"},
+                        label="hpec_dense", **common))
+        if rt.is_cuda:
+            # Points already on the device (as from a GPU stereo or depth stage), no report read.
+            out.append(Case(impl="hpec_dense_resident", prepare=prepare_dense,
+                            run=lambda st: st["grid"]._box.insert(st["points"], o, res, float(max_range),
+                                                                  st["grid"].sensor, report=False),
+                            fetch=lambda st: fresh(), score=score_ours,
+                            params={**dense, "layout": "dense box, device-resident points, no report"},
+                            label="hpec_dense_resident", **common))
     return out
+
+
+def scan_bounds(points, origin, res: float, max_range: float) -> np.ndarray:
+    """A box holding every voxel a scan can touch: origin +- max_range, or the points' extent."""
+    o = np.asarray(origin, np.float64)
+    if max_range > 0:
+        return np.stack([o - max_range - res, o + max_range + res])
+    p = np.asarray(points, np.float64)
+    p = p[np.isfinite(p).all(axis=1)]
+    return np.stack([np.minimum(p.min(axis=0), o) - res, np.maximum(p.max(axis=0), o) + res])

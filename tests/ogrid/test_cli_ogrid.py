@@ -21,11 +21,12 @@ def test_bench_ogrid_rows(tmp_path):
              "--min-time", "0", "--warmup", "0", "--json", str(out))
     assert r.returncode == 0, r.stderr
     rows = json.loads(out.read_text())
-    ours = {x["metric"]: x for x in rows if x["impl"] == "hpec"}
-    assert {"ms_median", "mpoints_per_s", "voxel_agreement", "memory_bytes", "speedup_vs_octomap",
-            "speedup_vs_octomap_discretize"} <= set(ours)
-    assert ours["voxel_agreement"]["value"] == 100.0
-    assert {x["impl"] for x in rows} == {"octomap", "octomap_discretize", "hpec"}
+    for impl in ("hpec_sparse", "hpec_dense"):
+        ours = {x["metric"]: x for x in rows if x["impl"] == impl}
+        assert {"ms_median", "mpoints_per_s", "voxel_agreement", "memory_bytes", "speedup_vs_octomap",
+                "speedup_vs_octomap_discretize"} <= set(ours), impl
+        assert ours["voxel_agreement"]["value"] == 100.0, impl
+    assert {x["impl"] for x in rows} == {"octomap", "octomap_discretize", "hpec_sparse", "hpec_dense"}
 
 
 @pytest.mark.parametrize("args, match", [

@@ -114,8 +114,9 @@ def test_backends_cast_the_same_rays(accel_target, rng, max_range):
     org = rng.uniform(-0.2, 0.2, 3)
     want = raycast.scan_update(pts, org, 0.07, max_range)
     got = raycast.scan_update(pts, org, 0.07, max_range, backend=accel_target.backend, device=accel_target.device)
-    for w, g in zip(want, got):
-        np.testing.assert_array_equal(g, w)
+    assert want[0].size > 1000 and want[1].size > 1000
+    for name, w, g in zip(("free", "occupied", "counts"), want, got):
+        np.testing.assert_array_equal(g, w, err_msg=name)
 
 
 def test_backend_maps_equal_octomap_on_a_real_frame(target):

@@ -1,9 +1,11 @@
 """Ray casting of scans into voxel keys with OctoMap's exact arithmetic.
 
-:func:`scan_update` gives a scan's (free, occupied) packed keys on any backend. numpy walks all
-rays in lock-step; Taichi and Warp give each ray a thread that marks a flag volume spanning the
-scan (occupied marked last), from a float set-up computed once on the host, so all three take
-OctoMap's decisions exactly.
+:func:`scan_update` gives a scan's (free, occupied) packed keys on any backend (for the
+host-merged map); :class:`BoxMap` keeps a box of float32 log-odds on a backend's device and
+inserts scans into it there (the bounded, dense grid). numpy walks all rays in lock-step;
+Taichi and Warp give each point a thread that does OctoMap's set-up and DDA itself and stamps
+the voxels of a box (occupied beats free by ``atomic_max``), then a thread per voxel applies
+the scan's one update, so all three take OctoMap's decisions exactly and deterministically.
 """
 
 from __future__ import annotations
@@ -13,39 +15,126 @@ import numpy as np
 from hpec import backends
 from hpec.kernels._bench import backend_module
 from hpec.kernels.raycast._numpy import (
-    TREE_MAX, coord_to_key, discretize, key_to_coord, pack, ray_keys, ray_setup, scan_ends, unpack,
+    COUNTS, TREE_MAX, coord_to_key, discretize, key_to_coord, pack, ray_keys, scan_constants, scan_ends, unpack,
 )
 from hpec.kernels.raycast._numpy import scan_update as _scan_update_numpy
 from hpec.kernels.raycast.cost import insertion_cost, ray_steps
 
-__all__ = ["TREE_MAX", "coord_to_key", "discretize", "key_to_coord", "pack", "unpack", "ray_keys", "scan_update",
-           "insertion_cost", "ray_steps", "MAX_FLAG_CELLS"]
+__all__ = ["TREE_MAX", "COUNTS", "coord_to_key", "discretize", "key_to_coord", "pack", "unpack", "ray_keys",
+           "scan_update", "BoxMap", "insertion_cost", "ray_steps", "MAX_BOX_CELLS"]
 
-MAX_FLAG_CELLS = 2**31  # the flag volume over a scan's bounding box, one byte a voxel
+MAX_BOX_CELLS = 2**31 - 1  # voxels of a box (int32 indices on the devices)
+
+
+def _check_cells(shape, what: str) -> int:
+    cells = int(np.prod(np.asarray(shape, np.int64)))
+    if cells > MAX_BOX_CELLS:
+        raise ValueError(f"{what} spans {np.asarray(shape).tolist()} voxels ({cells} cells), over the "
+                         f"{MAX_BOX_CELLS} a box may hold: give a max_range, smaller bounds or a coarser resolution")
+    return cells
+
+
+def _box_keys(flat: np.ndarray, lo, shape) -> np.ndarray:
+    """Packed keys (sorted when ``flat`` is) of row-major indices into a box of keys."""
+    return pack(np.stack(np.unravel_index(flat, tuple(int(v) for v in shape)), axis=-1) + np.asarray(lo, np.int64))
 
 
 def scan_update(points: np.ndarray, origin: np.ndarray, res: float, max_range: float = -1.0, *,
-                backend: str = "numpy", device: str = "cpu") -> tuple[np.ndarray, np.ndarray]:
-    """(free, occupied) sorted unique packed keys of one scan (finite float points (N, 3))."""
+                backend: str = "numpy", device: str = "cpu"):
+    """(free, occupied, counts) of one scan of finite points (N, 3): sorted unique packed keys
+    and the counts of :data:`COUNTS` (see ``_numpy.scan_update``)."""
     rt = backends.get_runtime(backend, device)
     if rt.backend == "numpy":
         return _scan_update_numpy(points, origin, res, max_range)
-    p = np.asarray(points, np.float32).reshape(-1, 3)
-    o = np.asarray(origin, np.float32)
-    ends, near = scan_ends(p, o, max_range)
-    setup = ray_setup(o, ends, res)
-    ko, ke = setup[0], setup[1]
-    k, ok = coord_to_key(p[near], res)
-    occ = k[ok]
-    allk = np.concatenate([ko[None], ke, occ])
-    lo, hi = allk.min(axis=0), allk.max(axis=0)
-    shape = hi - lo + 1
-    cells = int(np.prod(shape.astype(np.int64)))
-    if cells > MAX_FLAG_CELLS:
-        raise ValueError(f"the scan spans {shape.tolist()} voxels ({cells} cells), over the flag volume's "
-                         f"{MAX_FLAG_CELLS}: give a max_range or a coarser resolution")
-    flags = backend_module(__name__, rt.backend).flag_scan(rt, setup, occ, lo, shape)
-    idx = np.argwhere(flags == 1) + lo
-    free = pack(idx)
-    occupied = pack(np.argwhere(flags == 2) + lo)
-    return free, occupied
+    p = np.ascontiguousarray(np.asarray(points, np.float32).reshape(-1, 3))
+    c = scan_constants(origin, res, max_range)
+    ends, _ = scan_ends(p, np.asarray(origin, np.float32), max_range)
+    k, ok = coord_to_key(ends, res)
+    allk = np.concatenate([np.asarray(c["ko"], np.int64)[None], k[ok]])
+    lo = allk.min(axis=0) - 1  # a ray may step one voxel past its end's box on a tie
+    shape = allk.max(axis=0) + 2 - lo
+    _check_cells(shape, "the scan")
+    vol = backend_module(__name__, rt.backend).Volume(rt, shape, with_values=False)
+    vol.mark(vol.points(p), c, lo, 1, 2)
+    counts = vol.read_counts()[:4]
+    if counts[2] or counts[3]:
+        raise RuntimeError(f"{counts[3]} rays and {counts[2]} points left their scan's window {lo.tolist()} + "
+                           f"{shape.tolist()}: a bug in the window's bounds")
+    st = vol.read_stamps()
+    return _box_keys(np.flatnonzero(st == 1), lo, shape), _box_keys(np.flatnonzero(st == 2), lo, shape), counts
+
+
+class BoxMap:
+    """float32 log-odds of the box of voxel keys ``lo .. lo + shape - 1`` on one backend and
+    device (numpy: a host array; Taichi / Warp: device arrays, 4 B of log-odds and 4 B of
+    stamp a voxel). :meth:`insert` applies one scan with OctoMap's semantics, voxels outside
+    the box clipped and counted."""
+
+    def __init__(self, lo, shape, *, backend: str = "numpy", device: str = "cpu"):
+        self.rt = backends.get_runtime(backend, device)
+        self.lo = np.asarray(lo, np.int64).reshape(3)
+        self.shape = np.asarray(shape, np.int64).reshape(3)
+        if np.any(self.shape < 1):
+            raise ValueError(f"a box needs at least one voxel along each axis, got shape {self.shape.tolist()}")
+        self.cells = _check_cells(self.shape, "the box")
+        self.scans = 0
+        if self.rt.backend == "numpy":
+            self._values = np.full(self.cells, np.nan, np.float32)
+        else:
+            self._vol = backend_module(__name__, self.rt.backend).Volume(self.rt, self.shape, with_values=True)
+
+    def memory_bytes(self) -> int:
+        return self.cells * (4 if self.rt.backend == "numpy" else 8)
+
+    def upload(self, points: np.ndarray):
+        """Finite float32 points (N, 3) in the form :meth:`insert` takes them on this device."""
+        p = np.ascontiguousarray(np.asarray(points, np.float32).reshape(-1, 3))
+        return p if self.rt.backend == "numpy" else self._vol.points(p)
+
+    def insert(self, points, origin, res: float, max_range: float, sensor, report: bool = True):
+        """Insert one scan (``points`` from :meth:`upload`). Returns the int64 counts of
+        :data:`COUNTS` + (free, occupied) voxels updated, or None with ``report=False`` (then
+        nothing waits for the device)."""
+        c = scan_constants(origin, res, max_range)  # checks the origin first
+        hit, miss = sensor.hit, sensor.miss
+        cmin, cmax = sensor.clamp
+        if self.rt.backend == "numpy":
+            free, occ, counts = _scan_update_numpy(points, origin, res, max_range, window=(self.lo, self.shape))
+            for codes, delta in ((free, miss), (occ, hit)):
+                idx = np.ravel_multi_index(tuple((unpack(codes) - self.lo).T), tuple(self.shape))
+                v = self._values[idx]
+                self._values[idx] = np.clip(np.where(np.isnan(v), np.float32(0), v) + delta, cmin, cmax)
+            return np.concatenate([counts, [free.size, occ.size]]).astype(np.int64)
+        if self.scans >= 2**30 - 1:
+            raise OverflowError("a box map takes at most 2**30 - 1 scans (its stamps are int32)")
+        self.scans += 1
+        fc, oc = 2 * self.scans, 2 * self.scans + 1
+        self._vol.mark(points, c, self.lo, fc, oc)
+        self._vol.apply(fc, oc, hit, miss, cmin, cmax)
+        return self._vol.read_counts() if report else None
+
+    def values(self) -> np.ndarray:
+        """Host copy of the log-odds (cells,), row-major over the box, NaN where unknown."""
+        if self.rt.backend == "numpy":
+            return self._values.copy()
+        v = self._vol.read_values()
+        v[v < -1.0e29] = np.nan
+        return v
+
+    def contents(self) -> tuple[np.ndarray, np.ndarray]:
+        """(sorted packed keys, log-odds) of the known voxels."""
+        v = self.values()
+        idx = np.flatnonzero(~np.isnan(v))
+        return _box_keys(idx, self.lo, self.shape), v[idx]
+
+    def set_contents(self, keys: np.ndarray, values: np.ndarray) -> None:
+        """Replace the map by these voxels (packed keys inside the box) and log-odds."""
+        k = unpack(keys) - self.lo
+        if k.size and (np.any(k < 0) or np.any(k >= self.shape)):
+            raise ValueError("a voxel lies outside the box")
+        v = np.full(self.cells, np.nan, np.float32)
+        v[np.ravel_multi_index(tuple(k.T), tuple(self.shape))] = values
+        if self.rt.backend == "numpy":
+            self._values = v
+        else:
+            self._vol.write_values(np.where(np.isnan(v), np.float32(-1.0e30), v))

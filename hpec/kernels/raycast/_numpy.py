@@ -42,13 +42,16 @@ def _norm(v: np.ndarray) -> np.ndarray:
     return np.sqrt(ns.astype(np.float64))
 
 
-def ray_keys(origin: np.ndarray, ends: np.ndarray, res: float) -> np.ndarray:
+def ray_keys(origin: np.ndarray, ends: np.ndarray, res: float, with_rays: bool = False):
     """Packed keys of the voxels ``computeRayKeys(origin, end)`` returns for every end:
     the origin's voxel and each voxel crossed up to, not including, the end's; nothing for a
-    ray that starts and ends in one voxel or leaves the tree. Duplicates are kept."""
-    ko, ke, step, tmax, tdelta, length = ray_setup(origin, ends, res)
+    ray that starts and ends in one voxel or leaves the tree. Duplicates are kept.
+
+    With ``with_rays`` also the index (into ``ends``) of the ray each key came from."""
+    ko, ke, step, tmax, tdelta, length, walked = ray_setup(origin, ends, res, with_rays=True)
     n = ke.shape[0]
     out = [np.repeat(pack(ko[None])[0], n)]
+    ids = [np.arange(n)]
     cur = np.repeat(ko[None], n, axis=0)
     active = np.arange(n)
     while active.size:
@@ -62,18 +65,21 @@ def ray_keys(origin: np.ndarray, ends: np.ndarray, res: float) -> np.ndarray:
         keep = ~reached & ~past
         out.append(pack(c[keep]))
         active = active[keep]
-    return np.concatenate(out)
+        ids.append(active)
+    keys = np.concatenate(out)
+    return (keys, walked[np.concatenate(ids)]) if with_rays else keys
 
 
 BIG_T = 1e300  # tMax of an axis the ray does not move along (OctoMap: DBL_MAX; never chosen either way)
 
 
-def ray_setup(origin: np.ndarray, ends: np.ndarray, res: float):
+def ray_setup(origin: np.ndarray, ends: np.ndarray, res: float, with_rays: bool = False):
     """The float32/double set-up of ``computeRayKeys`` for every ray, done once on the host so
     that the device kernels only add, compare and step (no rounding they could do differently).
 
     Returns (ko (3,), ke (n, 3), step (n, 3) int32, tmax (n, 3), tdelta (n, 3), length (n,)),
-    for the rays that leave their first voxel and end inside the tree (others add nothing).
+    for the rays that leave their first voxel and end inside the tree (others add nothing);
+    with ``with_rays`` also those rays' indices into ``ends``.
     """
     o = np.asarray(origin, np.float32)
     e = np.asarray(ends, np.float32).reshape(-1, 3)
@@ -92,7 +98,8 @@ def ray_setup(origin: np.ndarray, ends: np.ndarray, res: float):
     with np.errstate(divide="ignore", invalid="ignore"):
         tmax = np.where(step != 0, (border - o.astype(np.float64)[None, :]) / d64, BIG_T)
         tdelta = np.where(step != 0, res / np.abs(d64), 0.0)
-    return ko, ke, step, tmax, tdelta, length.astype(np.float64)
+    out = ko, ke, step, tmax, tdelta, length.astype(np.float64)
+    return out + (np.flatnonzero(sel),) if with_rays else out
 
 
 def scan_ends(points: np.ndarray, origin: np.ndarray, max_range: float):
@@ -107,19 +114,62 @@ def scan_ends(points: np.ndarray, origin: np.ndarray, max_range: float):
     return ends, near
 
 
-def scan_update(points: np.ndarray, origin: np.ndarray, res: float, max_range: float = -1.0) -> tuple[np.ndarray, np.ndarray]:
-    """(free, occupied) sorted unique packed keys of one scan, as ``computeUpdate``: a point
-    within ``max_range`` (or any point when it is < 0) frees its ray and occupies its voxel;
-    a farther one frees the ray cut at ``max_range`` and occupies nothing; voxels both free and
-    occupied are occupied."""
+COUNTS = ("outside", "beyond_max_range", "clipped_points", "clipped_rays")
+
+
+def scan_update(points: np.ndarray, origin: np.ndarray, res: float, max_range: float = -1.0, window=None):
+    """(free, occupied, counts) of one scan, as ``computeUpdate``: a point within ``max_range``
+    (or any point when it is < 0) frees its ray and occupies its voxel; a farther one frees the
+    ray cut at ``max_range`` and occupies nothing; voxels both free and occupied are occupied.
+
+    free and occupied are sorted unique packed keys. ``window`` (lo (3,), shape (3,)) keeps only
+    the keys inside that box of keys (a bounded grid). ``counts`` (int64, see :data:`COUNTS`):
+    points outside OctoMap's key range, points beyond max_range, points whose voxel lies outside
+    the window, and rays that visited a voxel outside it.
+    """
     p = np.asarray(points, np.float32).reshape(-1, 3)
     o = np.asarray(origin, np.float32)
     ends, near = scan_ends(p, o, max_range)
-    free = np.unique(ray_keys(o, ends, res))
-    k, ok = coord_to_key(p[near], res)
-    occupied = np.unique(pack(k[ok]))
+    kp, inside = coord_to_key(p, res)
+    counts = np.array([(~inside).sum(), (~near).sum(), 0, 0], np.int64)
+    keys, rays = ray_keys(o, ends, res, with_rays=True)
+    occ = kp[near & inside]
+    if window is not None:
+        lo, shape = (np.asarray(v, np.int64) for v in window)
+        kk = unpack(keys)
+        keep = np.all((kk >= lo) & (kk < lo + shape), axis=1)
+        counts[3] = np.unique(rays[~keep]).size
+        keys = keys[keep]
+        keep = np.all((occ >= lo) & (occ < lo + shape), axis=1)
+        counts[2] = (~keep).sum()
+        occ = occ[keep]
+    free = np.unique(keys)
+    occupied = np.unique(pack(occ))
     free = np.setdiff1d(free, occupied, assume_unique=True)
-    return free, occupied
+    return free, occupied, counts
+
+
+def scan_constants(origin: np.ndarray, res: float, max_range: float) -> dict:
+    """The ray-invariant part of ``computeRayKeys``'s set-up, computed once on the host as the
+    reference does, for the device kernels (which then do each ray's set-up themselves).
+
+    Every float32 operation a kernel does is done in double and rounded to float32 after each
+    operation: for +, -, *, / and sqrt that gives the correctly rounded float32 result (double
+    has more than 2 x 24 + 2 bits), and products of float32 values are exact in double, so a
+    compiler's fused multiply-adds change nothing. The border offsets ``(centre +- res/2) - o``
+    are formed here, so a kernel's double arithmetic is one division per axis and adds.
+    """
+    o = np.asarray(origin, np.float32)
+    ko, ok = coord_to_key(o, res)
+    if not ok:
+        raise ValueError(f"origin {o.tolist()} lies outside OctoMap's key range at resolution {res}")
+    kc = key_to_coord(ko, res)
+    half = np.float64(np.float32(res * 0.5))
+    o64 = o.astype(np.float64)
+    return {"o": [float(v) for v in o64], "ko": [int(v) for v in ko],
+            "num_plus": [float(v) for v in (kc + half) - o64], "num_minus": [float(v) for v in (kc - half) - o64],
+            "res": float(res), "inv_res": float(1.0 / res), "max_range": float(max_range),
+            "max_range32": float(np.float32(max_range))}
 
 
 def discretize(points: np.ndarray, res: float) -> np.ndarray:

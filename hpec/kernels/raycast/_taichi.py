@@ -1,72 +1,233 @@
-"""Taichi scan insertion: one thread per ray walks OctoMap's DDA and marks voxels in a flag
-volume spanning the scan; occupied end voxels are marked after, so they win. The float set-up
-is done on the host (``_numpy.ray_setup``); the kernel only adds, compares and steps, so it
-takes OctoMap's decisions exactly."""
+"""Taichi scan insertion into a box of voxels; the same two kernels as ``_warp`` (see there):
+``_mark`` (a thread per point: OctoMap's set-up, float32 operations done in double and
+rounded, the DDA, ``atomic_max`` stamps) and ``_apply`` (a thread per voxel: one clamped
+log-odds update per scan)."""
 # No "from __future__ import annotations": the JIT reads kernel annotations as objects.
 
 import numpy as np
 
 from hpec.backends import import_taichi
-from hpec.kernels.raycast import _numpy as ref
 
 ti = import_taichi()
 
+SLOTS = 64
+UNKNOWN = -1.0e30
+
+
+@ti.func
+def _r32(x):
+    return ti.cast(ti.cast(x, ti.f32), ti.f64)
+
+
+@ti.func
+def _norm32(x, y, z):
+    return ti.sqrt(_r32(_r32(_r32(x * x) + _r32(y * y)) + _r32(z * z)))
+
+
+@ti.func
+def _key(x, inv_res):
+    return ti.floor(inv_res * x) + 32768.0
+
+
+@ti.func
+def _inside(k):
+    return k >= 0.0 and k < 65536.0
+
+
+@ti.func
+def _touch(stamp: ti.template(), c0, c1, c2, lo0, lo1, lo2, n0, n1, n2, code):
+    i0, i1, i2 = c0 - lo0, c1 - lo1, c2 - lo2
+    ok = 0 <= i0 < n0 and 0 <= i1 < n1 and 0 <= i2 < n2
+    if ok:
+        j = (i0 * n1 + i1) * n2 + i2
+        if stamp[j] < code:  # most voxels near the origin are crossed by many rays: read before the atomic
+            ti.atomic_max(stamp[j], code)
+    return ok
+
+
+@ti.func
+def _margin(a, b, lo, n):
+    # both ends of a ray at least one voxel inside the box along this axis
+    return ti.min(a, b) > lo and ti.max(a, b) < lo + n - 1
+
+
+@ti.func
+def _walk_box(stamp: ti.template(), j0_, je, j0, j1, j2, t0_, t1_, t2_, d0, d1, d2, length, code):
+    # See _warp._walk_box: a running linear index, no bounds checks per axis.
+    j, t0, t1, t2 = j0_, t0_, t1_, t2_
+    cells = stamp.shape[0]
+    left = False
+    if stamp[j] < code:
+        ti.atomic_max(stamp[j], code)
+    while True:
+        dim = 2
+        if t0 < t1:
+            if t0 < t2:
+                dim = 0
+        elif t1 < t2:
+            dim = 1
+        if dim == 0:
+            j += j0
+            t0 += d0
+        elif dim == 1:
+            j += j1
+            t1 += d1
+        else:
+            j += j2
+            t2 += d2
+        if j == je or ti.min(ti.min(t0, t1), t2) > length:
+            break
+        if j < 0 or j >= cells:
+            left = True
+            break
+        if stamp[j] < code:
+            ti.atomic_max(stamp[j], code)
+    return left
+
+
+@ti.func
+def _axis(u, num_plus, num_minus, res):
+    # (step, tMax, tDelta) of one axis, as computeRayKeys sets them up
+    s, t, d = 0, ti.f64(1.0e300), ti.f64(0.0)
+    if u > 0.0:
+        s, t, d = 1, num_plus / u, res / u
+    elif u < 0.0:
+        s, t, d = -1, num_minus / u, res / (-u)
+    return ti.Vector([ti.cast(s, ti.f64), t, d], dt=ti.f64)
+
 
 @ti.kernel
-def _walk(ke: ti.types.ndarray(dtype=ti.i32, ndim=2), step: ti.types.ndarray(dtype=ti.i32, ndim=2),
-          tmax: ti.types.ndarray(dtype=ti.f64, ndim=2), tdelta: ti.types.ndarray(dtype=ti.f64, ndim=2),
-          length: ti.types.ndarray(dtype=ti.f64, ndim=1), flags: ti.types.ndarray(dtype=ti.u8, ndim=3),
-          k0: ti.i32, k1: ti.i32, k2: ti.i32, b0: ti.i32, b1: ti.i32, b2: ti.i32):
-    for r in range(ke.shape[0]):
-        c0, c1, c2 = k0, k1, k2
-        t0, t1, t2 = tmax[r, 0], tmax[r, 1], tmax[r, 2]
-        flags[c0 - b0, c1 - b1, c2 - b2] = ti.u8(1)
-        done = False
-        while not done:
-            dim = 2
-            if t0 < t1:
-                if t0 < t2:
-                    dim = 0
-            elif t1 < t2:
-                dim = 1
-            if dim == 0:
-                c0 += step[r, 0]
-                t0 += tdelta[r, 0]
-            elif dim == 1:
-                c1 += step[r, 1]
-                t1 += tdelta[r, 1]
-            else:
-                c2 += step[r, 2]
-                t2 += tdelta[r, 2]
-            if c0 == ke[r, 0] and c1 == ke[r, 1] and c2 == ke[r, 2]:
-                done = True
-            elif ti.min(ti.min(t0, t1), t2) > length[r]:
-                done = True
-            else:
-                flags[c0 - b0, c1 - b1, c2 - b2] = ti.u8(1)
+def _mark(pts: ti.types.ndarray(dtype=ti.f32, ndim=2), o0: ti.f64, o1: ti.f64, o2: ti.f64, ko0: ti.i32, ko1: ti.i32,
+          ko2: ti.i32, np0: ti.f64, np1: ti.f64, np2: ti.f64, nm0: ti.f64, nm1: ti.f64, nm2: ti.f64, res: ti.f64,
+          inv_res: ti.f64, max_range: ti.f64, mr32: ti.f64, lo0: ti.i32, lo1: ti.i32, lo2: ti.i32, n0: ti.i32,
+          n1: ti.i32, n2: ti.i32, free_code: ti.i32, occ_code: ti.i32, stamp: ti.types.ndarray(dtype=ti.i32, ndim=1),
+          counts: ti.types.ndarray(dtype=ti.i32, ndim=1)):
+    for i in range(pts.shape[0]):
+        slot = i % 64
+        px, py, pz = ti.cast(pts[i, 0], ti.f64), ti.cast(pts[i, 1], ti.f64), ti.cast(pts[i, 2], ti.f64)
+        dx, dy, dz = _r32(px - o0), _r32(py - o1), _r32(pz - o2)
+        dist = _norm32(dx, dy, dz)
+        near = max_range < 0.0 or dist <= max_range
+        ex, ey, ez = px, py, pz
+        if not near:
+            ti.atomic_add(counts[64 + slot], 1)
+            ln = _r32(dist)
+            ex = _r32(o0 + _r32(_r32(dx / ln) * mr32))
+            ey = _r32(o1 + _r32(_r32(dy / ln) * mr32))
+            ez = _r32(o2 + _r32(_r32(dz / ln) * mr32))
+        kp0, kp1, kp2 = _key(px, inv_res), _key(py, inv_res), _key(pz, inv_res)
+        if not (_inside(kp0) and _inside(kp1) and _inside(kp2)):
+            ti.atomic_add(counts[slot], 1)
+        elif near:
+            if not _touch(stamp, ti.cast(kp0, ti.i32), ti.cast(kp1, ti.i32), ti.cast(kp2, ti.i32), lo0, lo1, lo2,
+                          n0, n1, n2, occ_code):
+                ti.atomic_add(counts[128 + slot], 1)
+        ke0, ke1, ke2 = _key(ex, inv_res), _key(ey, inv_res), _key(ez, inv_res)
+        if _inside(ke0) and _inside(ke1) and _inside(ke2):
+            e0, e1, e2 = ti.cast(ke0, ti.i32), ti.cast(ke1, ti.i32), ti.cast(ke2, ti.i32)
+            if not (e0 == ko0 and e1 == ko1 and e2 == ko2):
+                ddx, ddy, ddz = _r32(ex - o0), _r32(ey - o1), _r32(ez - o2)
+                length = _r32(_norm32(ddx, ddy, ddz))
+                a0 = _axis(_r32(ddx / length), np0, nm0, res)
+                a1 = _axis(_r32(ddy / length), np1, nm1, res)
+                a2 = _axis(_r32(ddz / length), np2, nm2, res)
+                s0, s1, s2 = ti.cast(a0[0], ti.i32), ti.cast(a1[0], ti.i32), ti.cast(a2[0], ti.i32)
+                t0, t1, t2 = a0[1], a1[1], a2[1]
+                c0, c1, c2 = ko0, ko1, ko2
+                clipped = False
+                done = False
+                if _margin(ko0, e0, lo0, n0) and _margin(ko1, e1, lo1, n1) and _margin(ko2, e2, lo2, n2):
+                    j = ((ko0 - lo0) * n1 + (ko1 - lo1)) * n2 + (ko2 - lo2)
+                    je = ((e0 - lo0) * n1 + (e1 - lo1)) * n2 + (e2 - lo2)
+                    clipped = _walk_box(stamp, j, je, s0 * n1 * n2, s1 * n2, s2, t0, t1, t2, a0[2], a1[2], a2[2],
+                                        length, free_code)
+                    done = True
+                else:
+                    clipped = not _touch(stamp, c0, c1, c2, lo0, lo1, lo2, n0, n1, n2, free_code)
+                while not done:
+                    dim = 2
+                    if t0 < t1:
+                        if t0 < t2:
+                            dim = 0
+                    elif t1 < t2:
+                        dim = 1
+                    if dim == 0:
+                        c0 += s0
+                        t0 += a0[2]
+                    elif dim == 1:
+                        c1 += s1
+                        t1 += a1[2]
+                    else:
+                        c2 += s2
+                        t2 += a2[2]
+                    if c0 == e0 and c1 == e1 and c2 == e2:
+                        done = True
+                    elif ti.min(ti.min(t0, t1), t2) > length:
+                        done = True
+                    elif not _touch(stamp, c0, c1, c2, lo0, lo1, lo2, n0, n1, n2, free_code):
+                        clipped = True
+                if clipped:
+                    ti.atomic_add(counts[192 + slot], 1)
 
 
 @ti.kernel
-def _mark(keys: ti.types.ndarray(dtype=ti.i32, ndim=2), flags: ti.types.ndarray(dtype=ti.u8, ndim=3),
-          b0: ti.i32, b1: ti.i32, b2: ti.i32):
-    for i in range(keys.shape[0]):
-        flags[keys[i, 0] - b0, keys[i, 1] - b1, keys[i, 2] - b2] = ti.u8(2)
+def _apply(stamp: ti.types.ndarray(dtype=ti.i32, ndim=1), values: ti.types.ndarray(dtype=ti.f32, ndim=1),
+           free_code: ti.i32, occ_code: ti.i32, hit: ti.f32, miss: ti.f32, cmin: ti.f32, cmax: ti.f32,
+           counts: ti.types.ndarray(dtype=ti.i32, ndim=1)):
+    for i in range(stamp.shape[0]):
+        st = stamp[i]
+        if st >= free_code:
+            d = miss
+            if st == occ_code:
+                d = hit
+                ti.atomic_add(counts[320 + i % 64], 1)
+            else:
+                ti.atomic_add(counts[256 + i % 64], 1)
+            v = values[i]
+            if v < -1.0e29:
+                v = 0.0
+            values[i] = ti.min(ti.max(v + d, cmin), cmax)
 
 
-def _nd(a, dtype):
-    t = ti.ndarray(dtype, shape=a.shape)
-    t.from_numpy(np.ascontiguousarray(a))
-    return t
+class Volume:
+    """Stamps (and, for a map, float32 log-odds) of a box of voxels in Taichi ndarrays."""
 
+    def __init__(self, rt, shape, with_values: bool):
+        self.shape = tuple(int(v) for v in shape)
+        cells = int(np.prod(self.shape))
+        self.stamp = ti.ndarray(ti.i32, shape=cells)
+        self.stamp.fill(0)
+        self.values = None
+        if with_values:
+            self.values = ti.ndarray(ti.f32, shape=cells)
+            self.values.fill(UNKNOWN)
+        self.counts = ti.ndarray(ti.i32, shape=6 * SLOTS)
 
-def flag_scan(rt, setup, occupied_keys, lo, shape) -> np.ndarray:
-    ko, ke, step, tmax, tdelta, length = setup
-    flags = ti.ndarray(ti.u8, shape=tuple(int(v) for v in shape))
-    flags.from_numpy(np.zeros(flags.shape, np.uint8))
-    b = [int(v) for v in lo]
-    if ke.shape[0]:
-        _walk(_nd(ke.astype(np.int32), ti.i32), _nd(step, ti.i32), _nd(tmax, ti.f64), _nd(tdelta, ti.f64),
-              _nd(length, ti.f64), flags, int(ko[0]), int(ko[1]), int(ko[2]), *b)
-    if occupied_keys.shape[0]:
-        _mark(_nd(occupied_keys.astype(np.int32), ti.i32), flags, *b)
-    return flags.to_numpy()
+    def points(self, pts: np.ndarray):
+        p = np.ascontiguousarray(pts, np.float32)
+        t = ti.ndarray(ti.f32, shape=p.shape)
+        if p.size:
+            t.from_numpy(p)
+        return t
+
+    def mark(self, pts, c: dict, lo, free_code: int, occ_code: int) -> None:
+        self.counts.fill(0)
+        if pts.shape[0]:
+            _mark(pts, *c["o"], *c["ko"], *c["num_plus"], *c["num_minus"], c["res"], c["inv_res"], c["max_range"],
+                  c["max_range32"], *(int(v) for v in lo), *self.shape, free_code, occ_code, self.stamp, self.counts)
+
+    def apply(self, free_code: int, occ_code: int, hit, miss, cmin, cmax) -> None:
+        _apply(self.stamp, self.values, free_code, occ_code, float(hit), float(miss), float(cmin), float(cmax),
+               self.counts)
+
+    def read_counts(self) -> np.ndarray:
+        return self.counts.to_numpy().reshape(6, SLOTS).sum(axis=1).astype(np.int64)
+
+    def read_stamps(self) -> np.ndarray:
+        return self.stamp.to_numpy()
+
+    def read_values(self) -> np.ndarray:
+        return self.values.to_numpy()
+
+    def write_values(self, values: np.ndarray) -> None:
+        self.values.from_numpy(np.ascontiguousarray(values, np.float32))

@@ -1,6 +1,13 @@
-"""Warp scan insertion: one thread per ray walks OctoMap's DDA and marks voxels in a flag
-volume spanning the scan; occupied end voxels are marked after, so they win. The float set-up
-is done on the host (``_numpy.ray_setup``); the kernel only adds, compares and steps."""
+"""Warp scan insertion into a box of voxels (a bounded grid, or a scan's own window).
+
+``_mark``: a thread per point computes OctoMap's ray set-up itself (float32 operations done in
+double and rounded, see ``_numpy.scan_constants``), walks ``computeRayKeys``' DDA and stamps
+each voxel of the box with ``atomic_max``: ``2s`` free, ``2s + 1`` occupied for scan ``s``, so
+occupied wins whatever the order and a voxel gets one update per scan. ``_apply``: a thread per
+voxel adds the hit or miss log-odds of this scan's stamp and clamps. Deterministic: no step
+depends on the order threads run in. Counters are spread over 64 slots each to keep atomics
+from queuing on one address.
+"""
 # No "from __future__ import annotations": the JIT reads kernel annotations as objects.
 
 import numpy as np
@@ -9,19 +16,156 @@ from hpec.backends import import_warp
 
 wp = import_warp()
 
+SLOTS = 64
+UNKNOWN = -1.0e30  # log-odds of a voxel never updated (the host shows NaN)
+
+
+@wp.func
+def _r32(x: wp.float64):
+    return wp.float64(wp.float32(x))
+
+
+@wp.func
+def _norm32(x: wp.float64, y: wp.float64, z: wp.float64):
+    return wp.sqrt(_r32(_r32(_r32(x * x) + _r32(y * y)) + _r32(z * z)))
+
+
+@wp.func
+def _key(x: wp.float64, inv_res: wp.float64):
+    return wp.floor(inv_res * x) + wp.float64(32768.0)
+
+
+@wp.func
+def _inside(k: wp.float64):
+    return k >= wp.float64(0.0) and k < wp.float64(65536.0)
+
+
+@wp.func
+def _touch(stamp: wp.array(dtype=wp.int32), c0: int, c1: int, c2: int, lo0: int, lo1: int, lo2: int, n0: int,
+           n1: int, n2: int, code: wp.int32):
+    i0 = c0 - lo0
+    i1 = c1 - lo1
+    i2 = c2 - lo2
+    if i0 < 0 or i0 >= n0 or i1 < 0 or i1 >= n1 or i2 < 0 or i2 >= n2:
+        return False
+    j = (i0 * n1 + i1) * n2 + i2
+    if stamp[j] < code:  # most voxels near the origin are crossed by many rays: read before the atomic
+        wp.atomic_max(stamp, j, code)
+    return True
+
+
+@wp.func
+def _margin(a: int, b: int, lo: int, n: int):
+    # both ends of a ray at least one voxel inside the box along this axis
+    return wp.min(a, b) > lo and wp.max(a, b) < lo + n - 1
+
+
+@wp.func
+def _walk_box(stamp: wp.array(dtype=wp.int32), j: int, je: int, j0: int, j1: int, j2: int, t0: wp.float64,
+              t1: wp.float64, t2: wp.float64, d0: wp.float64, d1: wp.float64, d2: wp.float64, length: wp.float64,
+              code: wp.int32):
+    # The DDA of a ray whose voxels all lie in the box (a walk stays within one voxel of the box
+    # spanned by its ends): a running linear index and no bounds checks per axis. Returns
+    # True if the index ever left the array (it cannot; counted as clipped, never written).
+    cells = stamp.shape[0]
+    if stamp[j] < code:
+        wp.atomic_max(stamp, j, code)
+    while True:
+        dim = int(2)
+        if t0 < t1:
+            if t0 < t2:
+                dim = 0
+        elif t1 < t2:
+            dim = 1
+        if dim == 0:
+            j = j + j0
+            t0 = t0 + d0
+        elif dim == 1:
+            j = j + j1
+            t1 = t1 + d1
+        else:
+            j = j + j2
+            t2 = t2 + d2
+        if j == je or wp.min(wp.min(t0, t1), t2) > length:
+            break
+        if j < 0 or j >= cells:
+            return True
+        if stamp[j] < code:
+            wp.atomic_max(stamp, j, code)
+    return False
+
+
+@wp.func
+def _axis(u: wp.float64, num_plus: wp.float64, num_minus: wp.float64, res: wp.float64):
+    # (step, tMax, tDelta) of one axis, as computeRayKeys sets them up
+    if u > wp.float64(0.0):
+        return 1, num_plus / u, res / u
+    if u < wp.float64(0.0):
+        return -1, num_minus / u, res / (-u)
+    return 0, wp.float64(1.0e300), wp.float64(0.0)
+
 
 @wp.kernel
-def _walk(ke: wp.array2d(dtype=wp.int32), step: wp.array2d(dtype=wp.int32), tmax: wp.array2d(dtype=wp.float64),
-          tdelta: wp.array2d(dtype=wp.float64), length: wp.array(dtype=wp.float64), flags: wp.array3d(dtype=wp.uint8),
-          k0: int, k1: int, k2: int, b0: int, b1: int, b2: int):
-    r = wp.tid()
-    c0 = k0
-    c1 = k1
-    c2 = k2
-    t0 = tmax[r, 0]
-    t1 = tmax[r, 1]
-    t2 = tmax[r, 2]
-    flags[c0 - b0, c1 - b1, c2 - b2] = wp.uint8(1)
+def _mark(pts: wp.array2d(dtype=wp.float32), o0: wp.float64, o1: wp.float64, o2: wp.float64, ko0: int, ko1: int,
+          ko2: int, np0: wp.float64, np1: wp.float64, np2: wp.float64, nm0: wp.float64, nm1: wp.float64,
+          nm2: wp.float64, res: wp.float64, inv_res: wp.float64, max_range: wp.float64, mr32: wp.float64, lo0: int,
+          lo1: int, lo2: int, n0: int, n1: int, n2: int, free_code: wp.int32, occ_code: wp.int32,
+          stamp: wp.array(dtype=wp.int32), counts: wp.array(dtype=wp.int32)):
+    i = wp.tid()
+    slot = i % 64
+    px = wp.float64(pts[i, 0])
+    py = wp.float64(pts[i, 1])
+    pz = wp.float64(pts[i, 2])
+    dx = _r32(px - o0)
+    dy = _r32(py - o1)
+    dz = _r32(pz - o2)
+    dist = _norm32(dx, dy, dz)
+    near = max_range < wp.float64(0.0) or dist <= max_range
+    ex = px
+    ey = py
+    ez = pz
+    if not near:
+        wp.atomic_add(counts, 64 + slot, 1)
+        ln = _r32(dist)
+        ex = _r32(o0 + _r32(_r32(dx / ln) * mr32))
+        ey = _r32(o1 + _r32(_r32(dy / ln) * mr32))
+        ez = _r32(o2 + _r32(_r32(dz / ln) * mr32))
+    kp0 = _key(px, inv_res)
+    kp1 = _key(py, inv_res)
+    kp2 = _key(pz, inv_res)
+    inside_p = _inside(kp0) and _inside(kp1) and _inside(kp2)
+    if not inside_p:
+        wp.atomic_add(counts, slot, 1)
+    elif near:
+        if not _touch(stamp, int(kp0), int(kp1), int(kp2), lo0, lo1, lo2, n0, n1, n2, occ_code):
+            wp.atomic_add(counts, 128 + slot, 1)
+    ke0 = _key(ex, inv_res)
+    ke1 = _key(ey, inv_res)
+    ke2 = _key(ez, inv_res)
+    if not (_inside(ke0) and _inside(ke1) and _inside(ke2)):
+        return
+    e0 = int(ke0)
+    e1 = int(ke1)
+    e2 = int(ke2)
+    if e0 == ko0 and e1 == ko1 and e2 == ko2:
+        return
+    ddx = _r32(ex - o0)
+    ddy = _r32(ey - o1)
+    ddz = _r32(ez - o2)
+    length = _r32(_norm32(ddx, ddy, ddz))
+    s0, t0, d0 = _axis(_r32(ddx / length), np0, nm0, res)
+    s1, t1, d1 = _axis(_r32(ddy / length), np1, nm1, res)
+    s2, t2, d2 = _axis(_r32(ddz / length), np2, nm2, res)
+    if _margin(ko0, e0, lo0, n0) and _margin(ko1, e1, lo1, n1) and _margin(ko2, e2, lo2, n2):
+        j = ((ko0 - lo0) * n1 + (ko1 - lo1)) * n2 + (ko2 - lo2)
+        je = ((e0 - lo0) * n1 + (e1 - lo1)) * n2 + (e2 - lo2)
+        if _walk_box(stamp, j, je, s0 * n1 * n2, s1 * n2, s2, t0, t1, t2, d0, d1, d2, length, free_code):
+            wp.atomic_add(counts, 192 + slot, 1)
+        return
+    c0 = ko0
+    c1 = ko1
+    c2 = ko2
+    clipped = not _touch(stamp, c0, c1, c2, lo0, lo1, lo2, n0, n1, n2, free_code)
     done = bool(False)
     while not done:
         dim = int(2)
@@ -31,40 +175,79 @@ def _walk(ke: wp.array2d(dtype=wp.int32), step: wp.array2d(dtype=wp.int32), tmax
         elif t1 < t2:
             dim = 1
         if dim == 0:
-            c0 = c0 + step[r, 0]
-            t0 = t0 + tdelta[r, 0]
+            c0 = c0 + s0
+            t0 = t0 + d0
         elif dim == 1:
-            c1 = c1 + step[r, 1]
-            t1 = t1 + tdelta[r, 1]
+            c1 = c1 + s1
+            t1 = t1 + d1
         else:
-            c2 = c2 + step[r, 2]
-            t2 = t2 + tdelta[r, 2]
-        if c0 == ke[r, 0] and c1 == ke[r, 1] and c2 == ke[r, 2]:
+            c2 = c2 + s2
+            t2 = t2 + d2
+        if c0 == e0 and c1 == e1 and c2 == e2:
             done = True
-        elif wp.min(wp.min(t0, t1), t2) > length[r]:
+        elif wp.min(wp.min(t0, t1), t2) > length:
             done = True
-        else:
-            flags[c0 - b0, c1 - b1, c2 - b2] = wp.uint8(1)
+        elif not _touch(stamp, c0, c1, c2, lo0, lo1, lo2, n0, n1, n2, free_code):
+            clipped = True
+    if clipped:
+        wp.atomic_add(counts, 192 + slot, 1)
 
 
 @wp.kernel
-def _mark(keys: wp.array2d(dtype=wp.int32), flags: wp.array3d(dtype=wp.uint8), b0: int, b1: int, b2: int):
+def _apply(stamp: wp.array(dtype=wp.int32), values: wp.array(dtype=wp.float32), free_code: wp.int32,
+           occ_code: wp.int32, hit: wp.float32, miss: wp.float32, cmin: wp.float32, cmax: wp.float32,
+           counts: wp.array(dtype=wp.int32)):
     i = wp.tid()
-    flags[keys[i, 0] - b0, keys[i, 1] - b1, keys[i, 2] - b2] = wp.uint8(2)
+    st = stamp[i]
+    if st < free_code:
+        return
+    d = miss
+    if st == occ_code:
+        d = hit
+        wp.atomic_add(counts, 320 + i % 64, 1)
+    else:
+        wp.atomic_add(counts, 256 + i % 64, 1)
+    v = values[i]
+    if v < wp.float32(-1.0e29):
+        v = wp.float32(0.0)
+    values[i] = wp.min(wp.max(v + d, cmin), cmax)
 
 
-def flag_scan(rt, setup, occupied_keys, lo, shape) -> np.ndarray:
-    ko, ke, step, tmax, tdelta, length = setup
-    dev = rt.device
-    flags = wp.zeros(tuple(int(v) for v in shape), dtype=wp.uint8, device=dev)
-    b = [int(v) for v in lo]
-    n = ke.shape[0]
-    if n:
-        arr = lambda a, dt: wp.array(np.ascontiguousarray(a), dtype=dt, device=dev)  # noqa: E731
-        wp.launch(_walk, dim=n, device=dev,
-                  inputs=[arr(ke.astype(np.int32), wp.int32), arr(step, wp.int32), arr(tmax, wp.float64),
-                          arr(tdelta, wp.float64), arr(length, wp.float64), flags, int(ko[0]), int(ko[1]), int(ko[2]), *b])
-    if occupied_keys.shape[0]:
-        wp.launch(_mark, dim=occupied_keys.shape[0], device=dev,
-                  inputs=[wp.array(occupied_keys.astype(np.int32), dtype=wp.int32, device=dev), flags, *b])
-    return flags.numpy()
+class Volume:
+    """Stamps (and, for a map, float32 log-odds) of a box of voxels on one Warp device."""
+
+    def __init__(self, rt, shape, with_values: bool):
+        self.dev = rt.device
+        self.shape = tuple(int(v) for v in shape)
+        cells = int(np.prod(self.shape))
+        self.stamp = wp.zeros(cells, dtype=wp.int32, device=self.dev)
+        self.values = wp.full(cells, UNKNOWN, dtype=wp.float32, device=self.dev) if with_values else None
+        self.counts = wp.zeros(6 * SLOTS, dtype=wp.int32, device=self.dev)
+
+    def points(self, pts: np.ndarray):
+        return wp.array(np.ascontiguousarray(pts, np.float32), dtype=wp.float32, device=self.dev)
+
+    def mark(self, pts, c: dict, lo, free_code: int, occ_code: int) -> None:
+        self.counts.zero_()
+        if pts.shape[0]:
+            wp.launch(_mark, dim=pts.shape[0], device=self.dev,
+                      inputs=[pts, *c["o"], *c["ko"], *c["num_plus"], *c["num_minus"], c["res"], c["inv_res"],
+                              c["max_range"], c["max_range32"], *(int(v) for v in lo), *self.shape, free_code,
+                              occ_code, self.stamp, self.counts])
+
+    def apply(self, free_code: int, occ_code: int, hit, miss, cmin, cmax) -> None:
+        wp.launch(_apply, dim=self.stamp.shape[0], device=self.dev,
+                  inputs=[self.stamp, self.values, free_code, occ_code, float(hit), float(miss), float(cmin),
+                          float(cmax), self.counts])
+
+    def read_counts(self) -> np.ndarray:
+        return self.counts.numpy().reshape(6, SLOTS).sum(axis=1).astype(np.int64)
+
+    def read_stamps(self) -> np.ndarray:
+        return self.stamp.numpy()
+
+    def read_values(self) -> np.ndarray:
+        return self.values.numpy()
+
+    def write_values(self, values: np.ndarray) -> None:
+        self.values.assign(wp.array(np.ascontiguousarray(values, np.float32), dtype=wp.float32, device=self.dev))

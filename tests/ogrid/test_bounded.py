@@ -1,0 +1,106 @@
+"""The bounded (dense, device-resident) map: OctoMap's answers inside the box, clipping counted,
+every backend equal to the numpy reference voxel for voxel and report for report."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from hpec.kernels import raycast
+from hpec.ogrid import OccupancyGrid, SensorModel, points_from_depth
+from hpec.stereo.data import data_dir
+
+pyoctomap = pytest.importorskip("pyoctomap")
+
+
+def scans(rng, n=3, count=3000):
+    for _ in range(n):
+        yield rng.uniform([-2, -1.5, -1], [2, 1.5, 4], (count, 3)), rng.uniform(-0.3, 0.3, 3)
+
+
+def test_enclosing_bounds_give_octomaps_map_on_every_backend(target):
+    from test_octomap_agreement import assert_same_map
+
+    folder = data_dir() / "rgbd_3dmatch"
+    if not folder.is_dir():
+        pytest.skip(f"no RGB-D data in {folder}")
+    import cv2
+
+    K = np.loadtxt(folder / "camera-intrinsics.txt")
+    tree = pyoctomap.OcTree(0.05)
+    grid = None
+    for frame in ("000000", "000002"):
+        depth = cv2.imread(str(folder / "seq-01" / f"frame-{frame}.depth.png"), cv2.IMREAD_UNCHANGED)
+        pose = np.loadtxt(folder / "seq-01" / f"frame-{frame}.pose.txt")
+        pts, origin = points_from_depth(depth, K, pose, stride=5)
+        tree.insertPointCloud(pts, origin, max_range=5.0, lazy_eval=False, discretize=False)
+        if grid is None:
+            grid = OccupancyGrid(0.05, bounds=[origin - 5.1, origin + 5.1], backend=target.backend, device=target.device)
+        rep = grid.insert_point_cloud(pts, origin, max_range=5.0)
+        assert rep.clipped_rays == 0 and rep.clipped_points == 0
+    assert_same_map(grid, tree, 0.05)
+
+
+def test_clipped_map_is_the_unbounded_map_inside_the_box(rng):
+    bounds = [[-1.0, -0.7, 0.2], [1.3, 0.9, 2.5]]
+    free, box = OccupancyGrid(0.07), OccupancyGrid(0.07, bounds=bounds)
+    reports = []
+    for pts, org in scans(rng):
+        free.insert_point_cloud(pts, org, max_range=3.0)
+        reports.append(box.insert_point_cloud(pts, org, max_range=3.0))
+    k, v = free.keys()
+    lo, shape = box._box.lo, box._box.shape
+    kk = raycast.unpack(k)
+    inside = np.all((kk >= lo) & (kk < lo + shape), axis=1)
+    kb, vb = box.keys()
+    np.testing.assert_array_equal(kb, k[inside])
+    np.testing.assert_array_equal(vb, v[inside])
+    assert all(r.clipped_rays > 100 and r.clipped_points > 100 for r in reports)
+    assert box.memory_bytes() == int(np.prod(shape)) * 4
+
+
+def test_backends_equal_numpy_with_clipping(accel_target, rng):
+    bounds = [[-1.0, -0.7, -0.5], [1.3, 0.9, 2.5]]
+    sensor = SensorModel(prob_hit=0.9, prob_miss=0.3)  # reaches the clamps within a few scans
+    ref = OccupancyGrid(0.07, bounds=bounds, sensor=sensor)
+    dev = OccupancyGrid(0.07, bounds=bounds, sensor=sensor, backend=accel_target.backend, device=accel_target.device)
+    for i, (pts, org) in enumerate(scans(rng, n=5)):
+        pts[:4] = org + 0.001  # rays that never leave the origin's voxel
+        pts[4:8] = [np.nan, 0, 0]
+        mr = 2.5 if i % 2 else -1.0
+        a = ref.insert_point_cloud(pts, org, max_range=mr)
+        b = dev.insert_point_cloud(pts, org, max_range=mr)
+        assert dataclasses.asdict(a) == dataclasses.asdict(b)
+    for x, y, name in zip(ref.keys(), dev.keys(), ("keys", "log-odds")):
+        np.testing.assert_array_equal(y, x, err_msg=name)
+    lo, hi = sensor.clamp
+    assert (ref.keys()[1] == hi).any() and (ref.keys()[1] == lo).any()
+    assert dev.memory_bytes() == 2 * ref.memory_bytes()
+
+
+def test_bounded_save_load_and_queries(tmp_path, rng):
+    g = OccupancyGrid(0.1, bounds=[[-2, -2, -1], [2, 2, 4]])
+    for pts, org in scans(rng, n=2, count=500):
+        g.insert_point_cloud(pts, org)
+    g.save(tmp_path / "box.npz")
+    back = OccupancyGrid.load(tmp_path / "box.npz")
+    np.testing.assert_array_equal(back.bounds, g.bounds)
+    for a, b in zip(g.keys(), back.keys()):
+        np.testing.assert_array_equal(a, b)
+    c, v = back.known_voxels()
+    np.testing.assert_array_equal(back.log_odds(c), v)
+    assert len(back) == len(g) > 0
+    pts, org = next(scans(rng, n=1, count=200))
+    assert dataclasses.asdict(back.insert_point_cloud(pts, org)) == dataclasses.asdict(g.insert_point_cloud(pts, org))
+
+
+@pytest.mark.parametrize("bounds, match", [
+    ([[0, 0, 0], [1, 1]], "bounds must be"),
+    ([[0, 0, 0], [1, 1, np.nan]], "bounds must be"),
+    ([[1, 0, 0], [0, 1, 1]], "bounds must be"),
+    ([[0, 0, 0], [1e6, 1, 1]], "outside OctoMap's key range"),
+    ([[-1000, -1000, -1000], [1000, 1000, 1000]], "a box may hold"),
+])
+def test_bad_bounds(bounds, match):
+    with pytest.raises(ValueError, match=match):
+        OccupancyGrid(0.05, bounds=bounds)
