@@ -6,6 +6,8 @@ script checks the device's int16 disparity against numpy's bit for bit, then tim
 the harness (GPU-resident input and output: ``run`` launches only, synchronised).
 
 Usage (project root):  python3 studies/gpu_stereo.py BACKEND OUT.json [DEVICE]
+Without OpenCV there:   python3 studies/gpu_stereo.py --save-pair PAIR.npz   (here), then
+                        HPEC_STEREO_PAIR=PAIR.npz python3 studies/gpu_stereo.py BACKEND OUT.json
 A dry run on a CPU:     HPEC_STEREO_DISPARITIES=16 python3 studies/gpu_stereo.py taichi /tmp/x.json cpu
 """
 
@@ -13,7 +15,6 @@ import dataclasses
 import os
 import sys
 
-import cv2
 import numpy as np
 
 from hpec import backends, bench
@@ -26,6 +27,12 @@ ND = int(os.environ.get("HPEC_STEREO_DISPARITIES", 128))
 
 
 def euroc_640x480():
+    pair = os.environ.get("HPEC_STEREO_PAIR")
+    if pair:  # the same pair saved by `python3 studies/gpu_stereo.py --save-pair FILE.npz` (no OpenCV needed)
+        with np.load(pair) as f:
+            return f["left"], f["right"]
+    import cv2
+
     mav0 = data_dir() / "euroc_v1_01" / "mav0"
     f = sorted((mav0 / "cam0" / "data").glob("*.png"))[0]
     left = cv2.imread(str(f), cv2.IMREAD_GRAYSCALE)
@@ -72,4 +79,8 @@ def main(backend, path, device="cuda"):
 
 
 if __name__ == "__main__":
-    main(*sys.argv[1:])
+    if sys.argv[1:2] == ["--save-pair"]:
+        left, right = euroc_640x480()
+        np.savez_compressed(sys.argv[2], left=left, right=right)
+    else:
+        main(*sys.argv[1:])

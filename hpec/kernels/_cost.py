@@ -5,12 +5,18 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 
+# Floating-point operations, an FMA counting two; float compares ("fcmp") are neither flops
+# nor integer operations.
+FLOP_WEIGHTS = {"fma": 2, "fadd": 1, "fmul": 1, "fdiv": 1, "fsqrt": 1}
+
+
 @dataclass(frozen=True)
 class Cost:
     """Operations by type and the fewest DRAM bytes one call must move.
 
     ``ops`` counts operations by type, e.g. ``{"fma": n, "fadd": m}``; an FMA is two
-    floating-point operations in :attr:`flops`, as the roofline literature counts it.
+    floating-point operations in :attr:`flops`, as the roofline literature counts it (division
+    and square root one each).
     ``bytes_min`` counts each input read once and each output written once.
     """
 
@@ -19,13 +25,12 @@ class Cost:
 
     @property
     def flops(self) -> int:
-        weights = {"fma": 2, "fadd": 1, "fmul": 1}
-        return sum(weights[k] * v for k, v in self.ops.items() if k in weights)
+        return sum(FLOP_WEIGHTS[k] * v for k, v in self.ops.items() if k in FLOP_WEIGHTS)
 
     @property
     def int_ops(self) -> int:
         """Integer (and bit) operations: every op type not counted in :attr:`flops`."""
-        return sum(v for k, v in self.ops.items() if k not in ("fma", "fadd", "fmul"))
+        return sum(v for k, v in self.ops.items() if k not in FLOP_WEIGHTS and k != "fcmp")
 
     @property
     def arithmetic_intensity(self) -> float:

@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# Everything measured on the GPU machine in one device session, written under OUT.
+# The machine has no taichi / warp-lang / pyoctomap / OpenCV: stage them first (see
+# ../shared/device/stage-wheels.sh; pyoctomap's cp312 wheel unpacked into the same site), carry
+# .data (the EuRoC pair as studies/gpu_stereo.py --save-pair writes it, OctoMap's scan) and
+# set HPEC_DATA to it.
+#   usage: bash studies/gpu_session.sh OUT [stereo] [ogrid]
+set -uo pipefail
+out=$1; shift
+what=${*:-stereo ogrid}
+mkdir -p "$out"
+python3 -m hpec.cli info --json > "$out/gpu_info.json" || exit 1
+status=0
+for w in $what; do
+  case $w in
+    ogrid)
+      for be in warp taichi; do   # Taichi keeps one arch per process: one process each
+        python3 -m hpec.cli bench ogrid --scene synthetic --resolution 0.05 --max-range 5.6 --layout both \
+          --backend $be --device cuda --repeats 10 --min-time 1 --json "$out/ogrid_synthetic_$be.json" || status=1
+        python3 -m hpec.cli bench ogrid --scene scan --resolution 0.1 --layout dense \
+          --backend $be --device cuda --repeats 10 --min-time 1 --json "$out/ogrid_scan_$be.json" || status=1
+      done ;;
+    stereo)
+      for be in warp taichi; do
+        python3 studies/gpu_stereo.py $be "$out/stereo_$be.json" || status=1
+      done ;;
+  esac
+done
+exit $status

@@ -1,0 +1,17 @@
+import numpy as np
+
+from hpec.kernels import raycast
+
+
+def test_steps_model_counts_the_walk(rng):
+    pts = rng.uniform([-2, -1.5, 0.5], [2, 1.5, 4], (2000, 3))
+    org = rng.uniform(-0.2, 0.2, 3)
+    walked = raycast.ray_keys(org, pts, 0.05).size  # one key per step (the origin's voxel in place of the end's)
+    assert abs(raycast.ray_steps(pts, org, 0.05) - walked) <= 1e-3 * walked
+
+
+def test_insertion_cost_counts():
+    c = raycast.insertion_cost(n_rays=10, steps=1000, box_cells=500, touched=200)
+    assert c.bytes_min == 12 * 10 + 4 * 500 + 12 * 200
+    assert c.flops == 10 * (25 + 15 + 12 + 2) + 1000 + 200
+    assert c.int_ops == 10 * 20 + 1000 * 3 + 500
