@@ -1,0 +1,220 @@
+"""Detection of the four-CCC target in a grey image.
+
+Steps (the thesis' section 3.3): threshold (Otsu's global level, or an adaptive local mean);
+connected components of the dark pixels (8-connected) and of the light ones (4-connected, the
+dual, so a dark ring's hole is one light component); for each light component off the image
+border, the dark component just left of it; a marker candidate when that dark component's box
+holds the light one, their centroids agree (within 0.5 px + 10 % of the marker's radius) and
+the area ratio light / dark is plausible; the candidate's centre is the centroid of the filled
+disc (dark ring + light hole), from the components' moments. A target is four candidates of
+similar size of which one, the key (see :mod:`fiducial_nav.target`), has an area ratio clearly
+below (or above) the other three's, which agree; they must form a convex quadrilateral with
+sides of several marker radii, and are ordered clockwise from the key.
+
+Statuses: ``ok``; ``no_target`` (no candidate); ``partial`` (fewer than four candidates); ``ambiguous`` (two or more consistent sets);
+``inconsistent`` (four or more candidates but no set passes the geometric tests). A blank,
+black or saturated frame gives ``no_target``.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fiducial_nav.target import Target
+
+
+@dataclass(frozen=True)
+class DetectParams:
+    """``threshold``: "otsu", "adaptive" or a fixed grey level (0..255, dark means <= it);
+    ``block``/``offset``: the adaptive threshold's window (odd, pixels) and offset below the
+    local mean; ``min_ring_area``: pixels of a candidate's dark ring; ``max_candidates``: more
+    are an ``ambiguous`` frame rather than a combinatorial search; ``size_ratio_max``: largest
+    ratio of two markers' radii in one target; ``key_factor``: how much lower (or higher) the
+    key's area ratio must be than the others', which must agree within that factor."""
+
+    threshold: str | int = "otsu"
+    block: int = 51
+    offset: float = 7.0
+    min_ring_area: int = 8
+    min_hole_area: int = 3
+    max_candidates: int = 12
+    centre_tolerance_px: float = 0.5
+    centre_tolerance_rel: float = 0.10
+    size_ratio_max: float = 3.0
+    key_factor: float = 1.6
+
+    def __post_init__(self):
+        t = self.threshold
+        if isinstance(t, str):
+            if t not in ("otsu", "adaptive"):
+                raise ValueError(f"threshold must be 'otsu', 'adaptive' or a grey level, got {t!r}")
+        elif isinstance(t, bool) or not isinstance(t, (int, np.integer)) or not 0 <= t <= 255:
+            raise ValueError(f"threshold must be 'otsu', 'adaptive' or a grey level 0..255, got {t!r}")
+        if self.block < 3 or self.block % 2 == 0:
+            raise ValueError(f"block must be an odd window of at least 3 pixels, got {self.block}")
+
+
+@dataclass
+class Candidate:
+    centre: np.ndarray  # (2,) pixels, centroid of the filled disc
+    ring_area: int
+    hole_area: int
+    offset: float  # pixels between the ring's and the hole's centroids
+
+    @property
+    def area_ratio(self) -> float:
+        return self.hole_area / self.ring_area
+
+    @property
+    def radius(self) -> float:
+        return math.sqrt((self.ring_area + self.hole_area) / math.pi)
+
+
+@dataclass
+class Detection:
+    status: str
+    centres: np.ndarray | None = None  # (4, 2) pixels in marker-id order, when ok
+    candidates: list[Candidate] = field(default_factory=list)
+    message: str = ""
+    radii: np.ndarray | None = None  # (4,) pixels, equivalent radius of each marker's filled disc
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+
+def grey(image) -> np.ndarray:
+    """A uint8 grey image from uint8 grey (H, W) or colour (H, W, 3), checked."""
+    a = np.asarray(image)
+    if a.dtype != np.uint8:
+        raise TypeError(f"image must be uint8, got {a.dtype}")
+    if a.ndim == 3 and a.shape[2] == 3:
+        import cv2
+
+        a = cv2.cvtColor(a, cv2.COLOR_BGR2GRAY)
+    if a.ndim != 2:
+        raise ValueError(f"image must be (H, W) grey or (H, W, 3) colour, got shape {a.shape}")
+    if min(a.shape) < 8:
+        raise ValueError(f"image too small: {a.shape}")
+    return np.ascontiguousarray(a)
+
+
+def dark_mask(img: np.ndarray, params: DetectParams) -> np.ndarray:
+    """uint8 mask (1 = dark) of the threshold step."""
+    import cv2
+
+    t = params.threshold
+    if t == "adaptive":
+        m = cv2.adaptiveThreshold(img, 1, cv2.ADAPTIVE_THRESH_MEAN_C, cv2.THRESH_BINARY_INV, params.block,
+                                  params.offset)
+        return m
+    if t == "otsu":
+        if int(img.max()) - int(img.min()) < 16:  # no contrast: nothing to split
+            return np.zeros_like(img)
+        level, _ = cv2.threshold(img, 0, 1, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
+    else:
+        level = t
+    return (img <= level).astype(np.uint8)
+
+
+def find_candidates(mask: np.ndarray, params: DetectParams = DetectParams()) -> list[Candidate]:
+    """CCC candidates in a dark mask (see the module docstring)."""
+    import cv2
+
+    h, w = mask.shape
+    nd, ld, sd, cd = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    nl, ll, sl, cl = cv2.connectedComponentsWithStats(1 - mask, connectivity=4)
+    out = []
+    X, Y, W, H, A = (cv2.CC_STAT_LEFT, cv2.CC_STAT_TOP, cv2.CC_STAT_WIDTH, cv2.CC_STAT_HEIGHT, cv2.CC_STAT_AREA)
+    for j in range(1, nl):
+        x0, y0, bw, bh, area = sl[j, X], sl[j, Y], sl[j, W], sl[j, H], sl[j, A]
+        if area < params.min_hole_area or x0 == 0 or y0 == 0 or x0 + bw >= w or y0 + bh >= h:
+            continue
+        rows = np.flatnonzero(ll[y0 : y0 + bh, x0] == j)
+        if rows.size == 0:
+            continue
+        d = ld[y0 + rows[rows.size // 2], x0 - 1]
+        if d == 0:
+            continue
+        dx0, dy0, dbw, dbh, darea = sd[d, X], sd[d, Y], sd[d, W], sd[d, H], sd[d, A]
+        if darea < params.min_ring_area or not (dx0 < x0 and dy0 < y0 and dx0 + dbw > x0 + bw and dy0 + dbh > y0 + bh):
+            continue
+        off = float(np.hypot(*(cd[d] - cl[j])))
+        radius = math.sqrt((darea + area) / math.pi)
+        if off > params.centre_tolerance_px + params.centre_tolerance_rel * radius:
+            continue
+        q = area / darea
+        if not 0.02 < q < 20:
+            continue
+        centre = (cd[d] * darea + cl[j] * area) / (darea + area)
+        out.append(Candidate(np.asarray(centre, np.float64), int(darea), int(area), off))
+    return out
+
+
+def _signed_area(c: np.ndarray) -> float:
+    x, y = c[:, 0], c[:, 1]
+    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+
+
+def _order(key: Candidate, others) -> np.ndarray | None:
+    """Centres in id order (key, then clockwise), or None if not a convex quadrilateral."""
+    c = np.array([key.centre] + [o.centre for o in others])
+    m = c.mean(axis=0)
+    ang = np.arctan2(c[:, 1] - m[1], c[:, 0] - m[0])  # y down: increasing angle runs clockwise as seen
+    order = np.argsort(ang)
+    k = int(np.flatnonzero(order == 0)[0])
+    order = np.roll(order, -k)
+    q = c[order]
+    e = np.roll(q, -1, axis=0) - q
+    cross = e[:, 0] * np.roll(e, -1, axis=0)[:, 1] - e[:, 1] * np.roll(e, -1, axis=0)[:, 0]
+    if not np.all(cross > 0) or _signed_area(q) <= 0:
+        return None
+    return order
+
+
+def detect(image, target: Target | None = None, params: DetectParams = DetectParams()) -> Detection:
+    """Find the target's four markers in a grey (or colour) uint8 image; see the module docstring."""
+    target = target or Target.default()
+    img = grey(image)
+    cands = find_candidates(dark_mask(img, params), params)
+    if not cands:
+        return Detection("no_target", message="no concentric-circle candidate")
+    if len(cands) > params.max_candidates:
+        return Detection("ambiguous", candidates=cands, message=f"{len(cands)} candidates (> {params.max_candidates})")
+    key_low = target.markers[0].area_ratio < target.markers[1].area_ratio
+    if len(cands) < 4:
+        return Detection("partial", candidates=cands, message=f"{len(cands)} of 4 markers found")
+    found = []
+    for four in itertools.combinations(cands, 4):
+        radii = [c.radius for c in four]
+        if max(radii) / min(radii) > params.size_ratio_max:
+            continue
+        # The key is told by its area ratio relative to the other three (blur and thresholding
+        # bias all four alike): the lowest (or highest) by a clear factor, the others alike.
+        q = np.array([c.area_ratio for c in four])
+        k = int(np.argmin(q) if key_low else np.argmax(q))
+        rest = np.delete(q, k)
+        gap = rest.min() / q[k] if key_low else q[k] / rest.max()
+        if gap < params.key_factor or rest.max() / rest.min() > params.key_factor:
+            continue
+        key, trio = four[k], [c for i, c in enumerate(four) if i != k]
+        order = _order(key, trio)
+        if order is None:
+            continue
+        members = [key, *trio]
+        # the quadrilateral's sides must be a few marker radii long, not one marker's width
+        c = np.array([members[i].centre for i in order])
+        side = np.linalg.norm(np.roll(c, -1, axis=0) - c, axis=1)
+        if side.min() < 2.0 * max(radii):
+            continue
+        found.append((c, np.array([members[i].radius for i in order])))
+    if not found:
+        return Detection("inconsistent", candidates=cands, message="no key + 3 others form the target's quadrilateral")
+    if len(found) > 1:
+        return Detection("ambiguous", candidates=cands, message=f"{len(found)} consistent marker sets")
+    centres, radii = found[0]
+    return Detection("ok", centres, cands, radii=radii)

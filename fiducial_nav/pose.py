@@ -1,0 +1,256 @@
+"""Exterior orientation of the target from its four marker centres: Haralick's iterative method.
+
+Given unit viewing rays ``v_i`` (from the undistorted image centres) and the markers' target
+coordinates ``P_i``, alternate between
+
+1. absolute orientation: the rotation and translation that best map ``P_i`` onto the points
+   ``d_i v_i`` at the current depths (least squares, by SVD: Arun et al. 1987 with Umeyama's
+   reflection fix, no scale), and
+2. new depths ``d_i = v_iᵀ (R P_i + t)``: each transformed point projected onto its ray,
+
+until the object-space error ``sum |(I - v_i v_iᵀ)(R P_i + t)|²`` stops falling (relative change
+below ``tol``) or ``max_iterations`` pass (Haralick et al. 1989; Lu, Hager & Mjolsness 2000
+prove the object-space iteration converges). A first frame starts from a from the plane-to-image homography (:func:`homography_pose`); later frames start from
+the previous pose.
+
+A planar target seen from far off has two poses that explain the image almost equally well
+(the target tilted towards or away from the line of sight). :func:`estimate_pose` also runs
+the iteration from the mirror of the solution's tilt about the line of sight and reports that
+second minimum, with its error, so a caller (the MEKF) can tell an ambiguous frame.
+
+The image centre of a circle is not the image of its centre: perspective and lens distortion
+shift a filled disc's centroid towards the side nearer the camera or the image edge. With
+``correct_bias`` the detected centroids are corrected by the shift the first pose predicts
+(the centroid of each marker's projected outline, traced through the camera model, minus the
+projection of its centre) and the pose re-estimated from there.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from fiducial_nav.camera import Camera
+
+
+def absolute_orientation(P, Q) -> tuple[np.ndarray, np.ndarray]:
+    """(R, t) minimising sum |R P_i + t - Q_i|² over rotations (det R = +1), for (N, 3) arrays, N >= 3."""
+    P, Q = np.asarray(P, np.float64), np.asarray(Q, np.float64)
+    if P.shape != Q.shape or P.ndim != 2 or P.shape[1] != 3 or P.shape[0] < 3:
+        raise ValueError(f"P and Q must both be (N, 3) with N >= 3, got {P.shape} and {Q.shape}")
+    if not (np.isfinite(P).all() and np.isfinite(Q).all()):
+        raise ValueError("P and Q must be finite")
+    pc, qc = P.mean(axis=0), Q.mean(axis=0)
+    U, _, Vt = np.linalg.svd((Q - qc).T @ (P - pc))
+    S = np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt)) or 1.0])
+    R = U @ S @ Vt
+    return R, qc - R @ pc
+
+
+@dataclass
+class PoseResult:
+    """Target-to-camera pose (X_cam = R X + t) and how it was found."""
+
+    R: np.ndarray
+    t: np.ndarray
+    error: float  # object-space error, m² (sum over markers)
+    reprojection_px: float  # RMS image distance of the projected centres from the (corrected) centres
+    iterations: int
+    converged: bool
+    alternative: "PoseResult | None" = None  # the second planar minimum, when found and distinct
+
+    @property
+    def ambiguity(self) -> float:
+        """Image-space error of the second minimum over this one's (inf when none was found):
+        near 1, the two poses explain the image about equally well."""
+        if self.alternative is None:
+            return float("inf")
+        return self.alternative.reprojection_px / max(self.reprojection_px, 1e-12)
+
+
+def _object_error(v, P, R, t) -> float:
+    X = P @ R.T + t
+    perp = X - v * np.sum(X * v, axis=1, keepdims=True)
+    return float(np.sum(perp * perp))
+
+
+def haralick(rays, points, R0=None, t0=None, *, max_iterations: int = 50, tol: float = 1e-12):
+    """(R, t, error, iterations, converged) by the iteration in the module docstring."""
+    v = np.asarray(rays, np.float64)
+    P = np.asarray(points, np.float64)
+    if v.shape != P.shape or v.ndim != 2 or v.shape[1] != 3 or v.shape[0] < 3:
+        raise ValueError(f"rays and points must both be (N, 3) with N >= 3, got {v.shape} and {P.shape}")
+    if not (np.isfinite(v).all() and np.isfinite(P).all()):
+        raise ValueError("rays and points must be finite")
+    v = v / np.linalg.norm(v, axis=1, keepdims=True)
+    if isinstance(max_iterations, bool) or not isinstance(max_iterations, int) or max_iterations < 1:
+        raise ValueError(f"max_iterations must be a positive integer, got {max_iterations!r}")
+    if R0 is None and np.ptp(P[:, 2]) < 1e-12 and v.shape[0] >= 4:
+        R0, t0 = homography_pose(v, P)
+    if R0 is not None:
+        d = np.sum((P @ np.asarray(R0, np.float64).T + np.asarray(t0, np.float64)) * v, axis=1)
+        d = np.where(d > 0, d, np.abs(d).mean() + 1e-9)
+    else:  # fronto-parallel guess: the depth at which the rays' spread matches the markers'
+        i, j = np.triu_indices(P.shape[0], 1)
+        ang = np.arccos(np.clip(np.sum(v[i] * v[j], axis=1), -1, 1))
+        d = np.full(P.shape[0], np.linalg.norm(P[i] - P[j], axis=1).sum() / max(ang.sum(), 1e-12))
+    prev, R, t = np.inf, np.eye(3), np.zeros(3)
+    for k in range(1, max_iterations + 1):
+        R, t = absolute_orientation(P, v * d[:, None])
+        d = np.maximum(np.sum((P @ R.T + t) * v, axis=1), 1e-9)
+        err = _object_error(v, P, R, t)
+        if err < 1e-30 or (k > 1 and prev - err <= tol * prev):
+            return R, t, err, k, True
+        prev = err
+    return R, t, _object_error(v, P, R, t), max_iterations, False
+
+
+def homography_pose(rays, points) -> tuple[np.ndarray, np.ndarray]:
+    """A first pose of a planar target (z = 0) from >= 4 rays: the plane-to-image homography by
+    DLT, split into rotation columns and translation, the rotation made orthonormal by SVD.
+    It starts the iteration on a first frame (instead of a fronto-parallel guess, from which the
+    object-space iteration converges slowly for a tilted target)."""
+    v = np.asarray(rays, np.float64)
+    n = v[:, :2] / v[:, 2:3]
+    X, Y = points[:, 0], points[:, 1]
+    z, o = np.zeros_like(X), np.ones_like(X)
+    A = np.concatenate([np.stack([X, Y, o, z, z, z, -n[:, 0] * X, -n[:, 0] * Y, -n[:, 0]], 1),
+                        np.stack([z, z, z, X, Y, o, -n[:, 1] * X, -n[:, 1] * Y, -n[:, 1]], 1)])
+    H = np.linalg.svd(A)[2][-1].reshape(3, 3)
+    lam = 2.0 / (np.linalg.norm(H[:, 0]) + np.linalg.norm(H[:, 1]))
+    if (lam * H[:, 2])[2] < 0:
+        lam = -lam
+    r1, r2, t = lam * H[:, 0], lam * H[:, 1], lam * H[:, 2]
+    U, _, Vt = np.linalg.svd(np.stack([r1, r2, np.cross(r1, r2)], 1))
+    R = U @ np.diag([1, 1, np.sign(np.linalg.det(U @ Vt))]) @ Vt
+    return R, t
+
+
+def _skew(w):
+    return np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
+
+
+def _expm(w):
+    th = np.linalg.norm(w)
+    K = _skew(w)
+    if th < 1e-12:
+        return np.eye(3) + K
+    return np.eye(3) + np.sin(th) / th * K + (1 - np.cos(th)) / th**2 * K @ K
+
+
+def refine(n, P, R, t, iterations: int = 5):
+    """Gauss-Newton on sum |pi(R P_i + t) - n_i|² (n: (N, 2) normalised image points),
+    rotation updated on the left by exp of a rotation vector. Returns (R, t, steps)."""
+    for k in range(1, iterations + 1):
+        X = P @ R.T + t
+        if np.any(X[:, 2] <= 1e-9):
+            return R, t, k - 1
+        z = X[:, 2]
+        r = (X[:, :2] / z[:, None] - n).ravel()
+        J = np.zeros((2 * P.shape[0], 6))
+        dx = np.zeros((P.shape[0], 2, 3))
+        dx[:, 0, 0] = dx[:, 1, 1] = 1 / z
+        dx[:, 0, 2] = -X[:, 0] / z**2
+        dx[:, 1, 2] = -X[:, 1] / z**2
+        RP = X - t
+        for i in range(P.shape[0]):
+            J[2 * i : 2 * i + 2, :3] = -dx[i] @ _skew(RP[i])
+            J[2 * i : 2 * i + 2, 3:] = dx[i]
+        step = np.linalg.lstsq(J, -r, rcond=None)[0]
+        R, t = _expm(step[:3]) @ R, t + step[3:]
+        if np.abs(step).max() < 1e-12:
+            return R, t, k
+    return R, t, iterations
+
+
+def _mirror_start(P, R, t):
+    """The pose whose tilt about the line of sight to the target's centre mirrors (R, t)'s."""
+    pc = P.mean(axis=0)
+    c = R @ pc + t
+    c = c / np.linalg.norm(c)
+    n = R[:, 2]
+    axis = np.cross(n, c)
+    s = np.linalg.norm(axis)
+    if s < 1e-9:  # seen straight on: no distinct mirror
+        return None
+    axis /= s
+    ang = 2 * np.arctan2(s, np.dot(n, c))  # rotating n by twice its angle to c reflects it about c
+    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    rot = np.eye(3) + np.sin(ang) * K + (1 - np.cos(ang)) * K @ K
+    R2 = rot @ R
+    return R2, R @ pc + t - R2 @ pc
+
+
+def outline_centroids(camera: Camera, target, R, t, samples: int = 96) -> np.ndarray:
+    """(4, 2) pixel centroids of the markers' outer outlines' images (polygon area centroids),
+    traced through the full camera model."""
+    a = np.linspace(0, 2 * np.pi, samples, endpoint=False)
+    out = []
+    for m in target.markers:
+        ring = np.stack([m.x + m.outer_radius * np.cos(a), m.y + m.outer_radius * np.sin(a), np.zeros(samples)], 1)
+        p = camera.project(ring, R, t)
+        x, y = p[:, 0], p[:, 1]
+        xn, yn = np.roll(x, -1), np.roll(y, -1)
+        cr = x * yn - xn * y
+        A = cr.sum() / 2
+        out.append([((x + xn) * cr).sum() / (6 * A), ((y + yn) * cr).sum() / (6 * A)])
+    return np.array(out)
+
+
+def estimate_pose(centres, camera: Camera, target, *, warm: tuple | None = None, max_iterations: int = 10,
+                  tol: float = 1e-6, refine_steps: int = 4, correct_bias: bool = True,
+                  second_minimum: bool = True) -> PoseResult:
+    """Pose of ``target`` from its detected marker centres (4, 2) pixels in id order.
+
+    Args:
+        warm: (R, t) of the previous frame to start from, or None.
+        max_iterations, tol: the iteration's limits (per run).
+        refine_steps: Gauss-Newton steps on the image-space error after the iteration (0: none).
+        correct_bias: correct the centroids' perspective / distortion shift (module docstring),
+            once, from the first pose.
+        second_minimum: also look for the second planar minimum.
+    """
+    c = np.asarray(centres, np.float64)
+    if c.shape != (4, 2) or not np.isfinite(c).all():
+        raise ValueError(f"centres must be 4 finite pixel positions (4, 2), got shape {c.shape}")
+    P = target.points
+
+    def solve(meas, start):
+        rays = camera.pixel_to_ray(meas)
+        R, t, err, k, conv = haralick(rays, P, *start, max_iterations=max_iterations, tol=tol)
+        if refine_steps:
+            R, t, _ = refine(rays[:, :2] / rays[:, 2:3], P, R, t, refine_steps)
+            err = _object_error(rays, P, R, t)
+        return R, t, err, k, conv
+
+    R, t, err, total, conv = solve(c, (None, None) if warm is None else warm)
+    meas = c
+    if correct_bias:
+        meas = c - (outline_centroids(camera, target, R, t) - camera.project(P, R, t))
+        R, t, err, k, conv = solve(meas, (R, t))
+        total += k
+    res = PoseResult(R, t, err, _reproj(camera, P, R, t, meas), total, conv)
+    if second_minimum:
+        start = _mirror_start(P, R, t)
+        if start is not None:
+            R2, t2, err2, k2, conv2 = solve(meas, start)
+            if rotation_angle_deg(R2, R) > 0.5 and np.all((P @ R2.T + t2)[:, 2] > 0):
+                alt = PoseResult(R2, t2, err2, _reproj(camera, P, R2, t2, meas), k2, conv2)
+                if alt.reprojection_px < res.reprojection_px:
+                    res, alt = alt, res
+                res.alternative = alt
+    return res
+
+
+def _reproj(camera, P, R, t, meas) -> float:
+    X = P @ R.T + t
+    if np.any(X[:, 2] <= 0):
+        return float("inf")
+    return float(np.sqrt(np.mean(np.sum((camera.project(X) - meas) ** 2, axis=1))))
+
+
+def rotation_angle_deg(Ra, Rb) -> float:
+    """Angle of the rotation between two rotation matrices, degrees."""
+    c = (np.trace(np.asarray(Ra).T @ np.asarray(Rb)) - 1) / 2
+    return float(np.degrees(np.arccos(np.clip(c, -1, 1))))
