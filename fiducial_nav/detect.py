@@ -5,8 +5,9 @@ connected components of the dark pixels (8-connected) and of the light ones (4-c
 dual, so a dark ring's hole is one light component); for each light component off the image
 border, the dark component just left of it; a marker candidate when that dark component's box
 holds the light one, their centroids agree (within 0.5 px + 10 % of the marker's radius) and
-the area ratio light / dark is plausible; the candidate's centre is the centroid of the filled
-disc (dark ring + light hole), from the components' moments. A target is four candidates of
+the area ratio light / dark is plausible. A found marker's centre is then refined from grey-level
+moments (:func:`refine_centre`): the darkness-weighted centroid of the ring, which is the
+image of the annulus' area centroid whatever the blur and free of the threshold's bias. A target is four candidates of
 similar size of which one, the key (see :mod:`fiducial_nav.target`), has an area ratio clearly
 below (or above) the other three's, which agree; they must form a convex quadrilateral with
 sides of several marker radii, and are ordered clockwise from the key.
@@ -34,9 +35,11 @@ class DetectParams:
     local mean; ``min_ring_area``: pixels of a candidate's dark ring; ``max_candidates``: more
     are an ``ambiguous`` frame rather than a combinatorial search; ``size_ratio_max``: largest
     ratio of two markers' radii in one target; ``key_factor``: how much lower (or higher) the
-    key's area ratio must be than the others', which must agree within that factor."""
+    key's area ratio must be than the others', which must agree within that factor;
+    ``area_ratio_range``: plausible hole / ring areas (the default target's are 0.19 and 0.73,
+    so a quarter of the lower to four times the higher)."""
 
-    threshold: str | int = "otsu"
+    threshold: str | int = "adaptive"
     block: int = 51
     offset: float = 7.0
     min_ring_area: int = 8
@@ -46,6 +49,7 @@ class DetectParams:
     centre_tolerance_rel: float = 0.10
     size_ratio_max: float = 3.0
     key_factor: float = 1.6
+    area_ratio_range: tuple[float, float] = (0.04, 3.0)
 
     def __post_init__(self):
         t = self.threshold
@@ -60,10 +64,12 @@ class DetectParams:
 
 @dataclass
 class Candidate:
-    centre: np.ndarray  # (2,) pixels, centroid of the filled disc
+    centre: np.ndarray  # (2,) pixels: the ring's darkness-weighted centroid (see refine_centre)
     ring_area: int
     hole_area: int
     offset: float  # pixels between the ring's and the hole's centroids
+    box: tuple[int, int, int, int] = (0, 0, 0, 0)  # the ring's x, y, width, height
+    labels: tuple[int, int] = (0, 0)  # the ring's dark and the hole's light component labels
 
     @property
     def area_ratio(self) -> float:
@@ -121,8 +127,8 @@ def dark_mask(img: np.ndarray, params: DetectParams) -> np.ndarray:
     return (img <= level).astype(np.uint8)
 
 
-def find_candidates(mask: np.ndarray, params: DetectParams = DetectParams()) -> list[Candidate]:
-    """CCC candidates in a dark mask (see the module docstring)."""
+def find_candidates(mask: np.ndarray, params: DetectParams = DetectParams()):
+    """(CCC candidates in a dark mask (see the module docstring), dark labels, light labels)."""
     import cv2
 
     h, w = mask.shape
@@ -148,11 +154,46 @@ def find_candidates(mask: np.ndarray, params: DetectParams = DetectParams()) -> 
         if off > params.centre_tolerance_px + params.centre_tolerance_rel * radius:
             continue
         q = area / darea
-        if not 0.02 < q < 20:
+        if not params.area_ratio_range[0] < q < params.area_ratio_range[1]:
             continue
         centre = (cd[d] * darea + cl[j] * area) / (darea + area)
-        out.append(Candidate(np.asarray(centre, np.float64), int(darea), int(area), off))
-    return out
+        out.append(Candidate(np.asarray(centre, np.float64), int(darea), int(area), off,
+                             (int(dx0), int(dy0), int(dbw), int(dbh)), (int(d), int(j))))
+    return out, ld, ll
+
+
+def refine_centre(img: np.ndarray, cand: Candidate, dark_labels: np.ndarray, light_labels: np.ndarray,
+                  reach: int = 3) -> np.ndarray:
+    """Sub-pixel centre of a candidate from grey-level moments: the centroid of the darkness
+    ``clip((white - I) / (white - black), 0, 1)`` over the marker (ring and hole components)
+    dilated by ``reach`` pixels, which holds a blur of sigma up to ~1.5 px; ``white`` is the
+    upper quartile of the dilated band (the plate next to the ring), ``black`` the 5th
+    percentile of the ring. A symmetric blur keeps first moments and no threshold is involved,
+    so this is the ring's (annulus') area centroid in the image, free of the threshold's bias
+    (an adaptive threshold thins a ring on the side nearer a darker background)."""
+    import cv2
+
+    x, y, w, h = cand.box
+    d, j = cand.labels
+    H, W = img.shape
+    x0, y0 = max(x - reach - 1, 0), max(y - reach - 1, 0)
+    x1, y1 = min(x + w + reach + 1, W), min(y + h + reach + 1, H)
+    ring = dark_labels[y0:y1, x0:x1] == d
+    region = (ring | (light_labels[y0:y1, x0:x1] == j)).astype(np.uint8)
+    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * reach + 1, 2 * reach + 1))
+    grown = cv2.dilate(region, k).astype(bool)
+    win = img[y0:y1, x0:x1].astype(np.float64)
+    band = win[grown & ~region.astype(bool)]
+    if band.size < 4 or not ring.any():
+        return cand.centre
+    white = float(np.percentile(band, 75))
+    black = float(np.percentile(win[ring], 5))
+    if white - black < 8:
+        return cand.centre
+    dk = np.where(grown, np.clip((white - win) / (white - black), 0, 1), 0.0)
+    m = dk.sum()
+    yy, xx = np.mgrid[y0:y1, x0:x1]
+    return np.array([(dk * xx).sum() / m, (dk * yy).sum() / m])
 
 
 def _signed_area(c: np.ndarray) -> float:
@@ -180,7 +221,7 @@ def detect(image, target: Target | None = None, params: DetectParams = DetectPar
     """Find the target's four markers in a grey (or colour) uint8 image; see the module docstring."""
     target = target or Target.default()
     img = grey(image)
-    cands = find_candidates(dark_mask(img, params), params)
+    cands, ld, ll = find_candidates(dark_mask(img, params), params)
     if not cands:
         return Detection("no_target", message="no concentric-circle candidate")
     if len(cands) > params.max_candidates:
@@ -211,10 +252,17 @@ def detect(image, target: Target | None = None, params: DetectParams = DetectPar
         side = np.linalg.norm(np.roll(c, -1, axis=0) - c, axis=1)
         if side.min() < 2.0 * max(radii):
             continue
-        found.append((c, np.array([members[i].radius for i in order])))
+        found.append((c, np.array([members[i].radius for i in order]), [members[i] for i in order]))
     if not found:
+        # fewer than four markers of one size (a big light blob ringed by the plate's edge, say,
+        # beside three real markers) is a partial view, not an inconsistent one
+        r = sorted(c.radius for c in cands)
+        alike = max(sum(1 for b in r if a <= b <= a * params.size_ratio_max) for a in r)
+        if alike < 4:
+            return Detection("partial", candidates=cands, message=f"{alike} markers of one size found, 4 needed")
         return Detection("inconsistent", candidates=cands, message="no key + 3 others form the target's quadrilateral")
     if len(found) > 1:
         return Detection("ambiguous", candidates=cands, message=f"{len(found)} consistent marker sets")
-    centres, radii = found[0]
-    return Detection("ok", centres, cands, radii=radii)
+    centres, radii, members = found[0]
+    refined = np.array([refine_centre(img, c, ld, ll) for c in members])
+    return Detection("ok", refined, cands, radii=radii)

@@ -18,11 +18,11 @@ A planar target seen from far off has two poses that explain the image almost eq
 the iteration from the mirror of the solution's tilt about the line of sight and reports that
 second minimum, with its error, so a caller (the MEKF) can tell an ambiguous frame.
 
-The image centre of a circle is not the image of its centre: perspective and lens distortion
-shift a filled disc's centroid towards the side nearer the camera or the image edge. With
+The image centroid of a ring is not the image of its centre: perspective and lens distortion
+shift it towards the side nearer the camera or the image edge (0.1-1 px here). With
 ``correct_bias`` the detected centroids are corrected by the shift the first pose predicts
-(the centroid of each marker's projected outline, traced through the camera model, minus the
-projection of its centre) and the pose re-estimated from there.
+(each ring's imaged area centroid, :func:`outline_centroids`, minus the projection of its
+centre) and the pose re-estimated from there.
 """
 
 from __future__ import annotations
@@ -182,19 +182,29 @@ def _mirror_start(P, R, t):
     return R2, R @ pc + t - R2 @ pc
 
 
+def _polygon_moments(p):
+    x, y = p[:, 0], p[:, 1]
+    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    cr = x * yn - xn * y
+    A = cr.sum() / 2
+    return A, np.array([((x + xn) * cr).sum() / (6 * A), ((y + yn) * cr).sum() / (6 * A)])
+
+
 def outline_centroids(camera: Camera, target, R, t, samples: int = 96) -> np.ndarray:
-    """(4, 2) pixel centroids of the markers' outer outlines' images (polygon area centroids),
-    traced through the full camera model."""
+    """(4, 2) pixel area centroids of the markers' rings (annuli) as imaged: each circle's
+    outline traced through the full camera model as a polygon, the ring's centroid
+    ``(A_o c_o - A_i c_i) / (A_o - A_i)`` from the outer and inner outlines' moments. This is
+    what :func:`fiducial_nav.detect.refine_centre` measures."""
     a = np.linspace(0, 2 * np.pi, samples, endpoint=False)
+    cs, sn = np.cos(a), np.sin(a)
     out = []
     for m in target.markers:
-        ring = np.stack([m.x + m.outer_radius * np.cos(a), m.y + m.outer_radius * np.sin(a), np.zeros(samples)], 1)
-        p = camera.project(ring, R, t)
-        x, y = p[:, 0], p[:, 1]
-        xn, yn = np.roll(x, -1), np.roll(y, -1)
-        cr = x * yn - xn * y
-        A = cr.sum() / 2
-        out.append([((x + xn) * cr).sum() / (6 * A), ((y + yn) * cr).sum() / (6 * A)])
+        mom = []
+        for r in (m.outer_radius, m.inner_radius):
+            pts = np.stack([m.x + r * cs, m.y + r * sn, np.zeros(samples)], 1)
+            mom.append(_polygon_moments(camera.project(pts, R, t)))
+        (Ao, co), (Ai, ci) = mom
+        out.append((Ao * co - Ai * ci) / (Ao - Ai))
     return np.array(out)
 
 

@@ -1,0 +1,242 @@
+"""Multiplicative extended Kalman filter of the target's pose relative to the camera.
+
+State (the thesis' section 3.5): position ``p`` and velocity ``v`` of the target's origin in the
+camera frame, attitude ``R`` (target to camera; also as the quaternion ``q``, scalar first) and
+angular rate ``w`` (target frame). The filter keeps ``R`` itself and a 12-dimensional error state
+``dx = [dp, dv, dtheta, dw]`` with ``R_true = R exp([dtheta]x)``, a 3-parameter attitude error in
+the target frame, so the covariance never sees the quaternion's unit-norm constraint.
+
+Process: constant velocity and constant rate driven by white acceleration and angular
+acceleration of spectral densities ``accel_psd`` (m²/s³) and ``angacc_psd`` (rad²/s³), the
+exact discretisation of that double integrator over ``dt``. Measurement: a pose from exterior
+orientation, residual ``[p_meas - p, log(Rᵀ R_meas)]`` with covariance ``diag(pos_sigma²,
+att_sigma²)``. Update in Joseph form, symmetrised; then the **reset**: the error state is folded
+into ``p, v, R, w`` and the covariance mapped through the reset Jacobian
+``G = diag(I, I, I - [dtheta/2]x, I)``. **Gating**: the normalised innovation squared
+``NIS = yᵀ S⁻¹ y`` (χ² with 6 degrees of freedom when the filter is consistent) above the
+``gate_probability`` quantile rejects the measurement (predict only); after
+``max_rejections`` rejections in a row the filter restarts from the next measurement, since it
+has then lost the target rather than met an outlier. Missing frames: predict only.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def skew(w) -> np.ndarray:
+    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+
+
+def exp_so3(w) -> np.ndarray:
+    w = np.asarray(w, np.float64)
+    th = math.sqrt(float(w @ w))
+    K = skew(w)
+    if th < 1e-9:
+        return np.eye(3) + K + 0.5 * K @ K
+    return np.eye(3) + math.sin(th) / th * K + (1 - math.cos(th)) / th**2 * K @ K
+
+
+def log_so3(R) -> np.ndarray:
+    R = np.asarray(R, np.float64)
+    c = min(1.0, max(-1.0, (np.trace(R) - 1) / 2))
+    th = math.acos(c)
+    v = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    if th < 1e-6:
+        return 0.5 * v
+    if th > math.pi - 1e-6:  # near pi: from the symmetric part
+        A = (R + np.eye(3)) / 2
+        i = int(np.argmax(np.diag(A)))
+        axis = A[:, i] / math.sqrt(max(A[i, i], 1e-300))
+        return th * axis * (1 if axis @ v >= 0 else -1)
+    return th / (2 * math.sin(th)) * v
+
+
+def quaternion_from_matrix(R) -> np.ndarray:
+    """Unit quaternion (w, x, y, z), w >= 0, of a rotation matrix."""
+    from scipy.spatial.transform import Rotation
+
+    x, y, z, w = Rotation.from_matrix(R).as_quat()
+    q = np.array([w, x, y, z])
+    return q if w >= 0 else -q
+
+
+@dataclass(frozen=True)
+class MEKFParams:
+    """Noise model and gating. Defaults suit a target a metre or two away, filmed at 10 Hz."""
+
+    accel_psd: float = 1e-4
+    angacc_psd: float = 1e-4
+    pos_sigma: float = 0.002
+    att_sigma: float = math.radians(0.3)
+    init_vel_sigma: float = 0.1
+    init_rate_sigma: float = 0.2
+    gate_probability: float = 0.9999
+    max_rejections: int = 10
+
+    def __post_init__(self):
+        for n in ("accel_psd", "angacc_psd", "pos_sigma", "att_sigma", "init_vel_sigma", "init_rate_sigma"):
+            v = getattr(self, n)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{n} must be a positive finite number, got {v!r}")
+        if not 0 < self.gate_probability < 1:
+            raise ValueError(f"gate_probability must be in (0, 1), got {self.gate_probability}")
+        if not isinstance(self.max_rejections, int) or self.max_rejections < 1:
+            raise ValueError(f"max_rejections must be a positive integer, got {self.max_rejections!r}")
+
+    @property
+    def gate(self) -> float:
+        from scipy.stats import chi2
+
+        return float(chi2.ppf(self.gate_probability, 6))
+
+
+@dataclass
+class UpdateResult:
+    status: str  # "initialised", "accepted", "rejected", "restarted", "no_measurement"
+    nis: float = float("nan")  # normalised innovation squared (χ², 6 dof)
+
+    @property
+    def mahalanobis(self) -> float:
+        return math.sqrt(self.nis) if math.isfinite(self.nis) else self.nis
+
+
+class MEKF:
+    """See the module docstring. ``step(dt, measurement)`` is the per-frame call."""
+
+    def __init__(self, params: MEKFParams | None = None):
+        self.params = params or MEKFParams()
+        self._gate = self.params.gate
+        self.p = np.zeros(3)
+        self.v = np.zeros(3)
+        self.R = np.eye(3)
+        self.w = np.zeros(3)
+        self.P = np.eye(12)
+        self.initialised = False
+        self.rejections = 0
+        sp, sa = self.params.pos_sigma, self.params.att_sigma
+        self.Rm = np.diag([sp**2] * 3 + [sa**2] * 3)
+        self.H = np.zeros((6, 12))
+        self.H[:3, :3] = np.eye(3)
+        self.H[3:, 6:9] = np.eye(3)
+
+    @property
+    def q(self) -> np.ndarray:
+        return quaternion_from_matrix(self.R)
+
+    @property
+    def sigma(self) -> np.ndarray:
+        """Standard deviations of the 12 error states."""
+        return np.sqrt(np.diag(self.P))
+
+    def initialise(self, R, t) -> None:
+        pr = self.params
+        self.p, self.R = np.array(t, np.float64).reshape(3), np.array(R, np.float64)
+        self.v, self.w = np.zeros(3), np.zeros(3)
+        self.P = np.diag([pr.pos_sigma**2] * 3 + [pr.init_vel_sigma**2] * 3 + [pr.att_sigma**2] * 3
+                         + [pr.init_rate_sigma**2] * 3)
+        self.initialised, self.rejections = True, 0
+
+    def transition(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """(F, Q) of the error state over ``dt``."""
+        F = np.eye(12)
+        I3 = np.eye(3)
+        F[0:3, 3:6] = I3 * dt
+        F[6:9, 6:9] = exp_so3(-self.w * dt)
+        F[6:9, 9:12] = I3 * dt
+        Q = np.zeros((12, 12))
+        for i, q in ((0, self.params.accel_psd), (6, self.params.angacc_psd)):
+            Q[i : i + 3, i : i + 3] = I3 * q * dt**3 / 3
+            Q[i : i + 3, i + 3 : i + 6] = Q[i + 3 : i + 6, i : i + 3] = I3 * q * dt**2 / 2
+            Q[i + 3 : i + 6, i + 3 : i + 6] = I3 * q * dt
+        return F, Q
+
+    def predict(self, dt: float) -> None:
+        if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not math.isfinite(dt) or dt <= 0:
+            raise ValueError(f"dt must be a positive finite number of seconds, got {dt!r}")
+        if not self.initialised:
+            return
+        F, Q = self.transition(dt)
+        self.p = self.p + self.v * dt
+        self.R = self.R @ exp_so3(self.w * dt)
+        self.P = F @ self.P @ F.T + Q
+        self.P = (self.P + self.P.T) / 2
+
+    def update(self, R_meas, t_meas) -> UpdateResult:
+        Rm_ = np.asarray(R_meas, np.float64)
+        tm = np.asarray(t_meas, np.float64).reshape(-1)
+        if Rm_.shape != (3, 3) or tm.shape != (3,):
+            raise ValueError(f"a measurement is a 3x3 rotation and a 3-vector, got {Rm_.shape} and {tm.shape}")
+        if not (np.isfinite(Rm_).all() and np.isfinite(tm).all()):
+            raise ValueError("measurement must be finite (no NaN or inf)")
+        if np.abs(Rm_ @ Rm_.T - np.eye(3)).max() > 1e-6 or np.linalg.det(Rm_) < 0:
+            raise ValueError("R_meas must be a rotation matrix")
+        if not self.initialised:
+            self.initialise(Rm_, tm)
+            return UpdateResult("initialised")
+        y = np.concatenate([tm - self.p, log_so3(self.R.T @ Rm_)])
+        S = self.H @ self.P @ self.H.T + self.Rm
+        Si = np.linalg.inv(S)
+        nis = float(y @ Si @ y)
+        if nis > self._gate:
+            self.rejections += 1
+            if self.rejections >= self.params.max_rejections:
+                self.initialise(Rm_, tm)
+                return UpdateResult("restarted", nis)
+            return UpdateResult("rejected", nis)
+        self.rejections = 0
+        K = self.P @ self.H.T @ Si
+        dx = K @ y
+        A = np.eye(12) - K @ self.H
+        P = A @ self.P @ A.T + K @ self.Rm @ K.T
+        # reset: fold the error into the state, map the covariance through the reset Jacobian
+        self.p = self.p + dx[0:3]
+        self.v = self.v + dx[3:6]
+        self.R = self.R @ exp_so3(dx[6:9])
+        self.w = self.w + dx[9:12]
+        G = np.eye(12)
+        G[6:9, 6:9] = np.eye(3) - skew(dx[6:9] / 2)
+        P = G @ P @ G.T
+        self.P = (P + P.T) / 2
+        return UpdateResult("accepted", nis)
+
+    def step(self, dt: float, measurement=None) -> UpdateResult:
+        """Predict over ``dt`` (when initialised) and update with ``measurement`` = (R, t) or None."""
+        self.predict(dt)
+        if measurement is None:
+            return UpdateResult("no_measurement")
+        return self.update(*measurement)
+
+    def error_state(self, R_true, p_true, v_true, w_true) -> np.ndarray:
+        """The 12-vector by which the truth differs from the estimate (for NEES)."""
+        return np.concatenate([np.asarray(p_true) - self.p, np.asarray(v_true) - self.v,
+                               log_so3(self.R.T @ np.asarray(R_true)), np.asarray(w_true) - self.w])
+
+
+def sample_trajectory(steps: int, dt: float, params: MEKFParams, rng, *, p0=(0.0, 0.0, 1.5), v0=(0.0, 0.0, 0.0),
+                      R0=None, w0=(0.0, 0.0, 0.0)):
+    """A truth trajectory drawn from the filter's own process model (exact discretisation),
+    for consistency tests: lists of (R, p, v, w), ``steps + 1`` long."""
+    p, v, w = (np.array(x, np.float64) for x in (p0, v0, w0))
+    R = np.eye(3) if R0 is None else np.array(R0, np.float64)
+    out = [(R.copy(), p.copy(), v.copy(), w.copy())]
+    I3 = np.eye(3)
+    for _ in range(steps):
+        for q, (a, b) in ((params.accel_psd, "pv"), (params.angacc_psd, "Rw")):
+            C = np.block([[I3 * q * dt**3 / 3, I3 * q * dt**2 / 2], [I3 * q * dt**2 / 2, I3 * q * dt]])
+            n = rng.multivariate_normal(np.zeros(6), C)
+            if a == "p":
+                p, v = p + v * dt + n[:3], v + n[3:]
+            else:
+                # integrate the attitude with the mean rate over the step plus its noise
+                R, w = R @ exp_so3(w * dt + n[:3]), w + n[3:]
+        out.append((R.copy(), p.copy(), v.copy(), w.copy()))
+    return out
+
+
+def noisy_measurement(R, p, params: MEKFParams, rng):
+    """(R_meas, t_meas) with the filter's measurement noise."""
+    return R @ exp_so3(rng.normal(0, params.att_sigma, 3)), p + rng.normal(0, params.pos_sigma, 3)

@@ -1,0 +1,105 @@
+"""Detection of the CCC target: coverage, centre accuracy, no false positives on real images,
+explicit statuses for bad frames."""
+
+import numpy as np
+import pytest
+
+from conftest import view
+from fiducial_nav.detect import DetectParams, detect
+from fiducial_nav.pose import estimate_pose, outline_centroids
+from fiducial_nav.render import Imaging, render_plane, render_target
+from hpec.stereo.data import data_dir
+
+NOISY = Imaging(blur=1.0, noise=2.0)
+
+
+@pytest.mark.parametrize("distance, angles", [(0.3, (0, 30)), (0.6, (0, 30, 60)), (1.0, (0, 30, 45, 60)),
+                                              (2.0, (0, 30, 45, 60)), (2.5, (0, 30, 45)), (3.0, (0, 30))])
+def test_detects_over_range_and_angle(goggles_cam, ccc, rng, distance, angles):
+    for ang in angles:
+        for sign in (-1, 1):
+            R, t = view(distance, sign * ang, lateral=rng.uniform(-0.03, 0.03))
+            d = detect(render_target(goggles_cam, ccc, R, t, imaging=NOISY, rng=rng), ccc)
+            assert d.ok, f"{distance} m, {sign * ang} deg: {d.status} ({d.message})"
+            truth = outline_centroids(goggles_cam, ccc, R, t)
+            assert np.abs(d.centres - truth).max() < 0.3
+
+
+def test_centre_error_at_one_metre(goggles_cam, ccc, rng):
+    """Bias-corrected centres (the marker centres' images) against the truth, RMS, at 1 m."""
+    errs = []
+    for _ in range(20):
+        R, t = view(1.0, rng.uniform(-45, 45), lateral=rng.uniform(-0.1, 0.1))
+        d = detect(render_target(goggles_cam, ccc, R, t, imaging=NOISY, rng=rng), ccc)
+        assert d.ok
+        p = estimate_pose(d.centres, goggles_cam, ccc)
+        corrected = d.centres - (outline_centroids(goggles_cam, ccc, p.R, p.t) - goggles_cam.project(ccc.points, p.R, p.t))
+        errs.append(corrected - goggles_cam.project(ccc.points, R, t))
+    rms = float(np.sqrt(np.mean(np.sum(np.concatenate(errs) ** 2, axis=1))))
+    assert rms < 0.05, rms
+
+
+def _real_images():
+    import skimage.data as sd
+
+    out = [("skimage." + n, getattr(sd, n)()) for n in ("camera", "coins", "moon", "text", "page", "brick", "grass",
+                                                          "gravel", "checkerboard", "astronaut", "coffee", "rocket")]
+    mav0 = data_dir() / "euroc_v1_01" / "mav0"
+    import cv2
+
+    for cam in ("cam0", "cam1"):
+        for f in sorted((mav0 / cam / "data").glob("*.png")):
+            out.append((f"euroc.{cam}.{f.name}", cv2.imread(str(f), cv2.IMREAD_GRAYSCALE)))
+    return out
+
+
+def test_no_false_detections_on_real_images():
+    imgs = _real_images()
+    assert len(imgs) >= 12
+    for thr in ("adaptive", "otsu"):
+        hits = [name for name, img in imgs if detect(img, params=DetectParams(threshold=thr)).ok]
+        assert not hits, f"{thr}: false detections in {hits}"
+
+
+def test_statuses_of_bad_frames(goggles_cam, ccc, rng):
+    R, t = view(1.0, 10)
+    assert detect(np.zeros((480, 640), np.uint8), ccc).status == "no_target"
+    assert detect(np.full((480, 640), 255, np.uint8), ccc).status == "no_target"
+    # three of four markers: paint over marker 2
+    m2 = ccc.markers[2]
+
+    def three(x, y):
+        a = ccc.albedo(x, y)
+        return np.where((x - m2.x) ** 2 + (y - m2.y) ** 2 < (1.2 * m2.outer_radius) ** 2, 1.0, a)
+
+    img = render_plane(goggles_cam, three, (ccc.plate_x, ccc.plate_y), R, t, imaging=NOISY, rng=rng)
+    d = detect(img, ccc)
+    assert d.status == "partial", d.message
+    truth = np.delete(goggles_cam.project(ccc.points, R, t), 2, axis=0)
+    near = [min(np.hypot(*(c.centre - p)) for c in d.candidates) for p in truth]
+    assert max(near) < 1.0  # the three markers left are among the candidates
+    # two targets side by side: two consistent sets
+    R1, t1 = view(1.5, 0)
+    left = render_target(goggles_cam, ccc, R1, t1 + [-0.16, 0, 0], imaging=Imaging())
+    both = render_target(goggles_cam, ccc, R1, t1 + [0.16, 0, 0], background=left, imaging=Imaging())
+    assert detect(both, ccc).status == "ambiguous"
+    # colour input works like grey
+    col = np.repeat(render_target(goggles_cam, ccc, R, t)[:, :, None], 3, axis=2)
+    assert detect(col, ccc).ok
+
+
+@pytest.mark.parametrize("img, err, match", [
+    (np.zeros((480, 640), np.float32), TypeError, "uint8"),
+    (np.zeros((480, 640, 2), np.uint8), ValueError, "grey or"),
+    (np.zeros((4, 4), np.uint8), ValueError, "too small"),
+])
+def test_bad_images(img, err, match):
+    with pytest.raises(err, match=match):
+        detect(img)
+
+
+def test_bad_params():
+    with pytest.raises(ValueError, match="threshold must be"):
+        DetectParams(threshold="mean")
+    with pytest.raises(ValueError, match="odd window"):
+        DetectParams(block=10)
