@@ -85,6 +85,10 @@ def build_parser() -> argparse.ArgumentParser:
     og.add_argument("--layout", default="both", choices=("sparse", "dense", "both"),
                     help="map layout: sparse (unbounded, host-merged), dense (a box around the scan) or both")
     _add_bench_options(og, size=False)
+    fd = bsub.add_parser("fiducial", help="detect + pose + MEKF on one 640x480 frame against OpenCV ArUco detectMarkers")
+    fd.add_argument("--pose-iterations", type=_positive_int, default=2,
+                    help="Haralick iterations per tracked frame (default: 2, as on the Goggles)")
+    _add_bench_options(fd, size=False)
     return parser
 
 
@@ -185,6 +189,13 @@ def _cmd_bench(args) -> int:
                                     device=device, workload=f"{args.scene} {pts.shape[0]} points",
                                     layout=args.layout)]
         shown = ["ms_median", "mpoints_per_s", "voxel_agreement", "memory_bytes"]
+    elif args.kernel == "fiducial":
+        from fiducial_nav import bench as fiducial_bench
+
+        if args.backend not in ("numpy", "all") or device != "cpu":
+            raise ValueError("bench fiducial runs the numpy/OpenCV pipeline on the CPU: use --backend numpy --device cpu")
+        groups = [fiducial_bench.cases(max_iterations=args.pose_iterations)]
+        shown = ["ms_median", "frames_per_s"]
     elif args.kernel == "stereo":
         from hpec.stereo import bench as stereo_bench
         from hpec.stereo.data import SCENES, load_pair

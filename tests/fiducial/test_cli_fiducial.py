@@ -1,0 +1,114 @@
+"""fiducial-nav calibrate / track / simulate / target, and hpec bench fiducial."""
+
+import csv
+import json
+
+import cv2
+import numpy as np
+import pytest
+
+from fiducial_nav.calibrate import calibrate, parse_pattern
+from fiducial_nav.cli import main
+from fiducial_nav.render import Imaging, chessboard, look_at, render_plane, render_target
+
+
+def _boards(cam, rng, n):
+    alb, half, _ = chessboard(9, 6, 0.025)
+    out = []
+    for _ in range(n):
+        d, a, b = rng.uniform(0.35, 0.55), np.radians(rng.uniform(-35, 35)), np.radians(rng.uniform(-25, 25))
+        R, t = look_at(d * np.array([np.sin(a) * np.cos(b), np.sin(b), -np.cos(a) * np.cos(b)]),
+                       [rng.uniform(-0.04, 0.04), rng.uniform(-0.03, 0.03), 0])
+        r = np.radians(rng.uniform(-20, 20))
+        Rz = np.array([[np.cos(r), -np.sin(r), 0], [np.sin(r), np.cos(r), 0], [0, 0, 1]])
+        out.append(render_plane(cam, alb, half, Rz @ R, Rz @ t, imaging=Imaging(blur=0.7, noise=2.0, supersample=2),
+                                rng=rng))
+    return out
+
+
+def test_calibrate_recovers_intrinsics_within_half_a_percent(goggles_cam, rng, tmp_path, capsys):
+    imgs = _boards(goggles_cam, rng, 10) + [np.full((480, 640), 128, np.uint8)]  # one view without a board
+    paths = []
+    for i, im in enumerate(imgs):
+        paths.append(str(tmp_path / f"b{i:02d}.png"))
+        cv2.imwrite(paths[-1], im)
+    out = tmp_path / "cam.yaml"
+    assert main(["calibrate", *paths, "--pattern", "9x6", "--square", "0.025", "-o", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "rms reprojection error" in text and "pattern not found" in text and "b10.png" in text
+    from fiducial_nav.camera import Camera
+
+    k = Camera.load(out)
+    for got, want in ((k.fx, goggles_cam.fx), (k.fy, goggles_cam.fy), (k.cx, goggles_cam.cx), (k.cy, goggles_cam.cy)):
+        assert abs(got - want) / want < 0.005, (got, want)
+    assert abs(k.dist[0] - goggles_cam.dist[0]) < 0.01
+
+
+def test_calibrate_bad_input(goggles_cam, rng):
+    with pytest.raises(ValueError, match="COLSxROWS"):
+        parse_pattern("9by6")
+    with pytest.raises(ValueError, match="square must be"):
+        calibrate([np.zeros((480, 640), np.uint8)], (9, 6), -1)
+    with pytest.raises(ValueError, match="found in 0 of 2"):
+        calibrate([np.zeros((480, 640), np.uint8)] * 2, (9, 6), 0.025)
+    with pytest.raises(ValueError, match="differs from the first"):
+        calibrate([np.zeros((480, 640), np.uint8), np.zeros((240, 320), np.uint8)], (9, 6), 0.025)
+
+
+def test_track_folder_writes_states(goggles_cam, ccc, rng, tmp_path):
+    folder = tmp_path / "frames"
+    folder.mkdir()
+    for i in range(12):
+        R, t = look_at([0.1 + 0.01 * i, 0.05, -1.2])
+        img = render_target(goggles_cam, ccc, R, t, imaging=Imaging(blur=1.0, noise=2.0, supersample=2), rng=rng)
+        if i == 5:
+            img = np.zeros_like(img)  # a black frame: no target, the filter predicts
+        cv2.imwrite(str(folder / f"{i:04d}.png"), img)
+    goggles_cam.save(tmp_path / "cam.yaml")
+    out = tmp_path / "states.csv"
+    assert main(["track", str(folder), "--camera", str(tmp_path / "cam.yaml"), "-o", str(out)]) == 0
+    rows = list(csv.DictReader(open(out)))
+    assert len(rows) == 12
+    assert [r["status"] for r in rows].count("ok") == 11 and rows[5]["status"] == "no_target"
+    assert rows[5]["filter"] == "no_measurement" and rows[0]["filter"] == "initialised"
+    assert all(float(r["ms_frame"]) > 0 for r in rows)
+    R, t = look_at([0.21, 0.05, -1.2])
+    assert np.linalg.norm([float(rows[-1][f"p{a}"]) for a in "xyz"] - t) < 0.005
+    assert float(rows[-1]["sigma_px"]) > 0
+
+
+def test_track_bad_input(tmp_path, goggles_cam, capsys):
+    goggles_cam.save(tmp_path / "cam.yaml")
+    (tmp_path / "empty").mkdir()
+    assert main(["track", str(tmp_path / "empty"), "--camera", str(tmp_path / "cam.yaml"), "-o", str(tmp_path / "s.csv")]) == 1
+    assert "no images" in capsys.readouterr().err
+    assert main(["track", str(tmp_path / "missing"), "--camera", str(tmp_path / "cam.yaml"), "-o", "x.csv"]) == 1
+    assert "no such file" in capsys.readouterr().err
+
+
+def test_simulate_writes_csv_and_plot(tmp_path):
+    assert main(["simulate", "--scenario", "lateral", "--duration", "2", "-o", str(tmp_path)]) == 0
+    rows = list(csv.DictReader(open(tmp_path / "track.csv")))
+    assert len(rows) == 21 and all(r["status"] == "ok" for r in rows)
+    assert max(float(r["meas_pos_err_m"]) for r in rows) < 0.005
+    assert (tmp_path / "errors.png").stat().st_size > 1000
+
+
+def test_target_printables(tmp_path):
+    assert main(["target", "--dpi", "100", "-o", str(tmp_path / "t")]) == 0
+    assert (tmp_path / "t.svg").read_text().startswith("<svg")
+    assert cv2.imread(str(tmp_path / "t.png")) is not None and (tmp_path / "t.yaml").exists()
+
+
+def test_bench_fiducial_rows(tmp_path):
+    from hpec.cli import main as hpec_main
+
+    out = tmp_path / "f.json"
+    assert hpec_main(["bench", "fiducial", "--backend", "numpy", "--repeats", "2", "--min-time", "0",
+                      "--warmup", "0", "--json", str(out)]) == 0
+    rows = json.load(open(out))
+    rows = rows["rows"] if isinstance(rows, dict) else rows
+    impls = {r["impl"] for r in rows if r["metric"] == "ms_median"}
+    assert impls == {"opencv_aruco", "detect", "pose", "pose_cold", "filter", "frame"}
+    assert any(r["metric"] == "speedup_vs_opencv_aruco" and r["impl"] == "frame" for r in rows)
+    assert hpec_main(["bench", "fiducial", "--backend", "taichi"]) == 1
