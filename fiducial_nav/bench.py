@@ -8,7 +8,10 @@ sigma = 2 DN. Stages are timed as cases of their own (``detect``, ``pose``, ``fi
 together (``frame``). ``pose`` is the tracking configuration: warm start from the previous
 frame's pose, ``max_iterations`` Haralick iterations (2, as the thesis ran on the Goggles),
 Gauss-Newton refinement and the centroid-bias correction; no search for the second planar
-minimum (that runs on a track's first frame, ``pose_cold``, timed separately). Everything here
+minimum (that runs on a track's first frame, ``pose_cold``, timed separately). ``frame`` is
+:class:`fiducial_nav.track.Tracker` on a running track: detection in the window around the
+last detection (margin 0.3x its size), then pose and filter; ``frame_full_search`` searches the
+whole frame every time, the cost of a track's first frame or of one lost. Everything here
 is numpy + OpenCV on one CPU thread (OpenCV's own threads left at its default)."""
 
 from __future__ import annotations
@@ -108,11 +111,26 @@ def cases(rng=None, max_iterations: int = 2) -> list[Case]:
         f.update(p0.R, p0.t)
         return {"f": f}
 
+    def tracker_prepare(margin):
+        def prepare():
+            from fiducial_nav.track import Tracker
+
+            tr = Tracker(cam, tgt, pose_iterations=max_iterations, roi_margin=margin)
+            tr.step(img, 0.0)  # the track's first frame: full search, cold pose, filter start
+            return {"tr": tr, "t": 0.0}
+        return prepare
+
     def frame(st):
-        d = detect(img, tgt)
-        p = estimate_pose(d.centres, cam, tgt, **track)
-        st["f"].step(0.1, (p.R, p.t))
-        st["p"] = p
+        st["t"] += 0.1
+        r = st["tr"].step(img, st["t"])
+        if r.pose is None:
+            raise AssertionError(f"frame lost: {r.status}")
+        st["p"] = r.pose
+
+    def pose_of(st):
+        from fiducial_nav.pose import PoseResult
+
+        return PoseResult(st["p"][0], st["p"][1], 0.0, 0.0, 0, True)
 
     out += [
         Case(impl="detect", prepare=lambda: {}, run=lambda st: st.__setitem__("d", detect(img, tgt)),
@@ -126,8 +144,11 @@ def cases(rng=None, max_iterations: int = 2) -> list[Case]:
                                                                  "second_minimum": True}, label="pose_cold", **common),
         Case(impl="filter", prepare=filt_prepare, run=lambda st: st["f"].step(0.1, warm), fetch=lambda st: st["f"],
              params={"dt": 0.1}, label="filter", **common),
-        Case(impl="frame", prepare=filt_prepare, run=frame, fetch=lambda st: st["p"], check=check_pose,
-             params={"stages": "detect + pose (tracking) + filter", "max_iterations": max_iterations}, label="frame",
-             **common),
+        Case(impl="frame", prepare=tracker_prepare(0.3), run=frame, fetch=pose_of, check=check_pose,
+             params={"stages": "detect in the window around the last detection (margin 0.3x its size) + pose "
+                               "(tracking) + filter", "max_iterations": max_iterations}, label="frame", **common),
+        Case(impl="frame_full_search", prepare=tracker_prepare(None), run=frame, fetch=pose_of, check=check_pose,
+             params={"stages": "detect over the whole frame + pose (tracking) + filter",
+                     "max_iterations": max_iterations}, label="frame_full_search", **common),
     ]
     return out

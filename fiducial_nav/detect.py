@@ -128,37 +128,47 @@ def dark_mask(img: np.ndarray, params: DetectParams) -> np.ndarray:
 
 
 def find_candidates(mask: np.ndarray, params: DetectParams = DetectParams()):
-    """(CCC candidates in a dark mask (see the module docstring), dark labels, light labels)."""
+    """(CCC candidates in a dark mask, dark labels, light labels) -- see the module docstring.
+
+    Dark components are labelled over the whole image (8-connected); light ones (4-connected)
+    only inside the box of each dark component big enough to be a ring: a light component
+    that does not touch its crop's edge is a whole component of the image, so the holes found
+    are exactly those a whole-image labelling finds, at a fraction of its cost. The light
+    labels come back as an image holding each candidate hole's pixels (label = the hole's
+    index + 1), 0 elsewhere."""
     import cv2
 
     h, w = mask.shape
     nd, ld, sd, cd = cv2.connectedComponentsWithStats(mask, connectivity=8)
-    nl, ll, sl, cl = cv2.connectedComponentsWithStats(1 - mask, connectivity=4)
+    ll = np.zeros((h, w), np.int32)
     out = []
     X, Y, W, H, A = (cv2.CC_STAT_LEFT, cv2.CC_STAT_TOP, cv2.CC_STAT_WIDTH, cv2.CC_STAT_HEIGHT, cv2.CC_STAT_AREA)
-    for j in range(1, nl):
-        x0, y0, bw, bh, area = sl[j, X], sl[j, Y], sl[j, W], sl[j, H], sl[j, A]
-        if area < params.min_hole_area or x0 == 0 or y0 == 0 or x0 + bw >= w or y0 + bh >= h:
-            continue
-        rows = np.flatnonzero(ll[y0 : y0 + bh, x0] == j)
-        if rows.size == 0:
-            continue
-        d = ld[y0 + rows[rows.size // 2], x0 - 1]
-        if d == 0:
-            continue
-        dx0, dy0, dbw, dbh, darea = sd[d, X], sd[d, Y], sd[d, W], sd[d, H], sd[d, A]
-        if darea < params.min_ring_area or not (dx0 < x0 and dy0 < y0 and dx0 + dbw > x0 + bw and dy0 + dbh > y0 + bh):
-            continue
-        off = float(np.hypot(*(cd[d] - cl[j])))
-        radius = math.sqrt((darea + area) / math.pi)
-        if off > params.centre_tolerance_px + params.centre_tolerance_rel * radius:
-            continue
-        q = area / darea
-        if not params.area_ratio_range[0] < q < params.area_ratio_range[1]:
-            continue
-        centre = (cd[d] * darea + cl[j] * area) / (darea + area)
-        out.append(Candidate(np.asarray(centre, np.float64), int(darea), int(area), off,
-                             (int(dx0), int(dy0), int(dbw), int(dbh)), (int(d), int(j))))
+    light = 1 - mask
+    big = np.flatnonzero((sd[:, A] >= params.min_ring_area) & (sd[:, W] >= 3) & (sd[:, H] >= 3))
+    for d in big[big > 0]:
+        dx0, dy0, dbw, dbh, darea = (int(v) for v in sd[d, [X, Y, W, H, A]])
+        crop = light[dy0 : dy0 + dbh, dx0 : dx0 + dbw]
+        nl, lc, sl, cl = cv2.connectedComponentsWithStats(crop, connectivity=4)
+        # enclosed (not touching the crop's edge) and big enough
+        inside = np.flatnonzero((sl[:, A] >= params.min_hole_area) & (sl[:, X] > 0) & (sl[:, Y] > 0)
+                                & (sl[:, X] + sl[:, W] < dbw) & (sl[:, Y] + sl[:, H] < dbh))
+        for j in inside:
+            x0, y0, bw, bh, area = (int(v) for v in sl[j, [X, Y, W, H, A]])
+            rows = np.flatnonzero(lc[y0 : y0 + bh, x0] == j)
+            if ld[dy0 + y0 + rows[rows.size // 2], dx0 + x0 - 1] != d:
+                continue  # enclosed by something else inside this ring's box
+            c_hole = cl[j] + (dx0, dy0)
+            off = float(np.hypot(*(cd[d] - c_hole)))
+            radius = math.sqrt((darea + area) / math.pi)
+            if off > params.centre_tolerance_px + params.centre_tolerance_rel * radius:
+                continue
+            q = area / darea
+            if not params.area_ratio_range[0] < q < params.area_ratio_range[1]:
+                continue
+            k = len(out) + 1
+            ll[dy0 : dy0 + dbh, dx0 : dx0 + dbw][lc == j] = k
+            centre = (cd[d] * darea + c_hole * area) / (darea + area)
+            out.append(Candidate(np.asarray(centre, np.float64), darea, area, off, (dx0, dy0, dbw, dbh), (int(d), k)))
     return out, ld, ll
 
 
@@ -182,7 +192,7 @@ def refine_centre(img: np.ndarray, cand: Candidate, dark_labels: np.ndarray, lig
     region = (ring | (light_labels[y0:y1, x0:x1] == j)).astype(np.uint8)
     k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * reach + 1, 2 * reach + 1))
     grown = cv2.dilate(region, k).astype(bool)
-    win = img[y0:y1, x0:x1].astype(np.float64)
+    win = img[y0:y1, x0:x1]
     band = win[grown & ~region.astype(bool)]
     if band.size < 4 or not ring.any():
         return cand.centre
@@ -190,10 +200,10 @@ def refine_centre(img: np.ndarray, cand: Candidate, dark_labels: np.ndarray, lig
     black = float(np.percentile(win[ring], 5))
     if white - black < 8:
         return cand.centre
-    dk = np.where(grown, np.clip((white - win) / (white - black), 0, 1), 0.0)
+    dk = np.where(grown, np.clip((white - win.astype(np.float64)) / (white - black), 0, 1), 0.0)
     m = dk.sum()
-    yy, xx = np.mgrid[y0:y1, x0:x1]
-    return np.array([(dk * xx).sum() / m, (dk * yy).sum() / m])
+    cols, rows = dk.sum(axis=0), dk.sum(axis=1)
+    return np.array([(cols @ np.arange(x0, x1)) / m, (rows @ np.arange(y0, y1)) / m])
 
 
 def _signed_area(c: np.ndarray) -> float:
@@ -217,10 +227,30 @@ def _order(key: Candidate, others) -> np.ndarray | None:
     return order
 
 
-def detect(image, target: Target | None = None, params: DetectParams = DetectParams()) -> Detection:
-    """Find the target's four markers in a grey (or colour) uint8 image; see the module docstring."""
+def detect(image, target: Target | None = None, params: DetectParams = DetectParams(), roi=None) -> Detection:
+    """Find the target's four markers in a grey (or colour) uint8 image; see the module docstring.
+
+    ``roi`` (x0, y0, x1, y1), pixels, limits the search to that window (a tracker's window
+    around the last detection); centres and candidates are still in whole-image pixels."""
     target = target or Target.default()
     img = grey(image)
+    if roi is not None:
+        H, W = img.shape
+        try:
+            x0, y0, x1, y1 = (int(v) for v in roi)
+        except (TypeError, ValueError):
+            raise ValueError(f"roi must be (x0, y0, x1, y1) pixels, got {roi!r}") from None
+        x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1, W), min(y1, H)
+        if x1 - x0 < 8 or y1 - y0 < 8:
+            raise ValueError(f"roi {roi!r} leaves less than 8x8 pixels of the {W}x{H} image")
+        d = detect(img[y0:y1, x0:x1], target, params)
+        off = np.array([x0, y0], np.float64)
+        for c in d.candidates:
+            c.centre = c.centre + off
+            c.box = (c.box[0] + x0, c.box[1] + y0, c.box[2], c.box[3])
+        if d.centres is not None:
+            d.centres = d.centres + off
+        return d
     cands, ld, ll = find_candidates(dark_mask(img, params), params)
     if not cands:
         return Detection("no_target", message="no concentric-circle candidate")

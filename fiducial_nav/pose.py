@@ -154,9 +154,11 @@ def refine(n, P, R, t, iterations: int = 5):
         dx[:, 0, 2] = -X[:, 0] / z**2
         dx[:, 1, 2] = -X[:, 1] / z**2
         RP = X - t
-        for i in range(P.shape[0]):
-            J[2 * i : 2 * i + 2, :3] = -dx[i] @ _skew(RP[i])
-            J[2 * i : 2 * i + 2, 3:] = dx[i]
+        S = np.zeros((P.shape[0], 3, 3))  # [RP_i]x, batched
+        S[:, 0, 1], S[:, 0, 2], S[:, 1, 2] = -RP[:, 2], RP[:, 1], -RP[:, 0]
+        S[:, 1, 0], S[:, 2, 0], S[:, 2, 1] = RP[:, 2], -RP[:, 1], RP[:, 0]
+        J[:, :3] = -np.einsum("nij,njk->nik", dx, S).reshape(-1, 3)
+        J[:, 3:] = dx.reshape(-1, 3)
         step = np.linalg.lstsq(J, -r, rcond=None)[0]
         R, t = _expm(step[:3]) @ R, t + step[3:]
         if np.abs(step).max() < 1e-12:
@@ -183,29 +185,29 @@ def _mirror_start(P, R, t):
 
 
 def _polygon_moments(p):
-    x, y = p[:, 0], p[:, 1]
-    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    """(area, centroid) of polygons ``p`` (..., S, 2), vertices in order."""
+    x, y = p[..., 0], p[..., 1]
+    xn, yn = np.roll(x, -1, axis=-1), np.roll(y, -1, axis=-1)
     cr = x * yn - xn * y
-    A = cr.sum() / 2
-    return A, np.array([((x + xn) * cr).sum() / (6 * A), ((y + yn) * cr).sum() / (6 * A)])
+    A = cr.sum(axis=-1) / 2
+    c = np.stack([((x + xn) * cr).sum(axis=-1), ((y + yn) * cr).sum(axis=-1)], axis=-1) / (6 * A[..., None])
+    return A, c
 
 
-def outline_centroids(camera: Camera, target, R, t, samples: int = 96) -> np.ndarray:
+def outline_centroids(camera: Camera, target, R, t, samples: int = 64) -> np.ndarray:
     """(4, 2) pixel area centroids of the markers' rings (annuli) as imaged: each circle's
-    outline traced through the full camera model as a polygon, the ring's centroid
-    ``(A_o c_o - A_i c_i) / (A_o - A_i)`` from the outer and inner outlines' moments. This is
-    what :func:`fiducial_nav.detect.refine_centre` measures."""
+    outline traced through the full camera model as a polygon of ``samples`` vertices, the
+    ring's centroid ``(A_o c_o - A_i c_i) / (A_o - A_i)`` from the outer and inner outlines'
+    moments. This is what :func:`fiducial_nav.detect.refine_centre` measures."""
     a = np.linspace(0, 2 * np.pi, samples, endpoint=False)
-    cs, sn = np.cos(a), np.sin(a)
-    out = []
-    for m in target.markers:
-        mom = []
-        for r in (m.outer_radius, m.inner_radius):
-            pts = np.stack([m.x + r * cs, m.y + r * sn, np.zeros(samples)], 1)
-            mom.append(_polygon_moments(camera.project(pts, R, t)))
-        (Ao, co), (Ai, ci) = mom
-        out.append((Ao * co - Ai * ci) / (Ao - Ai))
-    return np.array(out)
+    m = target.markers
+    cx = np.array([[mk.x, mk.x] for mk in m])[..., None]  # (4, 2 circles, 1)
+    cy = np.array([[mk.y, mk.y] for mk in m])[..., None]
+    r = np.array([[mk.outer_radius, mk.inner_radius] for mk in m])[..., None]
+    pts = np.stack([cx + r * np.cos(a), cy + r * np.sin(a), np.zeros((4, 2, samples))], axis=-1)
+    px = camera.project(pts.reshape(-1, 3), R, t).reshape(4, 2, samples, 2)
+    A, c = _polygon_moments(px)
+    return (A[:, 0, None] * c[:, 0] - A[:, 1, None] * c[:, 1]) / (A[:, 0] - A[:, 1])[:, None]
 
 
 def estimate_pose(centres, camera: Camera, target, *, warm: tuple | None = None, max_iterations: int = 10,
@@ -214,7 +216,8 @@ def estimate_pose(centres, camera: Camera, target, *, warm: tuple | None = None,
     """Pose of ``target`` from its detected marker centres (4, 2) pixels in id order.
 
     Args:
-        warm: (R, t) of the previous frame to start from, or None.
+        warm: (R, t) of the previous frame to start from, or None. With ``correct_bias`` the
+            centroid shift is then predicted from ``warm`` and the pose solved once.
         max_iterations, tol: the iteration's limits (per run).
         refine_steps: Gauss-Newton steps on the image-space error after the iteration (0: none).
         correct_bias: correct the centroids' perspective / distortion shift (module docstring),
@@ -234,12 +237,20 @@ def estimate_pose(centres, camera: Camera, target, *, warm: tuple | None = None,
             err = _object_error(rays, P, R, t)
         return R, t, err, k, conv
 
-    R, t, err, total, conv = solve(c, (None, None) if warm is None else warm)
-    meas = c
-    if correct_bias:
-        meas = c - (outline_centroids(camera, target, R, t) - camera.project(P, R, t))
-        R, t, err, k, conv = solve(meas, (R, t))
-        total += k
+    def bias(R, t):
+        return outline_centroids(camera, target, R, t) - camera.project(P, R, t)
+
+    if warm is not None and correct_bias:
+        # tracking: the shift predicted by the previous frame's pose, one solve
+        meas = c - bias(*warm)
+        R, t, err, total, conv = solve(meas, warm)
+    else:
+        R, t, err, total, conv = solve(c, (None, None) if warm is None else warm)
+        meas = c
+        if correct_bias:
+            meas = c - bias(R, t)
+            R, t, err, k, conv = solve(meas, (R, t))
+            total += k
     res = PoseResult(R, t, err, _reproj(camera, P, R, t, meas), total, conv)
     if second_minimum:
         start = _mirror_start(P, R, t)

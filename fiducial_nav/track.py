@@ -30,6 +30,7 @@ class FrameResult:
     filter_status: str
     pose: tuple | None  # (R, t) measured, or None
     ms: dict = field(default_factory=dict)  # per stage
+    search: str = "full"  # "roi" (the window around the last detection), "full", or "roi+full"
 
 
 class Tracker:
@@ -38,9 +39,13 @@ class Tracker:
     the full search (10 iterations and the second planar minimum)."""
 
     def __init__(self, camera: Camera, target: Target, *, detect_params: DetectParams = DetectParams(),
-                 mekf_params: MEKFParams | None = None, pose_iterations: int = 2):
+                 mekf_params: MEKFParams | None = None, pose_iterations: int = 2, roi_margin: float | None = 0.3):
         if not isinstance(pose_iterations, int) or pose_iterations < 1:
             raise ValueError(f"pose_iterations must be a positive integer, got {pose_iterations!r}")
+        if roi_margin is not None and not (isinstance(roi_margin, (int, float)) and 0 <= roi_margin < float("inf")):
+            raise ValueError(f"roi_margin must be None or a finite number >= 0, got {roi_margin!r}")
+        self.roi_margin = roi_margin
+        self.box = None
         self.camera, self.target, self.detect_params = camera, target, detect_params
         self.filter = MEKF(mekf_params)
         self.pose_iterations = pose_iterations
@@ -55,7 +60,12 @@ class Tracker:
             raise ValueError(f"frame times must increase: {t} after {self.last_time}")
         ms = {}
         a = time.perf_counter()
-        d = detect(image, self.target, self.detect_params)
+        d, search = None, "full"
+        if self.roi_margin is not None and self.box is not None:
+            d, search = detect(image, self.target, self.detect_params, roi=self.box), "roi"
+        if d is None or not d.ok:  # no window yet, or the target left it: search the whole frame
+            d, search = detect(image, self.target, self.detect_params), "full" if d is None else "roi+full"
+        self.box = self._window(d, image.shape) if d.ok else None
         b = time.perf_counter()
         ms["detect"] = (b - a) * 1e3
         meas = None
@@ -77,15 +87,30 @@ class Tracker:
         if meas is not None:
             self.last = meas
         self.last_time = t
-        res = FrameResult(self.index, float(t), d.status, fstat, meas, ms)
+        res = FrameResult(self.index, float(t), d.status, fstat, meas, ms, search)
         self.index += 1
         return res
+
+    def _window(self, d, shape):
+        """The next frame's search window: the markers' box grown by ``roi_margin`` times its
+        size on every side (so the target may move by about its own size between frames)."""
+        if self.roi_margin is None:
+            return None
+        r = d.radii[:, None]
+        lo, hi = (d.centres - r).min(axis=0), (d.centres + r).max(axis=0)
+        size = hi - lo
+        m = self.roi_margin * size
+        H, W = shape[:2]
+        x0, y0 = np.maximum(lo - m, 0).astype(int)
+        x1, y1 = np.minimum(hi + m, [W, H]).astype(int)
+        return (x0, y0, x1, y1)
 
     def row(self, res: FrameResult) -> dict:
         """One CSV row: time, status, stage times, the measured pose, the filtered state and
         its covariance diagonal (standard deviations)."""
         f = self.filter
-        row = {"frame": res.index, "time_s": res.time, "status": res.status, "filter": res.filter_status}
+        row = {"frame": res.index, "time_s": res.time, "status": res.status, "search": res.search,
+               "filter": res.filter_status}
         row.update({f"ms_{k}": round(v, 4) for k, v in res.ms.items()})
         names = ("x", "y", "z")
         if res.pose is not None:
