@@ -1,5 +1,5 @@
 # The two commands a newcomer needs (see README):
-#   make run    set up, then the main job (until the trade study lands: hpec info + hpec bench stream)
+#   make run    set up, then the main job: the trade study (hpec study) on its defaults
 #   make test   set up with the test tools, then the test suite
 VENV ?= .venv
 PYTEST_ARGS ?=
@@ -8,8 +8,7 @@ PYTEST_ARGS ?=
 
 run:
 	scripts/setup.sh peers
-	$(VENV)/bin/hpec info
-	$(VENV)/bin/hpec bench stream --backend all
+	$(VENV)/bin/hpec study
 
 test:
 	scripts/setup.sh peers,test

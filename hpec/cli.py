@@ -64,6 +64,20 @@ def build_parser() -> argparse.ArgumentParser:
     sm.add_argument("--backend", default="numpy", choices=("numpy", "taichi", "warp"))
     sm.add_argument("--device", default="cpu")
 
+    sy = sub.add_parser("study", help="the processor trade study: measure here, predict everywhere, write tables and figures")
+    sy.add_argument("--kernels", default=",".join(("stream", "peak", "stereo", "ogrid", "fiducial")),
+                    help="comma-separated among stream, peak, stereo, ogrid, fiducial (default: all)")
+    sy.add_argument("--backends", default="taichi", help="comma-separated backends to measure (default: taichi)")
+    sy.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N (default: cpu)")
+    sy.add_argument("--processors", default=None, help="comma-separated catalogue keys (default: all)")
+    sy.add_argument("--quick", action="store_true", help="one timed run per case, small ceilings workloads")
+    sy.add_argument("--merge", nargs="*", default=None, metavar="FILE",
+                    help="results files (JSON/CSV/Parquet rows, globs) to merge; default: the GPU results committed "
+                         "under studies/results/; give none to merge nothing")
+    sy.add_argument("--cpu-power", type=float, default=None, metavar="W",
+                    help="this CPU's power, to model its energy per frame (default: unknown)")
+    sy.add_argument("-o", "--out", default="results", help="folder for study-<timestamp>/ (default: results)")
+
     bench = sub.add_parser("bench", help="time a kernel against its anchor")
     bsub = bench.add_subparsers(dest="kernel", required=True)
     stream = bsub.add_parser("stream", help="STREAM bandwidth ceiling (float32 triad or copy)")
@@ -120,6 +134,38 @@ def _cmd_stereo(args) -> int:
     io.write_preview(out / "preview.png", disp, args.min_disparity + args.num_disparities)
     valid = float(np.isfinite(disp).mean() * 100)
     print(f"{out / 'disparity.pfm'}: {disp.shape[1]}x{disp.shape[0]}, {valid:.1f} % valid; also disparity16.png, preview.png")
+    return 0
+
+
+def _cmd_study(args) -> int:
+    from hpec import backends
+    from hpec.profiles import study
+
+    split = lambda v: tuple(x.strip() for x in v.split(",") if x.strip())  # noqa: E731
+    opts = study.StudyOptions(kernels=split(args.kernels), backends=split(args.backends),
+                              device=backends.normalize_device(args.device),
+                              processors=split(args.processors) if args.processors else None, quick=args.quick,
+                              merge=tuple(args.merge) if args.merge is not None else None, cpu_power_w=args.cpu_power)
+    bar = None
+    if sys.stderr.isatty():
+        from tqdm import tqdm
+
+        bar = tqdm(total=1, desc="study", file=sys.stderr)
+
+    def progress(i, n, name):
+        if bar is not None:
+            bar.total = n
+            bar.n = i
+            bar.set_postfix_str(name)
+            bar.refresh()
+        else:
+            print(f"study: {i}/{n} {name}", file=sys.stderr, flush=True)
+
+    out, headline = study.run(opts, args.out, progress)
+    if bar is not None:
+        bar.close()
+    print(headline, end="")
+    print(f"wrote {out}/ (README.md, tables, figures, measurements)")
     return 0
 
 
@@ -239,6 +285,8 @@ def main(argv: list[str] | None = None) -> int:
             return _cmd_info(args)
         if args.command == "stereo":
             return _cmd_stereo(args)
+        if args.command == "study":
+            return _cmd_study(args)
         return _cmd_bench(args)
     except KeyboardInterrupt:
         print("hpec: interrupted", file=sys.stderr)

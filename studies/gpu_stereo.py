@@ -20,26 +20,9 @@ import numpy as np
 from hpec import backends, bench
 from hpec.kernels._bench import versions_for
 from hpec.stereo import BMParams, SGMParams, make_plan
-from hpec.stereo import geometry as g
-from hpec.stereo.data import data_dir
+from hpec.stereo.data import euroc_640x480
 
 ND = int(os.environ.get("HPEC_STEREO_DISPARITIES", 128))
-
-
-def euroc_640x480():
-    pair = os.environ.get("HPEC_STEREO_PAIR")
-    if pair:  # the same pair saved by `python3 studies/gpu_stereo.py --save-pair FILE.npz` (no OpenCV needed)
-        with np.load(pair) as f:
-            return f["left"], f["right"]
-    import cv2
-
-    mav0 = data_dir() / "euroc_v1_01" / "mav0"
-    f = sorted((mav0 / "cam0" / "data").glob("*.png"))[0]
-    left = cv2.imread(str(f), cv2.IMREAD_GRAYSCALE)
-    right = cv2.imread(str(mav0 / "cam1" / "data" / f.name), cv2.IMREAD_GRAYSCALE)
-    lr, rr = g.Rectifier(g.load_euroc(mav0)).rectify(left, right)
-    x0 = (lr.shape[1] - 640) // 2
-    return np.ascontiguousarray(lr[:, x0 : x0 + 640]), np.ascontiguousarray(rr[:, x0 : x0 + 640])
 
 
 def main(backend, path, device="cuda"):

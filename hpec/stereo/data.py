@@ -74,3 +74,26 @@ def load_pair(name: str) -> StereoPair:
     gt = raw / np.float32(scale)
     gt[raw == 0] = np.nan
     return StereoPair(name, left, right, gt)
+
+
+def euroc_640x480() -> tuple[np.ndarray, np.ndarray]:
+    """The first EuRoC pair of ``$HPEC_DATA/euroc_v1_01``, rectified from its calibration and
+    centre-cropped to 640x480 (uint8 left, right); ``$HPEC_STEREO_PAIR`` names an ``.npz`` with
+    ``left`` and ``right`` to use instead (a machine without OpenCV)."""
+    pair = os.environ.get("HPEC_STEREO_PAIR")
+    if pair:
+        with np.load(pair) as f:
+            return f["left"], f["right"]
+    import cv2
+
+    from hpec.stereo import geometry as g
+
+    mav0 = data_dir() / "euroc_v1_01" / "mav0"
+    files = sorted((mav0 / "cam0" / "data").glob("*.png"))
+    if not files:
+        raise FileNotFoundError(f"EuRoC frames not found under {mav0} (set HPEC_DATA)")
+    left = cv2.imread(str(files[0]), cv2.IMREAD_GRAYSCALE)
+    right = cv2.imread(str(mav0 / "cam1" / "data" / files[0].name), cv2.IMREAD_GRAYSCALE)
+    lr, rr = g.Rectifier(g.load_euroc(mav0)).rectify(left, right)
+    x0 = (lr.shape[1] - 640) // 2
+    return np.ascontiguousarray(lr[:480, x0 : x0 + 640]), np.ascontiguousarray(rr[:480, x0 : x0 + 640])

@@ -1,0 +1,2 @@
+"""Processor profiles for the trade study: the sourced catalogue (``catalogue/*.yaml``), roofline
+predictions from the kernels' cost models, and ``hpec study`` (:mod:`hpec.profiles.study`)."""

@@ -1,0 +1,440 @@
+"""``hpec study``: the processor trade study (Tweddle 2010, chapter 4) regenerated.
+
+1. **Measure** the navigation kernels on this machine (CPU backends by default): STREAM triad
+   and the FMA peak (the empirical roofline), SGM 8 and 4 paths and BM on the EuRoC pair at
+   640x480 with 128 disparities, a 640x480 frame into a dense 5 cm occupancy grid (OctoMap
+   timed beside it), and a fiducial frame (ArUco beside it).
+2. **Merge** rows measured elsewhere (``--merge``; by default the GPU rows committed under
+   ``studies/results/``), so a GPU's measured times sit beside its predictions.
+3. **Predict** every kernel on every catalogued processor from its cost model and the
+   processor's roofline (:mod:`hpec.profiles.roofline`), and on every measured machine from
+   its empirical roofline; report the prediction error where a time was measured.
+4. **Energy per frame**: modelled (power figure x time) unless measured; every figure says
+   which.
+5. Write ``results/study-<timestamp>/``: ``measurements.csv``/``.parquet`` (tidy rows), the
+   tables (markdown and CSV), the figures (PNG) and a ``README.md`` saying what was measured,
+   what was modelled and on which machine.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+from hpec import bench, system
+from hpec.profiles.catalogue import Processor, load_catalogue
+from hpec.profiles.roofline import Machine, predict
+
+ROOT = Path(__file__).resolve().parents[2]
+KERNELS = ("stream", "peak", "stereo", "ogrid", "fiducial")
+# what the study predicts: workload name -> (description, frames it is "per")
+WORKLOADS = {
+    "stereo_sgm8": "SGM 8 paths, census 9x7, 640x480, D = 128",
+    "stereo_sgm4": "SGM 4 paths, census 9x7, 640x480, D = 128",
+    "stereo_bm": "SAD block matching 9x9, 640x480, D = 128",
+    "ogrid_insert": "640x480 depth frame (307,200 points) into a 5 cm grid, 5.6 m range",
+    "fiducial_frame": "CCC target: detect + pose + MEKF on one 640x480 frame",
+}
+DEFAULT_MERGE = ("studies/results/gpu_h200_2026-12-14/*.json", "studies/results/ceilings_h100.json",
+                 "studies/results/gpu_stream_variants_h200.json")
+# measured device names -> the catalogue entry that describes the same part
+DEVICE_TO_CATALOGUE = {"NVIDIA H200": "h200", "NVIDIA H100 80GB HBM3": "h100_sxm"}
+
+
+@dataclass(frozen=True)
+class StudyOptions:
+    kernels: tuple[str, ...] = KERNELS
+    backends: tuple[str, ...] = ("taichi",)
+    device: str = "cpu"
+    processors: tuple[str, ...] | None = None
+    quick: bool = False
+    merge: tuple[str, ...] | None = None  # None: DEFAULT_MERGE
+    cpu_power_w: float | None = None  # to model this CPU's energy; None: unknown
+
+    def __post_init__(self):
+        bad = [k for k in self.kernels if k not in KERNELS]
+        if bad or not self.kernels:
+            raise ValueError(f"kernels must be among {', '.join(KERNELS)}, got {', '.join(bad) or 'none'}")
+        from hpec import backends as be
+
+        for b in self.backends:
+            be.check_backend(b)
+        if self.cpu_power_w is not None and not (0 < self.cpu_power_w < float("inf")):
+            raise ValueError(f"cpu power must be a positive number of watts, got {self.cpu_power_w}")
+
+
+# --------------------------------------------------------------------------- costs
+
+def workload_costs() -> dict:
+    """Cost (ops by type, minimum bytes) of each predicted workload, from the kernels' models."""
+    from hpec.kernels.bm.cost import bm_cost
+    from hpec.kernels.raycast import _numpy as rc
+    from hpec.kernels.raycast.cost import insertion_cost, ray_steps
+    from hpec.kernels.sgm.cost import sgm_cost, total
+    from hpec.ogrid.bench import scan_bounds
+    from hpec.ogrid.scenes import synthetic_room
+    from hpec.stereo import BMParams, SGMParams
+
+    out = {"stereo_sgm8": total(sgm_cost(480, 640, 128, SGMParams(paths=8))),
+           "stereo_sgm4": total(sgm_cost(480, 640, 128, SGMParams(paths=4))),
+           "stereo_bm": total(bm_cost(480, 640, 128, BMParams(block_size=9)))}
+    pts, o = synthetic_room()
+    res, rng = 0.05, 5.6
+    d = np.linalg.norm(pts - o, axis=1, keepdims=True)
+    clipped = o + (pts - o) * np.minimum(1.0, rng / d)
+    free, occ, _ = rc.scan_update(pts, o, res, rng)
+    lo_hi = scan_bounds(pts, o, res, rng)
+    box = int(np.prod(np.floor(np.asarray(lo_hi[1]) / res) - np.floor(np.asarray(lo_hi[0]) / res) + 1))
+    out["ogrid_insert"] = insertion_cost(pts.shape[0], ray_steps(clipped, o, res), box, int(free.size + occ.size))
+    return out
+
+
+# --------------------------------------------------------------------------- measure
+
+def _euroc_pair():
+    from hpec.stereo.data import euroc_640x480
+
+    return euroc_640x480()
+
+
+def _stereo_cases(backend: str, device: str):
+    from hpec import backends as be
+    from hpec.kernels._bench import versions_for
+    from hpec.stereo import BMParams, SGMParams, make_plan
+
+    rt = be.get_runtime(backend, device)
+    left, right = _euroc_pair()
+    out = []
+    for impl, method, params in (("hpec_sgm8", "sgm", SGMParams(paths=8)), ("hpec_sgm4", "sgm", SGMParams(paths=4)),
+                                 ("hpec_bm", "bm", BMParams(block_size=9))):
+        def prepare(method=method, params=params):
+            plan = make_plan(method, left.shape, 0, 128, params, backend=backend, device=device)
+            plan.upload(left, right)
+            return plan
+
+        out.append(bench.Case(kernel="stereo", impl=impl, backend=backend, device=rt.device, device_name=rt.device_name,
+                              workload="euroc 640x480 D=128", prepare=prepare, run=lambda p: p.run(), sync=rt.synchronize,
+                              fetch=lambda p: p.fetch(), threads=rt.threads, versions=versions_for(backend),
+                              init_s=rt.init_s, label=impl, params={"method": method, "num_disparities": 128, **rt.notes}))
+    return out
+
+
+def measure(opts: StudyOptions, progress=None) -> list[dict]:
+    """Rows measured here, one group per kernel (see the module docstring)."""
+    from hpec.kernels import peak, stream
+
+    settings = bench.Settings(repeats=1 if opts.quick else 3, min_time=0.0 if opts.quick else 0.5,
+                              warmup=0 if opts.quick else 1)
+    groups = []
+    for k in opts.kernels:
+        if k == "stream":
+            n = 1 << 22 if opts.quick else None
+            groups.append(("stream", lambda n=n: stream.cases("triad", list(opts.backends), opts.device, n)))
+        elif k == "peak":
+            n, it = (1 << 16, 256) if opts.quick else (None, None)
+            groups.append(("peak", lambda n=n, it=it: peak.cases(list(opts.backends), opts.device, n, it)))
+        elif k == "stereo":
+            for b in opts.backends:
+                groups.append((f"stereo {b}", lambda b=b: _stereo_cases(b, opts.device)))
+        elif k == "ogrid":
+            from hpec.ogrid import bench as ob
+            from hpec.ogrid.scenes import synthetic_room
+
+            for b in opts.backends:
+                def og(b=b):
+                    pts, o = synthetic_room()
+                    return ob.cases(pts, o, res=0.05, max_range=5.6, backend=b, device=opts.device,
+                                    workload=f"synthetic {pts.shape[0]} points", layout="dense")
+                groups.append((f"ogrid {b}", og))
+        elif k == "fiducial" and opts.device == "cpu":
+            from fiducial_nav import bench as fb
+
+            groups.append(("fiducial", lambda: fb.cases()))
+    rows = []
+    for i, (name, make) in enumerate(groups):
+        if progress:
+            progress(i, len(groups), name)
+        rows += bench.measure(make(), settings)
+    if progress:
+        progress(len(groups), len(groups), "done")
+    return rows
+
+
+def merged_rows(patterns) -> list[dict]:
+    rows = []
+    for pat in patterns:
+        p = Path(pat)
+        files = sorted(ROOT.glob(pat)) if not p.is_absolute() and not p.exists() else sorted(p.parent.glob(p.name))
+        if not files:
+            raise ValueError(f"--merge {pat}: no such results file")
+        for f in files:
+            if f.name.endswith("_info.json") or f.name == "gpu_info.json":
+                continue
+            rows += bench.read_rows(f)
+    return rows
+
+
+# --------------------------------------------------------------------------- machines
+
+def _best(rows, device_name, kernel, metric):
+    v = [r["value"] for r in rows if r["device_name"] == device_name and r["kernel"] == kernel and r["metric"] == metric]
+    return max(v) if v else None
+
+
+def measured_machines(rows, catalogue: dict[str, Processor], cpu_power_w=None) -> dict[str, Machine]:
+    """An empirical roofline per measured device: the best FMA-peak throughput and STREAM triad
+    bandwidth measured on it; the catalogue's datasheet figure where a ceiling was not measured
+    there (the basis says which)."""
+    out = {}
+    for dev in sorted({r["device_name"] for r in rows if r["kernel"] in ("stereo", "ogrid_insert", "fiducial")}):
+        F = _best(rows, dev, "peak_fma", "throughput")
+        B = _best(rows, dev, "stream_triad", "bandwidth")
+        cat = catalogue.get(DEVICE_TO_CATALOGUE.get(dev, ""))
+        basis = []
+        if F is None and cat is not None:
+            F = cat.value("peak_fp32")
+            basis.append("FP32 peak: datasheet")
+        elif F is not None:
+            basis.append("FP32 peak: measured")
+        if B is None and cat is not None:
+            B = cat.value("memory_bandwidth")
+            basis.append("bandwidth: datasheet")
+        elif B is not None:
+            basis.append("bandwidth: measured")
+        I = cat.value("peak_int32") if cat is not None else None
+        basis.append("int32 peak: " + (cat.basis("peak_int32") if I is not None else "FP32/2 assumed"))
+        power = cat.value("tdp") if cat is not None else cpu_power_w
+        out[dev] = Machine(dev, F, I, B, power, "; ".join(basis), I is None)
+    return out
+
+
+def catalogue_machine(p: Processor) -> Machine:
+    return Machine(p.name, p.value("peak_fp32"), p.value("peak_int32"), p.value("memory_bandwidth"), p.value("tdp"),
+                   "catalogue", p.value("peak_int32") is None)
+
+
+# --------------------------------------------------------------------------- tables
+
+def _measured_workload(r) -> str | None:
+    if r["metric"] != "ms_median":
+        return None
+    if r["kernel"] == "stereo" and r["workload"] == "euroc 640x480 D=128":
+        return {"hpec_sgm8": "stereo_sgm8", "hpec_sgm4": "stereo_sgm4", "hpec_bm": "stereo_bm"}.get(r["impl"])
+    if r["kernel"] == "ogrid_insert" and str(r["workload"]).startswith("synthetic"):
+        params = r["params"] if isinstance(r["params"], dict) else json.loads(r["params"] or "{}")
+        if params.get("max_range") == 5.6 and params.get("resolution") == 0.05:
+            if r["impl"] == "hpec_dense_resident" or (r["impl"] == "hpec_dense" and r["device"] == "cpu"):
+                return "ogrid_insert"
+    if r["kernel"] == "fiducial" and r["impl"] == "frame":
+        return "fiducial_frame"
+    return None
+
+
+def processor_table(cat: list[Processor]) -> list[dict]:
+    """The thesis' Table 4.2, extended: peak, power and performance per watt, with bases."""
+    out = []
+    for p in cat:
+        F, W = p.value("peak_fp32"), p.value("tdp")
+        out.append({"processor": p.name, "key": p.key, "class": p.cls, "group": p.group, "year": p.year,
+                    "peak_fp32_gflops": F, "peak_basis": p.basis("peak_fp32"), "power_w": W,
+                    "power_basis": p.basis("tdp"), "gflops_per_w": F / W if F and W else None,
+                    "bandwidth_gbs": p.value("memory_bandwidth"), "bandwidth_basis": p.basis("memory_bandwidth"),
+                    "radiation": p.radiation.get("tolerance", "")})
+    return out
+
+
+def prediction_table(costs, machines: dict[str, Machine], kind: str) -> list[dict]:
+    out = []
+    for w, c in costs.items():
+        for key, m in machines.items():
+            pr = predict(c, m)
+            ms = pr.seconds * 1e3 if pr.seconds is not None else None
+            fps = 1e3 / ms if ms else None
+            energy = m.power_w * pr.seconds * 1e3 if (m.power_w and pr.seconds) else None
+            out.append({"workload": w, "machine": m.name, "key": key, "kind": kind, "predicted_ms": ms,
+                        "predicted_fps": fps, "bound": pr.bound, "int_peak_assumed": pr.int_assumed,
+                        "energy_mj_per_frame": energy, "energy_basis": "modelled (power x predicted time)" if energy else "",
+                        "fps_per_w": fps / m.power_w if (fps and m.power_w) else None,
+                        "ops": c.flops + c.int_ops, "bytes_min": c.bytes_min})
+    for w in costs:
+        ranked = sorted((r for r in out if r["workload"] == w and r["fps_per_w"]), key=lambda r: -r["fps_per_w"])
+        for i, r in enumerate(ranked, 1):
+            r["rank_fps_per_w"] = i
+    return out
+
+
+def comparison_table(rows, costs, machines: dict[str, Machine]) -> list[dict]:
+    """Measured against predicted on every measured machine (empirical roofline)."""
+    out = []
+    for r in rows:
+        w = _measured_workload(r)
+        if w is None or r["device_name"] not in machines:
+            continue
+        m = machines[r["device_name"]]
+        pr = predict(costs[w], m) if w in costs else None
+        ms_pred = pr.seconds * 1e3 if pr is not None and pr.seconds is not None else None
+        measured = r["value"]
+        energy = m.power_w * measured if m.power_w else None
+        out.append({"workload": w, "machine": m.name, "backend": r["backend"], "impl": r["impl"],
+                    "measured_ms": measured, "predicted_ms": ms_pred,
+                    "error_pct": 100 * (ms_pred - measured) / measured if ms_pred else None,
+                    "measured_over_predicted": measured / ms_pred if ms_pred else None,
+                    "bound": pr.bound if pr else "no cost model", "roofline_basis": m.basis,
+                    "energy_mj_per_frame": energy,
+                    "energy_basis": "modelled (power figure x measured time)" if energy else "unknown (no power figure)",
+                    "repeats": r["repeats"], "commit": r["commit"]})
+    return out
+
+
+def _fmt(v) -> str:
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return ""
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return str(v)
+
+
+def markdown(rows: list[dict], cols: list[str]) -> str:
+    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    lines += ["| " + " | ".join(_fmt(r.get(c)) for c in cols) + " |" for r in rows]
+    return "\n".join(lines) + "\n"
+
+
+# --------------------------------------------------------------------------- figures
+
+def _figures(out: Path, ptab, pred, comp, machines, costs) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    written = []
+    # roofline per measured machine, the measured kernels placed at their intensity
+    for dev, m in machines.items():
+        if not (m.fp32_gflops and m.bandwidth_gbs):
+            continue
+        fig, ax = plt.subplots(figsize=(6.5, 4.5))
+        ai = np.logspace(-3, 3, 200)
+        ax.loglog(ai, np.minimum(m.fp32_gflops, ai * m.bandwidth_gbs), "k-", label=f"FP32 roofline ({m.basis})")
+        ax.loglog(ai, np.minimum(m.int_rate, ai * m.bandwidth_gbs), "k--",
+                  label="int32 ceiling" + (" (FP32/2, assumed)" if m.int_assumed else ""))
+        for r in comp:
+            if r["machine"] != dev or r["workload"] not in costs:
+                continue
+            c = costs[r["workload"]]
+            ops = c.flops + c.int_ops + c.ops.get("fcmp", 0)
+            x = ops / c.bytes_min
+            ax.loglog([x], [ops / (r["measured_ms"] * 1e-3) / 1e9], "o", label=f"{r['workload']} {r['backend']}")
+        ax.set_xlabel("operations per DRAM byte (minimum traffic)")
+        ax.set_ylabel("G operations / s")
+        ax.set_title(f"{dev}: measured kernels against the roofline", fontsize=9)
+        ax.legend(fontsize=6)
+        fig.tight_layout()
+        name = "roofline_" + "".join(ch if ch.isalnum() else "_" for ch in dev).strip("_")[:60] + ".png"
+        fig.savefig(out / name, dpi=110)
+        plt.close(fig)
+        written.append(name)
+    # fps per watt by processor, SGM 8 paths
+    rows = sorted((r for r in pred if r["workload"] == "stereo_sgm8" and r["fps_per_w"]), key=lambda r: r["fps_per_w"])
+    if rows:
+        cls = {p["processor"]: p["class"] for p in ptab}
+        colours = {"CPU": "tab:blue", "GPU": "tab:green", "SoC": "tab:orange", "FPGA": "tab:red", "DSP": "tab:purple"}
+        fig, ax = plt.subplots(figsize=(7, 0.28 * len(rows) + 1.2))
+        ax.barh([r["machine"][:40] for r in rows], [r["fps_per_w"] for r in rows],
+                color=[colours.get(cls.get(r["machine"]), "grey") for r in rows])
+        ax.set_xscale("log")
+        ax.set_xlabel("predicted frames/s per W (SGM 8 paths, 640x480, D = 128; roofline bound, TDP)")
+        ax.tick_params(axis="y", labelsize=6)
+        fig.tight_layout()
+        fig.savefig(out / "fps_per_watt_sgm8.png", dpi=110)
+        plt.close(fig)
+        written.append("fps_per_watt_sgm8.png")
+    # 2009 against today: GFLOP/s per W by year and group
+    pts = [p for p in ptab if p["gflops_per_w"]]
+    if pts:
+        fig, ax = plt.subplots(figsize=(6.5, 4.5))
+        for g in sorted({p["group"] for p in pts}):
+            sel = [p for p in pts if p["group"] == g]
+            ax.semilogy([p["year"] for p in sel], [p["gflops_per_w"] for p in sel], "o", label=g)
+            for p in sel:
+                ax.annotate(p["key"], (p["year"], p["gflops_per_w"]), fontsize=5)
+        ax.set_xlabel("year")
+        ax.set_ylabel("peak FP32 GFLOP/s per W (TDP)")
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(out / "gflops_per_watt_by_year.png", dpi=110)
+        plt.close(fig)
+        written.append("gflops_per_watt_by_year.png")
+    return written
+
+
+# --------------------------------------------------------------------------- run
+
+def run(opts: StudyOptions, out_root="results", progress=None) -> tuple[Path, str]:
+    """Run the study; returns (output folder, headline table as markdown)."""
+    t0 = time.perf_counter()
+    cat = load_catalogue(opts.processors)
+    catalogue_all = {p.key: p for p in load_catalogue()}
+    merge = DEFAULT_MERGE if opts.merge is None else opts.merge
+    merged = merged_rows(merge) if merge else []  # before measuring: a bad file fails at once
+    stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+    out = Path(out_root) / f"study-{stamp}"
+    out.mkdir(parents=True, exist_ok=False)  # before measuring: an unwritable folder fails at once
+    measured = measure(opts, progress)
+    rows = measured + merged
+    bench.write_rows(rows, out / "measurements.csv")
+    bench.write_rows(rows, out / "measurements.parquet")
+    costs = workload_costs()
+    ptab = processor_table(cat)
+    pred = prediction_table(costs, {p.key: catalogue_machine(p) for p in cat}, "catalogue")
+    machines = measured_machines(rows, catalogue_all, opts.cpu_power_w)
+    comp = comparison_table(rows, costs, machines)
+    tables = {
+        "processors": (ptab, ["processor", "class", "group", "year", "peak_fp32_gflops", "peak_basis", "power_w",
+                              "power_basis", "gflops_per_w", "bandwidth_gbs", "bandwidth_basis", "radiation"]),
+        "predictions": (pred, ["workload", "machine", "predicted_ms", "predicted_fps", "bound", "int_peak_assumed",
+                               "energy_mj_per_frame", "fps_per_w", "rank_fps_per_w"]),
+        "measured_vs_predicted": (comp, ["workload", "machine", "backend", "measured_ms", "predicted_ms", "error_pct",
+                                         "measured_over_predicted", "bound", "roofline_basis", "energy_mj_per_frame",
+                                         "energy_basis", "repeats", "commit"]),
+    }
+    import pandas as pd
+
+    for name, (tab, cols) in tables.items():
+        (out / f"{name}.md").write_text(markdown(tab, cols))
+        pd.DataFrame(tab).to_csv(out / f"{name}.csv", index=False)
+    figs = _figures(out, ptab, pred, comp, machines, costs)
+    head = sorted((r for r in pred if r["workload"] == "stereo_sgm8"), key=lambda r: r.get("rank_fps_per_w") or 999)
+    headline = markdown(head, ["machine", "predicted_ms", "predicted_fps", "bound", "energy_mj_per_frame", "fps_per_w",
+                               "rank_fps_per_w"])
+    comp_md = markdown(comp, tables["measured_vs_predicted"][1][:8])
+    info = system.describe()
+    readme = [f"# Trade study {stamp}", "",
+              f"`hpec study` at commit {system.commit()} on {info['host'].get('cpu_model')} "
+              f"({info['host'].get('cpu_threads')} threads), {time.perf_counter() - t0:.0f} s.", "",
+              "## Measured", "",
+              f"Here ({opts.device}, backends {', '.join(opts.backends)}): kernels {', '.join(opts.kernels)}; "
+              f"{len(measured)} rows. Repeats per case: {1 if opts.quick else 3}"
+              f"{' (--quick)' if opts.quick else ''}, median. Taichi CPU uses every hardware thread, Warp CPU and numpy one.",
+              f"Merged from elsewhere: {', '.join(merge) if merge else 'nothing'} ({len(merged)} rows); their machines "
+              "and commits are in the rows.", "",
+              "## Modelled", "",
+              "- Predicted times: the roofline of each machine (`hpec/profiles/roofline.py`) applied to each kernel's "
+              "cost model; catalogued processors use their catalogue figures (basis per figure in processors.md), "
+              "measured machines their measured ceilings (roofline_basis column).",
+              "- Energy per frame: modelled everywhere (power figure x time); no NVML or RAPL energy was "
+              "measured in this study. This VM has no RAPL (no /sys/class/powercap). NVML's energy counter on "
+              "H100-class parts is sampled (Yang et al., SC24): runs of at least a second are needed when it is used.",
+              "- Not done yet: cachegrind cache tables and counted-instruction validation of the cost models.", "",
+              "## Measured against predicted", "", comp_md, "",
+              "## Headline: SGM 8 paths on every catalogued processor (ranked by predicted frames/s per W)", "", headline,
+              "## Files", "", "measurements.csv / .parquet; " + ", ".join(f"{n}.md/.csv" for n in tables) + "; "
+              + ", ".join(figs)]
+    (out / "README.md").write_text("\n".join(readme) + "\n")
+    return out, headline + "\n" + comp_md

@@ -1,0 +1,88 @@
+"""The trade study: catalogue validation, roofline arithmetic, and `hpec study` end to end."""
+
+import csv
+import math
+
+import pytest
+import yaml
+
+from hpec.cli import main
+from hpec.kernels._cost import Cost
+from hpec.profiles.catalogue import BASES, CATALOGUE_DIR, load_catalogue, load_processor
+from hpec.profiles.roofline import Machine, predict
+
+
+def test_catalogue_has_twenty_sourced_processors():
+    cat = load_catalogue()
+    assert len(cat) >= 20
+    groups = {p.group for p in cat}
+    assert {"thesis 2009", "space", "embedded today", "server today"} <= groups
+    for p in cat:
+        for name, f in p.figures.items():
+            assert f.basis in BASES and f.source.strip(), (p.key, name)
+            assert (f.value is None) == (f.basis == "unknown"), (p.key, name)
+    keys = {p.key for p in cat}
+    assert {"via_c7_1ghz", "atom_z530", "omap3530", "tesla_c1060", "rad750", "jetson_orin_nano", "h100_sxm",
+            "h200"} <= keys
+
+
+@pytest.mark.parametrize("edit, msg", [
+    (lambda d: d["tdp"].pop("source"), "exactly value, unit, basis and source"),
+    (lambda d: d["tdp"].update(basis="guess"), "basis must be one of"),
+    (lambda d: d["tdp"].update(value=-3), "positive finite"),
+    (lambda d: d["tdp"].update(basis="unknown"), "unknown figure has value null"),
+    (lambda d: d["memory_bandwidth"].update(unit="MB/s"), "must be in GB/s"),
+    (lambda d: d.update({"class": "ASIC"}), "class must be one of"),
+    (lambda d: d.pop("peak_fp32"), "missing peak_fp32"),
+])
+def test_catalogue_rejects_malformed_files(tmp_path, edit, msg):
+    d = yaml.safe_load((CATALOGUE_DIR / "h200.yaml").read_text())
+    edit(d)
+    p = tmp_path / "x.yaml"
+    p.write_text(yaml.safe_dump(d))
+    with pytest.raises(ValueError, match=msg):
+        load_processor(p)
+
+
+def test_unknown_processor_key():
+    with pytest.raises(ValueError, match="unknown processor"):
+        load_catalogue(["not_a_chip"])
+
+
+def test_roofline_arithmetic():
+    m = Machine("m", fp32_gflops=100.0, int32_gops=None, bandwidth_gbs=10.0)
+    # 1e9 flops at 100 GFLOP/s = 10 ms, plus 1e9 int ops at the assumed 50 GOP/s = 20 ms; 1e8 B at 10 GB/s = 10 ms
+    p = predict(Cost(ops={"fma": 5e8, "int_add": 1e9}, bytes_min=int(1e8)), m)
+    assert math.isclose(p.seconds, 0.030) and p.bound == "compute" and p.int_assumed
+    p = predict(Cost(ops={"fadd": 1e6}, bytes_min=int(1e9)), m)
+    assert math.isclose(p.seconds, 0.1) and p.bound == "memory" and not p.int_assumed
+    p = predict(Cost(ops={"fadd": 1}, bytes_min=1), Machine("x", 1.0, None, None))
+    assert p.seconds is None and "bandwidth" in p.bound
+
+
+def test_study_end_to_end(tmp_path, capsys):
+    assert main(["study", "--quick", "--kernels", "stream,fiducial", "--backends", "numpy", "--merge",
+                 "-o", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "fps_per_w" in out and "wrote" in out
+    (d,) = tmp_path.glob("study-*")
+    for f in ("README.md", "measurements.csv", "measurements.parquet", "processors.md", "processors.csv",
+              "predictions.md", "predictions.csv", "measured_vs_predicted.md", "measured_vs_predicted.csv",
+              "fps_per_watt_sgm8.png", "gflops_per_watt_by_year.png"):
+        assert (d / f).stat().st_size > 0, f
+    rows = list(csv.DictReader(open(d / "measured_vs_predicted.csv")))
+    assert [r["workload"] for r in rows] == ["fiducial_frame"] and rows[0]["bound"] == "no cost model"
+    pred = list(csv.DictReader(open(d / "predictions.csv")))
+    sgm = [r for r in pred if r["workload"] == "stereo_sgm8" and r["predicted_ms"]]
+    assert len(sgm) >= 15 and all(float(r["predicted_ms"]) > 0 for r in sgm)
+    assert "modelled" in (d / "README.md").read_text()
+
+
+def test_study_bad_options(capsys):
+    assert main(["study", "--kernels", "nope"]) == 1
+    assert "kernels must be among" in capsys.readouterr().err
+    assert main(["study", "--processors", "not_a_chip", "--merge"]) == 1
+    assert "unknown processor" in capsys.readouterr().err
+    assert main(["study", "--backends", "cobol"]) == 1
+    assert main(["study", "--merge", "no/such/file.json", "--kernels", "stream", "--quick"]) == 1
+    assert "no such results file" in capsys.readouterr().err
