@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fiducial_nav.camera import Camera
+from fiducial_nav.so3 import exp_so3
 
 
 def absolute_orientation(P, Q) -> tuple[np.ndarray, np.ndarray]:
@@ -127,18 +128,6 @@ def homography_pose(rays, points) -> tuple[np.ndarray, np.ndarray]:
     return R, t
 
 
-def _skew(w):
-    return np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
-
-
-def _expm(w):
-    th = np.linalg.norm(w)
-    K = _skew(w)
-    if th < 1e-12:
-        return np.eye(3) + K
-    return np.eye(3) + np.sin(th) / th * K + (1 - np.cos(th)) / th**2 * K @ K
-
-
 def refine(n, P, R, t, iterations: int = 5):
     """Gauss-Newton on sum |pi(R P_i + t) - n_i|² (n: (N, 2) normalised image points),
     rotation updated on the left by exp of a rotation vector. Returns (R, t, steps)."""
@@ -160,7 +149,7 @@ def refine(n, P, R, t, iterations: int = 5):
         J[:, :3] = -np.einsum("nij,njk->nik", dx, S).reshape(-1, 3)
         J[:, 3:] = dx.reshape(-1, 3)
         step = np.linalg.lstsq(J, -r, rcond=None)[0]
-        R, t = _expm(step[:3]) @ R, t + step[3:]
+        R, t = exp_so3(step[:3]) @ R, t + step[3:]
         if np.abs(step).max() < 1e-12:
             return R, t, k
     return R, t, iterations
@@ -178,8 +167,7 @@ def _mirror_start(P, R, t):
         return None
     axis /= s
     ang = 2 * np.arctan2(s, np.dot(n, c))  # rotating n by twice its angle to c reflects it about c
-    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    rot = np.eye(3) + np.sin(ang) * K + (1 - np.cos(ang)) * K @ K
+    rot = exp_so3(axis * ang)
     R2 = rot @ R
     return R2, R @ pc + t - R2 @ pc
 
