@@ -152,3 +152,46 @@ def cases(rng=None, max_iterations: int = 2) -> list[Case]:
                      "max_iterations": max_iterations}, label="frame_full_search", **common),
     ]
     return out
+
+
+def kernel_cases(backend: str, device: str, rng=None) -> list[Case]:
+    """The detector's image kernels on one backend: the adaptive threshold (block 51, offset 7)
+    and 8-connected labelling with statistics of the benchmark frame, the mask staying on the
+    device between the two; checked against OpenCV (adaptiveThreshold, SAUF labelling)."""
+    from hpec import backends
+    from hpec.kernels import ccl, threshold
+    from hpec.kernels._bench import versions_for
+
+    rng = rng or np.random.default_rng(0)
+    img = fiducial_frame(rng)[0]
+    want = ccl.components(threshold.dark_mask(img), 8)
+    rt = backends.get_runtime(backend, device)
+
+    def prepare():
+        t = threshold.plan(img.shape, backend=backend, device=device)
+        t.upload(img)
+        c = ccl.plan(img.shape, 8, backend=backend, device=device)
+        if backend != "numpy":
+            c.mask = t.out  # the labelling reads the threshold's output where it lies
+        return t, c
+
+    def run(st):
+        t, c = st
+        t.run()
+        if backend == "numpy":
+            c.upload(t.fetch())
+        c.run()
+
+    def check(got):
+        same = got[0] == want[0] and all(np.array_equal(a, b, equal_nan=(k == 2)) for k, (a, b) in
+                                         enumerate(zip(got[1:], want[1:])))
+        if not same:
+            raise AssertionError(f"{backend}: labels differ from OpenCV's ({got[0]} vs {want[0]} components)")
+
+    return [Case(kernel="fiducial", impl="threshold_ccl", backend=rt.backend, device=rt.device,
+                 device_name=rt.device_name, workload="640x480 CCC target at 1 m, 20 deg off axis, blur 1 px, noise sigma 2",
+                 prepare=prepare, run=run, sync=rt.synchronize, fetch=lambda st: st[1].fetch(), check=check,
+                 work=[Work("frames_per_s", 1.0, "frames/s")], threads=rt.threads, versions=versions_for(rt.backend),
+                 init_s=rt.init_s, label=f"threshold_ccl_{rt.backend}",
+                 params={"threshold": "adaptive mean, block 51, offset 7", "connectivity": 8,
+                         "reference": "cv2.adaptiveThreshold + connectedComponentsWithStats (SAUF)", **rt.notes})]

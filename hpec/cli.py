@@ -238,9 +238,10 @@ def _cmd_bench(args) -> int:
     elif args.kernel == "fiducial":
         from fiducial_nav import bench as fiducial_bench
 
-        if args.backend not in ("numpy", "all") or device != "cpu":
-            raise ValueError("bench fiducial runs the numpy/OpenCV pipeline on the CPU: use --backend numpy --device cpu")
-        groups = [fiducial_bench.cases(max_iterations=args.pose_iterations)]
+        # the pipeline (numpy + OpenCV) on the CPU with ArUco beside it; the detector's image
+        # kernels (threshold + labelling) on each chosen backend and device
+        groups = [fiducial_bench.cases(max_iterations=args.pose_iterations)
+                  + [c for b in chosen for c in fiducial_bench.kernel_cases(b, device)]]
         shown = ["ms_median", "frames_per_s"]
     elif args.kernel == "stereo":
         from hpec.stereo import bench as stereo_bench

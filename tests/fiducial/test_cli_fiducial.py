@@ -109,6 +109,7 @@ def test_bench_fiducial_rows(tmp_path):
     rows = json.load(open(out))
     rows = rows["rows"] if isinstance(rows, dict) else rows
     impls = {r["impl"] for r in rows if r["metric"] == "ms_median"}
-    assert impls == {"opencv_aruco", "detect", "pose", "pose_cold", "filter", "frame", "frame_full_search"}
+    assert impls == {"opencv_aruco", "detect", "pose", "pose_cold", "filter", "frame", "frame_full_search",
+                     "threshold_ccl"}
     assert any(r["metric"] == "speedup_vs_opencv_aruco" and r["impl"] == "frame" for r in rows)
     assert hpec_main(["bench", "fiducial", "--backend", "taichi"]) == 1
