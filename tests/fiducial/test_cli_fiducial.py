@@ -112,4 +112,5 @@ def test_bench_fiducial_rows(tmp_path):
     assert impls == {"opencv_aruco", "detect", "pose", "pose_cold", "filter", "frame", "frame_full_search",
                      "threshold_ccl"}
     assert any(r["metric"] == "speedup_vs_opencv_aruco" and r["impl"] == "frame" for r in rows)
-    assert hpec_main(["bench", "fiducial", "--backend", "taichi"]) == 1
+    with pytest.raises(SystemExit):
+        hpec_main(["bench", "fiducial", "--pose-iterations", "0"])
