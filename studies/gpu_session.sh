@@ -4,7 +4,7 @@
 # ../shared/device/stage-wheels.sh; pyoctomap's cp312 wheel unpacked into the same site), carry
 # .data (the EuRoC pair as studies/gpu_stereo.py --save-pair writes it, OctoMap's scan) and
 # set HPEC_DATA to it.
-#   usage: bash studies/gpu_session.sh OUT [stereo] [ogrid]
+#   usage: bash studies/gpu_session.sh OUT [stereo] [ogrid] [fiducial] [energy]
 set -uo pipefail
 out=$1; shift
 what=${*:-stereo ogrid}
@@ -19,6 +19,15 @@ for w in $what; do
           --backend $be --device cuda --repeats 10 --min-time 1 --json "$out/ogrid_synthetic_$be.json" || status=1
         python3 -m hpec.cli bench ogrid --scene scan --resolution 0.1 --layout dense \
           --backend $be --device cuda --repeats 10 --min-time 1 --json "$out/ogrid_scan_$be.json" || status=1
+      done ;;
+    fiducial)
+      for be in warp taichi; do
+        python3 -m hpec.cli bench fiducial --backend $be --device cuda --repeats 10 --min-time 1 \
+          --json "$out/fiducial_$be.json" || status=1
+      done ;;
+    energy)
+      for be in warp taichi; do
+        python3 studies/gpu_energy.py $be "$out/energy_$be.json" || status=1
       done ;;
     stereo)
       for be in warp taichi; do
