@@ -7,12 +7,14 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-NOTEBOOKS = ["processor_comparison.py", "fiducial_pose_vs_pnp.py"]
+NOTEBOOKS = ["processor_comparison.py", "fiducial_pose_vs_pnp.py", "fiducial_experiments.py --quick",
+             "stereo_characterisation.py --quick"]
 
 
 @pytest.mark.parametrize("name", NOTEBOOKS)
 def test_notebook_runs(name, tmp_path):
-    r = subprocess.run([sys.executable, str(ROOT / "studies" / name), str(tmp_path / "out.json")], cwd=ROOT,
+    script, *flags = name.split()
+    r = subprocess.run([sys.executable, str(ROOT / "studies" / script), str(tmp_path / "out.json"), *flags], cwd=ROOT,
                        capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
     assert r.stdout.strip()

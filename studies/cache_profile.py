@@ -1,0 +1,118 @@
+# ---
+# jupytext:
+#   text_representation: {extension: .py, format_name: percent}
+# ---
+# %% [markdown]
+# # Cache behaviour of the CPU kernels under the Goggles' and today's cache geometries
+#
+# valgrind's cachegrind (`--cache-sim=yes`) runs each kernel for N and 2N frames with the first
+# level (`--D1`) and last level (`--LL`) set from a processor's caches; per-frame figures are
+# marginal, (run(2N) - run(N)) / N, so interpreter start-up, imports and JIT cancel. Kernels:
+# the fiducial frame on a running track (numpy + OpenCV, one thread) and the numpy SGM
+# reference (8 paths) at 160x120 with 32 disparities (the full 640x480 x 128 frame costs
+# ~30x more; cachegrind runs ~50x slower than native).
+#
+# cachegrind's limits, beside every table: it simulates two levels only (first level and last
+# level; no middle level, so a three-level CPU is modelled by its L1 and L2 here), LRU
+# replacement, no hardware prefetch, write-allocate; instruction counts are those of this
+# x86-64 build, not of the modelled processor's ISA.
+#
+# Run: `python studies/cache_profile.py [OUT.json] [--quick]` (quick: the fiducial kernel only,
+# one geometry).
+
+# %%
+import json
+import os
+import re
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+# (size, associativity, line) per level; sources beside each
+GEOMETRIES = {
+    "via_c7": {"D1": (65536, 4, 64), "LL": (131072, 32, 64),
+               "source": "VIA C7 datasheet: 64 KB 4-way L1 data, 128 KB 32-way exclusive L2"},
+    "atom_n270": {"D1": (24576, 6, 64), "LL": (524288, 8, 64),
+                  "source": "Intel Atom N270 (Bonnell): 24 KB 6-way L1 data, 512 KB 8-way L2"},
+    "this_vm": {"D1": (49152, 12, 64), "LL": (2097152, 16, 64),
+                "source": "this VM's lscpu: 48 KB L1d, 2 MB L2 per core (12- and 16-way as Intel's Xeon cores)"},
+}
+KERNELS = {"fiducial_frame": 20, "sgm8_numpy_160x120_d32": 2}
+
+WORKER = r'''
+import sys, numpy as np
+kernel, n = sys.argv[1], int(sys.argv[2])
+if kernel == "fiducial_frame":
+    import cv2
+    cv2.setNumThreads(1)
+    from fiducial_nav.bench import fiducial_frame
+    from fiducial_nav.track import Tracker
+    img, cam, tgt, R, t = fiducial_frame(np.random.default_rng(0))
+    tr = Tracker(cam, tgt)
+    tr.step(img, 0.0)
+    for i in range(n):
+        tr.step(img, 0.1 * (i + 1))
+else:
+    from hpec.stereo import SGMParams, make_plan
+    rng = np.random.default_rng(0)
+    left = rng.integers(0, 256, (120, 160)).astype(np.uint8)
+    right = np.roll(left, -5, axis=1)
+    p = make_plan("sgm", left.shape, 0, 32, SGMParams(paths=8))
+    p.upload(left, right)
+    for _ in range(n):
+        p.run()
+'''
+
+
+def run(kernel, n, geo):
+    g = GEOMETRIES[geo]
+    with tempfile.TemporaryDirectory() as d:
+        w = Path(d) / "worker.py"
+        w.write_text(WORKER)
+        out = Path(d) / "cg.out"
+        cmd = ["valgrind", "--tool=cachegrind", "--cache-sim=yes", f"--cachegrind-out-file={out}",
+               "--D1=%d,%d,%d" % g["D1"], "--LL=%d,%d,%d" % g["LL"], "--I1=32768,8,64",
+               sys.executable, str(w), kernel, str(n)]
+        env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+        r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env=env)
+        if r.returncode != 0:
+            raise RuntimeError(f"cachegrind failed for {kernel} x{n} on {geo}: {r.stderr[-800:]}")
+        text = out.read_text()
+    events = re.search(r"^events: (.*)$", text, re.M).group(1).split()
+    summary = [int(v) for v in re.search(r"^summary: (.*)$", text, re.M).group(1).split()]
+    return dict(zip(events, summary))
+
+
+def marginal(kernel, geo):
+    n = KERNELS[kernel]
+    a, b = run(kernel, n, geo), run(kernel, 2 * n, geo)
+    per = {k: (b[k] - a[k]) / n for k in a}
+    d_acc = per["Dr"] + per["Dw"]
+    d1 = per["D1mr"] + per["D1mw"]
+    ll = per["DLmr"] + per["DLmw"]
+    return {"kernel": kernel, "geometry": geo, "frames": n, "instructions_per_frame": per["Ir"],
+            "data_accesses_per_frame": d_acc, "d1_misses_per_frame": d1, "ll_misses_per_frame": ll,
+            "d1_miss_rate_pct": 100 * d1 / d_acc, "ll_miss_rate_pct": 100 * ll / d_acc,
+            "ll_miss_bytes_per_frame": 64 * ll, "source": GEOMETRIES[geo]["source"]}
+
+
+# %%
+if __name__ == "__main__":
+    quick = "--quick" in sys.argv
+    args = [a for a in sys.argv[1:] if a != "--quick"]
+    kernels = ["fiducial_frame"] if quick else list(KERNELS)
+    geos = ["via_c7"] if quick else list(GEOMETRIES)
+    if quick:
+        KERNELS["fiducial_frame"] = 3
+    rows = []
+    for k in kernels:
+        for g in geos:
+            r = marginal(k, g)
+            rows.append(r)
+            print(f"{k:24s} {g:10s} Ir/frame {r['instructions_per_frame']:.4g}  D1 miss {r['d1_miss_rate_pct']:.2f} %"
+                  f"  LL miss {r['ll_miss_rate_pct']:.3f} %  ({r['ll_miss_bytes_per_frame'] / 1e6:.3g} MB/frame)",
+                  flush=True)
+    if args:
+        json.dump(rows, open(args[0], "w"), indent=1)
