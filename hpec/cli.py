@@ -99,6 +99,11 @@ def build_parser() -> argparse.ArgumentParser:
     og.add_argument("--layout", default="both", choices=("sparse", "dense", "both"),
                     help="map layout: sparse (unbounded, host-merged), dense (a box around the scan) or both")
     _add_bench_options(og, size=False)
+    nw = bsub.add_parser("network", help="Goggles image frames over loopback TCP: rate, bandwidth, compression")
+    nw.add_argument("--seconds", type=_nonneg_float, default=3.0, help="streaming time per configuration (default 3)")
+    nw.add_argument("--rate", type=float, default=10.0, help="frame pairs per second (default 10)")
+    nw.add_argument("--json", metavar="FILE")
+    nw.add_argument("--csv", metavar="FILE")
     fd = bsub.add_parser("fiducial", help="detect + pose + MEKF on one 640x480 frame against OpenCV ArUco detectMarkers")
     fd.add_argument("--pose-iterations", type=_positive_int, default=2,
                     help="Haralick iterations per tracked frame (default: 2, as on the Goggles)")
@@ -214,6 +219,20 @@ def _check_writable(path: str) -> None:
 
 def _cmd_bench(args) -> int:
     from hpec import backends, bench
+
+    if args.kernel == "network":
+        from fiducial_nav.goggles import bench as net_bench
+
+        if not (0 < args.rate <= 1000):
+            raise ValueError(f"--rate must be in (0, 1000] frame pairs per second, got {args.rate}")
+        outputs = [(p, fmt) for p, fmt in ((args.json, "json"), (args.csv, "csv")) if p]
+        for path, _ in outputs:
+            _check_writable(path)
+        rows = net_bench.rows(seconds=args.seconds, rate_hz=args.rate)
+        for path, fmt in outputs:
+            bench.write_rows(rows, path, fmt)
+        print(bench.markdown(rows), end="")
+        return 0
 
     device = backends.normalize_device(args.device)
     if args.backend != "all":

@@ -1,0 +1,155 @@
+"""SPHERES link (protocol, corrupt input, simulated satellite), Optics schedule, the user loop."""
+
+import time
+import tracemalloc
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fiducial_nav.goggles import loop
+from fiducial_nav.goggles.optics import init_two_cameras
+from fiducial_nav.goggles.spheres import (CTRL, GYRO, STATE, Parser, SimParams, Spheres, init_spheres, link_pair,
+                                          pack)
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_parser_skips_corrupt_truncated_and_unknown_messages():
+    p = Parser()
+    good = pack(GYRO, 1, 1.5, 0.1, 0.2, 0.3)
+    bad = bytearray(good)
+    bad[8] ^= 0x55  # payload byte: checksum fails
+    unknown = bytes([0x7E, 0, 1, 99, (0 + 1 + 99) & 0xFF])
+    wrong_len = bytes([0x7E, 1, 1, GYRO, 7, (1 + 1 + GYRO + 7) & 0xFF])
+    stream = b"noise" + bytes(bad) + unknown + wrong_len + good
+    out = p.feed(stream[:-6]) + p.feed(stream[-6:])  # the last message arrives in two pieces
+    assert [m[0] for m in out] == [GYRO] and out[0][2][0] == 1.5
+    s = p.stats
+    assert (s.bad_checksum, s.unknown_id, s.bad_length, s.messages) == (1, 1, 1, 1)
+    assert s.skipped_bytes >= 5
+
+
+@pytest.mark.parametrize("link", ["socket", "pty"])
+def test_simulated_satellite_over_a_link(link):
+    sp, sim = init_spheres(link=link, params=SimParams(duration=0.6, start_delay=0.1))
+    try:
+        assert sp.wait_test_start(2) and sp.test_number == 1
+        sp.send_ctrl("force_inertial", [0.2, 0, 0])
+        time.sleep(0.3)
+        t, p, v, q, w = sp.latest_state()
+        assert t > 0 and v[0] > 0.005 and abs(np.linalg.norm(q) - 1) < 1e-5
+        assert sp.latest_gyro() is not None
+        deadline = time.monotonic() + 3
+        while not sp.test_terminated() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert sp.test_terminated() and sp.terminate_reason == 0
+        assert sp.stats.bad_checksum == 0 and sp.stats.messages > 10
+    finally:
+        sp.close()
+        sim.close()
+
+
+def test_corrupted_message_on_the_link_is_counted_and_the_link_keeps_working():
+    a, b = link_pair("socket")
+    sp = Spheres(a)
+    try:
+        msg = bytearray(pack(STATE, 1, 1.0, *range(13)))
+        msg[-1] ^= 0xFF
+        b.send(bytes(msg) + b"\x7e\x7e junk")
+        b.send(pack(STATE, 1, 2.0, *range(13)))
+        deadline = time.monotonic() + 2
+        while sp.latest_state() is None and time.monotonic() < deadline:
+            time.sleep(0.005)
+        assert sp.latest_state()[0] == 2.0 and sp.stats.bad_checksum >= 1
+    finally:
+        sp.close()
+        b.close()
+
+
+def test_send_ctrl_validates():
+    a, b = link_pair("socket")
+    sp = Spheres(a)
+    with pytest.raises(ValueError, match="mode must be"):
+        sp.send_ctrl("warp_drive", [0, 0, 0])
+    with pytest.raises(ValueError, match="3 or 6 finite"):
+        sp.send_ctrl("force_body", [0, np.nan, 0])
+    sp.send_ctrl("position", [1, 2, 3])
+    got = Parser().feed(b.recv(100))
+    assert got[0][0] == CTRL and got[0][2][:4] == (0, 1.0, 2.0, 3.0)
+    sp.close()
+    b.close()
+
+
+def test_optics_schedule_counts_late_and_dropped():
+    o = init_two_cameras(lambda t: (np.zeros((4, 4), np.uint8), np.zeros((4, 4), np.uint8)), rate_hz=50)
+    with pytest.raises(RuntimeError, match="start"):
+        o.capture_two_images()
+    o.start()
+    ticks = [o.capture_two_images().tick for _ in range(3)]
+    assert np.allclose(np.diff(ticks), 0.02)
+    time.sleep(0.07)  # miss about three ticks
+    f = o.capture_two_images()
+    assert o.stats.dropped >= 2 and o.stats.late == 1 and f.index >= 5
+    o.close()
+
+
+def test_optics_euroc_folder():
+    from hpec.stereo.data import data_dir
+
+    o = init_two_cameras(data_dir() / "euroc_v1_01", rate_hz=40)
+    o.start()
+    frames = []
+    while (f := o.capture_two_images()) is not None:
+        frames.append(f)
+    assert len(frames) >= 20 and frames[0].left.shape == (480, 752)
+    assert all(abs(f.t_left - f.t_right) < 1e-3 for f in frames)
+    with pytest.raises(ValueError, match="no such folder"):
+        init_two_cameras("/no/such/place")
+
+
+def test_hold_position_example_converges():
+    """The example user program holds 1 m from the target; the test ends when the satellite
+    terminates it (a 10 s simulated test in real time)."""
+    user = loop.load_user_code(ROOT / "fiducial_nav" / "goggles" / "examples" / "hold_position.py")
+    sp, sim = init_spheres(params=SimParams(duration=10.0), p0=(0.05, -0.03, -1.25))
+    source, cam = loop.render_sim_source(sim)
+    ctx = loop.Context(init_two_cameras(source, rate_hz=10), sp, None, cam, sim)
+    s = loop.run(user, ctx)
+    assert s.ended == "terminated" and s.frames >= 80 and s.controls >= 80
+    e = ctx.state["errors"]
+    assert e[0] > 0.2 and e[-1] < 0.03, (e[0], e[-1])
+
+
+def test_ten_thousand_iteration_loop_without_memory_growth():
+    class User:
+        def step(self, ctx, frame):
+            return "force_body", [0.0, 0.0, 0.0]
+
+    img = np.zeros((8, 8), np.uint8)
+    sp, sim = init_spheres(params=SimParams(duration=1000.0, start_delay=0.0))
+    ctx = loop.Context(init_two_cameras(lambda t: (img, img), rate_hz=1000), sp, None, None, sim)
+    tracemalloc.start()
+    u = User()
+    loop.run(u, ctx, max_frames=1000)
+    m0 = tracemalloc.get_traced_memory()[0]
+    sp2, sim2 = init_spheres(params=SimParams(duration=1000.0, start_delay=0.0))
+    ctx2 = loop.Context(init_two_cameras(lambda t: (img, img), rate_hz=1000), sp2, None, None, sim2)
+    s = loop.run(u, ctx2, max_frames=10000)
+    m1 = tracemalloc.get_traced_memory()[0]
+    tracemalloc.stop()
+    assert s.frames == 10000 and s.ended == "max frames"
+    # the loop keeps per-frame timings (8 B each); anything else growing per frame would show
+    assert m1 - m0 < 10000 * 8 * 4 + 500_000, (m0, m1)
+
+
+def test_cli_run_and_errors(capsys, tmp_path):
+    from fiducial_nav.goggles.cli import main
+
+    assert main(["run", str(tmp_path / "nope.py"), "--optics", "render-sim"]) == 1
+    assert "no such file" in capsys.readouterr().err
+    bad = tmp_path / "bad.py"
+    bad.write_text("x = 1\n")
+    assert main(["run", str(bad), "--optics", "render-sim"]) == 1
+    assert "defines step" in capsys.readouterr().err
+    assert main(["run", str(bad), "--optics", "render-sim", "--start", "1,2"]) == 1
