@@ -92,7 +92,11 @@ def marginal(kernel, geo):
     d_acc = per["Dr"] + per["Dw"]
     d1 = per["D1mr"] + per["D1mw"]
     ll = per["DLmr"] + per["DLmw"]
-    return {"kernel": kernel, "geometry": geo, "frames": n, "instructions_per_frame": per["Ir"],
+    from hpec import system
+
+    return {"kernel": kernel, "geometry": geo, "frames": n, "commit": system.commit(), "host": system.cpu_model(),
+            "cache_D1": "%d B %d-way %d B lines" % GEOMETRIES[geo]["D1"],
+            "cache_LL": "%d B %d-way %d B lines" % GEOMETRIES[geo]["LL"], "instructions_per_frame": per["Ir"],
             "data_accesses_per_frame": d_acc, "d1_misses_per_frame": d1, "ll_misses_per_frame": ll,
             "d1_miss_rate_pct": 100 * d1 / d_acc, "ll_miss_rate_pct": 100 * ll / d_acc,
             "ll_miss_bytes_per_frame": 64 * ll, "source": GEOMETRIES[geo]["source"]}

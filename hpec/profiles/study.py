@@ -69,6 +69,11 @@ class StudyOptions:
             raise ValueError(f"cpu power must be a positive number of watts, got {self.cpu_power_w}")
 
 
+CACHE_CAVEATS = ("cachegrind's limits: two levels only (first and last level, no middle level), LRU replacement, "
+                 "no hardware prefetch, write-allocate; instruction counts are this x86-64 build's, not the modelled "
+                 "processor's. Per-frame figures are marginal: (run(2N) - run(N)) / N.")
+
+
 # --------------------------------------------------------------------------- costs
 
 def workload_costs() -> dict:
@@ -410,6 +415,14 @@ def run(opts: StudyOptions, out_root="results", progress=None) -> tuple[Path, st
         (out / f"{name}.md").write_text(markdown(tab, cols))
         pd.DataFrame(tab).to_csv(out / f"{name}.csv", index=False)
     figs = _figures(out, ptab, pred, comp, machines, costs)
+    cache_rows = []
+    for f in sorted((ROOT / "studies" / "results").glob("cache_*.json")):
+        cache_rows += json.loads(f.read_text())
+    cache_cols = ["kernel", "geometry", "cache_D1", "cache_LL", "instructions_per_frame", "d1_miss_rate_pct",
+                  "ll_miss_rate_pct", "ll_miss_bytes_per_frame", "commit"]
+    if cache_rows:
+        (out / "cache.md").write_text(CACHE_CAVEATS + "\n" + markdown(cache_rows, cache_cols))
+        pd.DataFrame(cache_rows).to_csv(out / "cache.csv", index=False)
     head = sorted((r for r in pred if r["workload"] == "stereo_sgm8"), key=lambda r: r.get("rank_fps_per_w") or 999)
     headline = markdown(head, ["machine", "predicted_ms", "predicted_fps", "bound", "energy_mj_per_frame", "fps_per_w",
                                "rank_fps_per_w"])
@@ -429,9 +442,11 @@ def run(opts: StudyOptions, out_root="results", progress=None) -> tuple[Path, st
               "cost model; catalogued processors use their catalogue figures (basis per figure in processors.md), "
               "measured machines their measured ceilings (roofline_basis column).",
               "- Energy per frame: modelled everywhere (power figure x time); no NVML or RAPL energy was "
-              "measured in this study. This VM has no RAPL (no /sys/class/powercap). NVML's energy counter on "
+              "measured in this study (studies/gpu_energy.py measures NVML energy on a GPU). This VM has no RAPL (no /sys/class/powercap). NVML's energy counter on "
               "H100-class parts is sampled (Yang et al., SC24): runs of at least a second are needed when it is used.",
-              "- Not done yet: cachegrind cache tables and counted-instruction validation of the cost models.", "",
+              "- Cache behaviour (cache.md, when studies/results/cache_*.json exist): cachegrind, run by "
+              "`python studies/cache_profile.py` (about 10 minutes, so not part of this run); its rows carry their "
+              "commit. " + CACHE_CAVEATS, "",
               "## Measured against predicted", "", comp_md, "",
               "## Headline: SGM 8 paths on every catalogued processor (ranked by predicted frames/s per W)", "", headline,
               "## Files", "", "measurements.csv / .parquet; " + ", ".join(f"{n}.md/.csv" for n in tables) + "; "
