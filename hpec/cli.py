@@ -104,6 +104,8 @@ def build_parser() -> argparse.ArgumentParser:
     nw.add_argument("--rate", type=float, default=10.0, help="frame pairs per second (default 10)")
     nw.add_argument("--json", metavar="FILE")
     nw.add_argument("--csv", metavar="FILE")
+    sl = bsub.add_parser("slam", help="localisation against the occupancy grid's distance field vs Open3D ICP (3DMatch)")
+    _add_bench_options(sl, size=False)
     fd = bsub.add_parser("fiducial", help="detect + pose + MEKF on one 640x480 frame against OpenCV ArUco detectMarkers")
     fd.add_argument("--pose-iterations", type=_positive_int, default=2,
                     help="Haralick iterations per tracked frame (default: 2, as on the Goggles)")
@@ -254,6 +256,15 @@ def _cmd_bench(args) -> int:
                                     device=device, workload=f"{args.scene} {pts.shape[0]} points",
                                     layout=args.layout)]
         shown = ["ms_median", "mpoints_per_s", "voxel_agreement", "memory_bytes"]
+    elif args.kernel == "slam":
+        from hpec.slam import bench as slam_bench
+
+        if device != "cpu":
+            raise ValueError("bench slam localises on the CPU (numpy); --device cpu")
+        field_backend = "numpy" if args.backend == "all" else args.backend
+        groups = [[c for c in slam_bench.cases(field_backend, device) if c.impl.endswith("_1")],
+                  [c for c in slam_bench.cases(field_backend, device) if c.impl.endswith("_2")]]
+        shown = ["ms_median", "translation_error_m", "rotation_error_deg"]
     elif args.kernel == "fiducial":
         from fiducial_nav import bench as fiducial_bench
 

@@ -1,0 +1,91 @@
+"""Warp EDT: Felzenszwalb-Huttenlocher along each axis, a thread per line."""
+# No "from __future__ import annotations": the JIT reads kernel annotations as objects.
+
+import numpy as np
+
+from hpec.backends import import_warp
+from hpec.kernels.edt import INF
+
+wp = import_warp()
+
+
+@wp.func
+def _at(src: wp.array3d(dtype=wp.int64), axis: int, q: int, i0: int, i1: int):
+    if axis == 0:
+        return src[q, i0, i1]
+    if axis == 1:
+        return src[i0, q, i1]
+    return src[i0, i1, q]
+
+
+@wp.func
+def _put(dst: wp.array3d(dtype=wp.int64), axis: int, q: int, i0: int, i1: int, value: wp.int64):
+    if axis == 0:
+        dst[q, i0, i1] = value
+    elif axis == 1:
+        dst[i0, q, i1] = value
+    else:
+        dst[i0, i1, q] = value
+
+
+@wp.kernel
+def _pass(src: wp.array3d(dtype=wp.int64), dst: wp.array3d(dtype=wp.int64), axis: int, n: int, b: int,
+          v: wp.array2d(dtype=wp.int32), z: wp.array2d(dtype=wp.float64), inf: wp.int64):
+    line = wp.tid()
+    i0 = line // b
+    i1 = line % b
+    k = int(0)
+    found = int(0)
+    for q in range(n):
+        fq = _at(src, axis, q, i0, i1)
+        if fq < inf:
+            if found == 0:
+                v[line, 0] = q
+                z[line, 0] = wp.float64(-1e30)
+                z[line, 1] = wp.float64(1e30)
+                found = 1
+                k = int(0)
+            else:
+                s = wp.float64(0.0)
+                searching = int(1)
+                while searching == 1:
+                    r = int(v[line, k])
+                    fr = _at(src, axis, r, i0, i1)
+                    s = (wp.float64(fq + wp.int64(q * q)) - wp.float64(fr + wp.int64(r * r))) / wp.float64(2 * (q - r))
+                    if s <= z[line, k] and k > 0:
+                        k = k - 1
+                    else:
+                        searching = 0
+                if s <= z[line, k]:
+                    v[line, 0] = q
+                    z[line, 0] = wp.float64(-1e30)
+                    z[line, 1] = wp.float64(1e30)
+                else:
+                    k = k + 1
+                    v[line, k] = q
+                    z[line, k] = s
+                    z[line, k + 1] = wp.float64(1e30)
+    k = int(0)
+    for q in range(n):
+        if found == 0:
+            _put(dst, axis, q, i0, i1, inf)
+        else:
+            while z[line, k + 1] < wp.float64(q):
+                k = k + 1
+            r = int(v[line, k])
+            _put(dst, axis, q, i0, i1, wp.int64((q - r) * (q - r)) + _at(src, axis, r, i0, i1))
+
+
+def squared_distance(rt, m: np.ndarray) -> np.ndarray:
+    nx, ny, nz = m.shape
+    d = rt.device
+    f = wp.array(np.where(m, 0, INF).astype(np.int64), dtype=wp.int64, device=d)
+    g = wp.zeros(m.shape, dtype=wp.int64, device=d)
+    lines, n = max(ny * nz, nx * nz, nx * ny), max(m.shape)
+    v = wp.zeros((lines, n), dtype=wp.int32, device=d)
+    z = wp.zeros((lines, n + 1), dtype=wp.float64, device=d)
+    inf = wp.int64(int(INF))
+    for src, dst, axis, length, count, b in ((f, g, 0, nx, ny * nz, nz), (g, f, 1, ny, nx * nz, nz),
+                                             (f, g, 2, nz, nx * ny, ny)):
+        wp.launch(_pass, dim=count, inputs=[src, dst, axis, length, b, v, z, inf], device=d)
+    return g.numpy()

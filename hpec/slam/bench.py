@@ -1,0 +1,89 @@
+"""`hpec bench slam` (localisation part): the 3DMatch frames 000001 and 000002 localised against
+the map of frame 000000, by the project (distance field of the 2 cm occupancy grid, robust LM
+on SE(3)) and by Open3D point-to-plane ICP (the peer) on the same points from the same initial
+guess (frame 000000's pose), timed interleaved and scored against the ground-truth poses."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hpec import system
+from hpec.bench import Case, Work
+
+RES, STRIDE, MAX_RANGE = 0.02, 8, 5.0
+
+
+def frames():
+    import cv2
+
+    from hpec.stereo.data import data_dir
+
+    d = data_dir() / "rgbd_3dmatch"
+    K = np.loadtxt(d / "camera-intrinsics.txt")
+    out = {}
+    for i in (0, 1, 2):
+        dep = cv2.imread(str(d / "seq-01" / f"frame-{i:06d}.depth.png"), cv2.IMREAD_UNCHANGED)
+        if dep is None:
+            raise FileNotFoundError(f"3DMatch frame {i} not found under {d} (set HPEC_DATA)")
+        out[i] = (dep, np.loadtxt(d / "seq-01" / f"frame-{i:06d}.pose.txt"))
+    return K, out
+
+
+def pose_errors(T, Tg):
+    from fiducial_nav.so3 import log_so3
+
+    return float(np.linalg.norm(T[:3, 3] - Tg[:3, 3])), float(np.degrees(np.linalg.norm(log_so3(T[:3, :3].T @ Tg[:3, :3]))))
+
+
+def cases(backend: str = "numpy", device: str = "cpu") -> list[Case]:
+    import open3d as o3d
+
+    from hpec.ogrid import OccupancyGrid, points_from_depth
+    from hpec.slam.localise import DistanceField, register
+
+    K, fr = frames()
+    d0, T0 = fr[0]
+    grid = OccupancyGrid(RES)
+    grid.insert_depth_image(d0, K, T0, max_range=MAX_RANGE)
+    field = DistanceField.from_points(grid.occupied_voxels(), RES, backend=backend, device=device)
+    p0, _ = points_from_depth(d0, K, T0, stride=2)
+    p0 = p0[np.linalg.norm(p0 - T0[:3, 3], axis=1) < MAX_RANGE]
+    tgt = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(p0)).voxel_down_sample(0.01)
+    tgt.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=0.05, max_nn=30))
+    cpu = system.cpu_model()
+    out = []
+    for i in (1, 2):
+        dep, Tg = fr[i]
+        pc, _ = points_from_depth(dep, K, None, stride=STRIDE)
+        pc = pc[pc[:, 2] < MAX_RANGE]
+        src = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pc))
+        wl = f"3DMatch frame {i:06d} against the map of 000000 ({pc.shape[0]} points, stride {STRIDE})"
+
+        def score(T, Tg=Tg):
+            et, er = pose_errors(T, Tg)
+            return {"translation_error_m": (et, "m"), "rotation_error_deg": (er, "deg")}
+
+        def run_icp(st, src=src):
+            st["T"] = o3d.pipelines.registration.registration_icp(
+                src, tgt, 0.05, T0, o3d.pipelines.registration.TransformationEstimationPointToPlane(),
+                o3d.pipelines.registration.ICPConvergenceCriteria(max_iteration=30)).transformation
+
+        def run_ours(st, pc=pc):
+            st["r"] = register(pc, field, T0)
+
+        def check(r):
+            if r.status == "diverged":
+                raise AssertionError(f"localisation diverged (rms {r.rms:.4f} m, inliers {r.inliers:.2f})")
+
+        out.append(Case(kernel="slam_localise", impl=f"open3d_icp_{i}", backend="open3d", device="cpu", device_name=cpu,
+                        workload=wl, prepare=lambda: {}, run=run_icp, fetch=lambda st: st["T"], score=score,
+                        work=[Work("frames_per_s", 1.0, "frames/s")], threads=None, anchor=True, label=f"open3d_icp_{i}",
+                        params={"method": "point-to-plane ICP", "max_correspondence": 0.05, "target_voxel": 0.01},
+                        versions=system.package_versions(("numpy", "open3d"))))
+        out.append(Case(kernel="slam_localise", impl=f"hpec_{i}", backend="numpy", device="cpu", device_name=cpu,
+                        workload=wl, prepare=lambda: {}, run=run_ours, fetch=lambda st: st["r"],
+                        check=check, score=lambda r, s=score: s(r.T), work=[Work("frames_per_s", 1.0, "frames/s")],
+                        threads=1, label=f"hpec_{i}",
+                        params={"method": "robust LM on the distance field", "resolution": RES,
+                                "field_backend": backend}, versions=system.package_versions(("numpy",))))
+    return out

@@ -1,0 +1,137 @@
+"""Scan-to-map localisation against an occupancy grid's distance field.
+
+:class:`DistanceField` holds, for a box of the map, the Euclidean distance (metres) from each
+voxel centre to the nearest occupied voxel centre (exact EDT on the grid, any backend of
+:mod:`hpec.kernels.edt`) and its central-difference gradient. :func:`register` finds the
+camera-to-world pose ``T`` minimising ``sum rho(D(T p_i))`` over a frame's points ``p_i``
+(camera frame), ``D`` the trilinearly interpolated field and ``rho`` Huber's loss, by
+Levenberg-Marquardt on SE(3) (left perturbations ``T <- exp(xi) T``) from an initial guess (the
+previous pose, or a constant-velocity prediction). Points outside the box carry no weight. A
+result whose inlier share or residual is out of bounds is ``diverged``: the caller should not
+integrate that frame.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class DistanceField:
+    origin: np.ndarray  # world coordinates of voxel (0, 0, 0)'s centre
+    resolution: float
+    distance: np.ndarray  # (X, Y, Z) float64 metres
+    gradient: np.ndarray  # (3, X, Y, Z)
+
+    @classmethod
+    def from_points(cls, occupied_centres, resolution: float, *, pad: int = 10, backend: str = "numpy",
+                    device: str = "cpu") -> "DistanceField":
+        """From the centres of occupied voxels (as ``OccupancyGrid.occupied_voxels()``)."""
+        from hpec.kernels.edt import squared_distance
+
+        c = np.asarray(occupied_centres, np.float64)
+        if c.ndim != 2 or c.shape[1] != 3 or c.shape[0] == 0:
+            raise ValueError(f"occupied centres must be (M, 3) with M >= 1, got {c.shape}")
+        if not (resolution > 0 and math.isfinite(resolution)):
+            raise ValueError(f"resolution must be a positive number of metres, got {resolution!r}")
+        k = np.floor(c / resolution).astype(np.int64)
+        lo = k.min(axis=0) - pad
+        shape = tuple(int(v) for v in k.max(axis=0) - lo + pad + 1)
+        mask = np.zeros(shape, bool)
+        idx = k - lo
+        mask[idx[:, 0], idx[:, 1], idx[:, 2]] = True
+        d = np.sqrt(squared_distance(mask, backend=backend, device=device).astype(np.float64)) * resolution
+        g = np.stack(np.gradient(d, resolution))
+        return cls((lo + 0.5) * resolution, float(resolution), d, g)
+
+    def sample(self, x: np.ndarray):
+        """(distance (N,), gradient (N, 3), inside (N,)) at world points, trilinear."""
+        u = (x - self.origin) / self.resolution
+        shape = np.array(self.distance.shape)
+        inside = np.all((u >= 0) & (u <= shape - 1.000001), axis=1)
+        u = np.clip(u, 0, shape - 1.000001)
+        i = np.floor(u).astype(np.int64)
+        f = u - i
+        d = np.zeros(x.shape[0])
+        g = np.zeros((x.shape[0], 3))
+        for dx in (0, 1):
+            for dy in (0, 1):
+                for dz in (0, 1):
+                    w = ((f[:, 0] if dx else 1 - f[:, 0]) * (f[:, 1] if dy else 1 - f[:, 1])
+                         * (f[:, 2] if dz else 1 - f[:, 2]))
+                    a, b, c = i[:, 0] + dx, i[:, 1] + dy, i[:, 2] + dz
+                    d += w * self.distance[a, b, c]
+                    g += w[:, None] * self.gradient[:, a, b, c].T
+        return d, g, inside
+
+
+@dataclass
+class Registration:
+    T: np.ndarray  # 4x4 camera-to-world
+    status: str  # "converged", "max_iterations", "diverged"
+    iterations: int
+    rms: float  # RMS distance of the inliers, m
+    inliers: float  # share of points inside the field and within the Huber threshold
+
+
+def _exp_se3(xi):
+    from fiducial_nav.so3 import exp_so3
+
+    T = np.eye(4)
+    T[:3, :3] = exp_so3(xi[:3])
+    T[:3, 3] = xi[3:]
+    return T
+
+
+def register(points, field: DistanceField, T0, *, huber: float | None = None, max_iterations: int = 30,
+             tol: float = 1e-7, max_rms: float | None = None, min_inliers: float = 0.3) -> Registration:
+    p = np.asarray(points, np.float64)
+    if p.ndim != 2 or p.shape[1] != 3 or p.shape[0] < 6:
+        raise ValueError(f"points must be (N, 3) with N >= 6, got {p.shape}")
+    if not np.isfinite(p).all():
+        raise ValueError("points must be finite")
+    T = np.array(T0, np.float64)
+    if T.shape != (4, 4) or not np.isfinite(T).all():
+        raise ValueError(f"T0 must be a finite 4x4 matrix, got shape {T.shape}")
+    delta = huber if huber is not None else 2 * field.resolution
+    max_rms = max_rms if max_rms is not None else 2 * field.resolution
+    cutoff = 3 * delta  # farther than this a point has no match in the map (ICP's correspondence distance)
+
+    def evaluate(T):
+        x = p @ T[:3, :3].T + T[:3, 3]
+        d, g, inside = field.sample(x)
+        w = np.where(inside & (d <= cutoff), np.where(d <= delta, 1.0, delta / np.maximum(d, 1e-12)), 0.0)
+        rho = np.where(d <= delta, 0.5 * d * d, delta * (d - 0.5 * delta))
+        return x, d, g, w, float(np.sum(np.where(w > 0, rho, 0.5 * delta * cutoff)))
+
+    lam, it, status = 1e-4, 0, "max_iterations"
+    x, d, g, w, cost = evaluate(T)
+    for it in range(1, max_iterations + 1):
+        J = np.concatenate([np.cross(x, g), g], axis=1)  # d(D)/d(omega) = (x x g), d/d(v) = g
+        H = (J * w[:, None]).T @ J
+        b = (J * w[:, None]).T @ d
+        while True:  # Levenberg-Marquardt: a step must lower the robust cost
+            xi = -np.linalg.solve(H + lam * np.diag(np.diag(H) + 1e-12), b)
+            Tn = _exp_se3(xi) @ T
+            xn, dn, gn, wn, cn = evaluate(Tn)
+            if cn <= cost or lam > 1e8:
+                break
+            lam *= 10
+        if cn > cost:
+            status = "converged"  # no step lowers the cost any more
+            break
+        T, x, d, g, w, cost, lam = Tn, xn, dn, gn, wn, cn, max(lam / 10, 1e-9)
+        if np.abs(xi).max() < tol:
+            status = "converged"
+            break
+    x = p @ T[:3, :3].T + T[:3, 3]
+    d, _, inside = field.sample(x)
+    good = inside & (d <= delta)
+    share = float(good.mean())
+    rms = float(np.sqrt(np.mean(d[good] ** 2))) if good.any() else float("inf")
+    if share < min_inliers or rms > max_rms:
+        status = "diverged"
+    return Registration(T, status, it, rms, share)

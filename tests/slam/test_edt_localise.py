@@ -1,0 +1,89 @@
+"""Exact EDT on every backend (scipy the reference) and localisation on the real 3DMatch frames."""
+
+import numpy as np
+import pytest
+
+from hpec.kernels.edt import squared_distance
+
+
+@pytest.mark.parametrize("shape, p", [((7, 9, 5), 0.05), ((30, 20, 25), 0.01), ((1, 1, 8), 0.3), ((40, 33, 1), 0.002)])
+def test_edt_equals_scipy(target, rng, shape, p):
+    m = rng.random(shape) < p
+    m.flat[rng.integers(m.size)] = True
+    want = squared_distance(m)
+    got = squared_distance(m, backend=target.backend, device=target.device)
+    assert got.dtype == np.int64 and np.array_equal(got, want)
+
+
+def test_edt_single_voxel_is_the_squared_norm(target):
+    m = np.zeros((9, 8, 7), bool)
+    m[4, 3, 2] = True
+    g = np.stack(np.meshgrid(*[np.arange(n) for n in m.shape], indexing="ij"))
+    want = ((g - np.array([4, 3, 2])[:, None, None, None]) ** 2).sum(axis=0)
+    assert np.array_equal(squared_distance(m, backend=target.backend, device=target.device), want)
+
+
+def test_edt_bad_input():
+    with pytest.raises(ValueError, match="no occupied voxel"):
+        squared_distance(np.zeros((3, 3, 3), bool))
+    with pytest.raises(ValueError, match="3-D"):
+        squared_distance(np.ones((3, 3), bool))
+    with pytest.raises(TypeError, match="bool or uint8"):
+        squared_distance(np.ones((3, 3, 3), np.float32))
+
+
+@pytest.fixture(scope="module")
+def scene():
+    from hpec.ogrid import OccupancyGrid
+    from hpec.slam import bench as sb
+    from hpec.slam.localise import DistanceField
+
+    K, fr = sb.frames()
+    g = OccupancyGrid(sb.RES)
+    g.insert_depth_image(fr[0][0], K, fr[0][1], max_range=sb.MAX_RANGE)
+    return K, fr, DistanceField.from_points(g.occupied_voxels(), sb.RES)
+
+
+def test_localises_3dmatch_frames_no_worse_than_open3d_icp(scene):
+    import open3d as o3d
+
+    from hpec.ogrid import points_from_depth
+    from hpec.slam import bench as sb
+    from hpec.slam.localise import register
+
+    K, fr, field = scene
+    T0 = fr[0][1]
+    p0, _ = points_from_depth(fr[0][0], K, T0, stride=2)
+    tgt = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(p0[np.linalg.norm(p0 - T0[:3, 3], axis=1) < 5]))
+    tgt = tgt.voxel_down_sample(0.01)
+    tgt.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=0.05, max_nn=30))
+    for i in (1, 2):
+        dep, Tg = fr[i]
+        pc, _ = points_from_depth(dep, K, None, stride=sb.STRIDE)
+        pc = pc[pc[:, 2] < sb.MAX_RANGE]
+        r = register(pc, field, T0)
+        assert r.status == "converged", r
+        et, er = sb.pose_errors(r.T, Tg)
+        icp = o3d.pipelines.registration.registration_icp(
+            o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pc)), tgt, 0.05, T0,
+            o3d.pipelines.registration.TransformationEstimationPointToPlane()).transformation
+        it, ir = sb.pose_errors(icp, Tg)
+        e0, _ = sb.pose_errors(T0, Tg)
+        assert et < e0 and et <= it and er < 1.0 and er <= ir + 0.05, (i, et, er, it, ir)
+
+
+def test_divergence_is_reported(scene):
+    from hpec.ogrid import points_from_depth
+    from hpec.slam.localise import register
+
+    K, fr, field = scene
+    pc, _ = points_from_depth(fr[1][0], K, None, stride=8)
+    far = fr[0][1].copy()
+    far[:3, 3] += [3.0, 0, 0]  # three metres off: nothing matches
+    assert register(pc, field, far).status == "diverged"
+    with pytest.raises(ValueError, match="N >= 6"):
+        register(pc[:3], field, far)
+    with pytest.raises(ValueError, match="finite"):
+        register(np.full((10, 3), np.nan), field, far)
+    with pytest.raises(ValueError, match="4x4"):
+        register(pc, field, np.eye(3))
