@@ -1,0 +1,96 @@
+"""Path planning on the occupancy grid: obstacles inflated by the robot's radius (from the exact
+distance field), unknown space free, occupied or penalised by option, A* over 26 neighbours with
+the Euclidean heuristic (scaled by the cheapest cell cost, so admissible), and the cost-to-go
+field by the wavefront kernel (:mod:`hpec.kernels.wavefront`; the same edge weights)."""
+
+from __future__ import annotations
+
+import heapq
+import math
+
+import numpy as np
+
+from hpec.kernels.wavefront import LENGTHS, OFFSETS, check_costs
+
+UNKNOWN, FREE, OCCUPIED = -1, 0, 1
+
+
+def cost_grid(state, resolution: float, robot_radius: float = 0.0, *, unknown: str = "penalised",
+              penalty: float = 5.0, backend: str = "numpy", device: str = "cpu") -> np.ndarray:
+    """Cell costs from a state grid (-1 unknown, 0 free, 1 occupied): inf within ``robot_radius``
+    of an occupied cell (and on unknown cells when ``unknown='occupied'``), ``penalty`` on
+    unknown cells when ``'penalised'``, 1 elsewhere."""
+    from hpec.kernels.edt import squared_distance
+
+    s = np.asarray(state)
+    if s.ndim != 3 or s.size == 0 or not np.isin(s, (UNKNOWN, FREE, OCCUPIED)).all():
+        raise ValueError("state must be a non-empty 3-D grid of -1 (unknown), 0 (free) and 1 (occupied)")
+    if unknown not in ("free", "occupied", "penalised"):
+        raise ValueError(f"unknown must be 'free', 'occupied' or 'penalised', got {unknown!r}")
+    if not (resolution > 0 and robot_radius >= 0 and penalty >= 1 and math.isfinite(penalty)):
+        raise ValueError("need resolution > 0, robot_radius >= 0 and a finite penalty >= 1")
+    c = np.ones(s.shape)
+    if unknown == "penalised":
+        c[s == UNKNOWN] = penalty
+    elif unknown == "occupied":
+        c[s == UNKNOWN] = np.inf
+    occ = s == OCCUPIED
+    if occ.any():
+        r2 = (robot_radius / resolution) ** 2 * (1 + 1e-9)  # a cell exactly at the radius is inside
+        c[squared_distance(occ, backend=backend, device=device) <= r2] = np.inf
+    return c
+
+
+def astar(cost, start, goal) -> tuple[list[tuple[int, int, int]], float]:
+    """(path of cells from start to goal, its cost); ValueError if unreachable."""
+    c, g = check_costs(cost, goal)
+    s = tuple(int(v) for v in start)
+    if len(s) != 3 or any(not 0 <= s[i] < c.shape[i] for i in range(3)):
+        raise ValueError(f"start {start!r} outside the grid {c.shape}")
+    if not np.isfinite(c[s]):
+        raise ValueError(f"start {s} lies in an obstacle (infinite cost)")
+    cmin = float(c[np.isfinite(c)].min())
+    gv = np.array(g, float)
+
+    def h(v):
+        return cmin * math.dist(v, gv)
+
+    best = {s: 0.0}
+    parent = {s: None}
+    heap = [(h(s), 0.0, s)]
+    shape = c.shape
+    offs = [tuple(int(x) for x in o) for o in OFFSETS]
+    while heap:
+        f, d, v = heapq.heappop(heap)
+        if d > best.get(v, math.inf):
+            continue
+        if v == g:
+            path = [v]
+            while parent[path[-1]] is not None:
+                path.append(parent[path[-1]])
+            return path[::-1], d
+        cv = c[v]
+        for (i, j, k), ln in zip(offs, LENGTHS):
+            u = (v[0] + i, v[1] + j, v[2] + k)
+            if not (0 <= u[0] < shape[0] and 0 <= u[1] < shape[1] and 0 <= u[2] < shape[2]):
+                continue
+            cu = c[u]
+            if not math.isfinite(cu):
+                continue
+            nd = d + ln * ((cv + cu) / 2)
+            if nd < best.get(u, math.inf):
+                best[u] = nd
+                parent[u] = v
+                heapq.heappush(heap, (nd + h(u), nd, u))
+    raise ValueError(f"goal {g} is unreachable from {s}")
+
+
+def path_cost(cost, path) -> float:
+    c = np.asarray(cost, np.float64)
+    total = 0.0
+    for a, b in zip(path, path[1:]):
+        step = np.subtract(b, a)
+        if np.abs(step).max() != 1:
+            raise ValueError(f"{a} -> {b} is not a 26-neighbour step")
+        total += float(np.linalg.norm(step)) * (c[a] + c[b]) / 2
+    return total
