@@ -78,6 +78,18 @@ def build_parser() -> argparse.ArgumentParser:
                     help="this CPU's power, to model its energy per frame (default: unknown)")
     sy.add_argument("-o", "--out", default="results", help="folder for study-<timestamp>/ (default: results)")
 
+    sl = sub.add_parser("slam", help="stereo or RGB-D folder -> localise -> map -> plan; trajectory, map, timings, figure")
+    sl.add_argument("source", help="a EuRoC folder (mav0/...) or an RGB-D folder in the 3DMatch layout")
+    sl.add_argument("-o", "--out", required=True)
+    sl.add_argument("--backend", default="taichi", choices=("numpy", "taichi", "warp"))
+    sl.add_argument("--device", default="cpu")
+    sl.add_argument("--resolution", type=float, default=0.05)
+    sl.add_argument("--max-range", type=float, default=5.0)
+    sl.add_argument("--num-disparities", type=_positive_int, default=64)
+    sl.add_argument("--plan-every", type=_positive_int, default=5)
+    sl.add_argument("--goal", default=None, help="x,y,z in the world frame (default: 1.5 m ahead of the first camera)")
+    sl.add_argument("--unknown", default="penalised", choices=("free", "occupied", "penalised"))
+
     bench = sub.add_parser("bench", help="time a kernel against its anchor")
     bsub = bench.add_subparsers(dest="kernel", required=True)
     stream = bsub.add_parser("stream", help="STREAM bandwidth ceiling (float32 triad or copy)")
@@ -141,6 +153,45 @@ def _cmd_stereo(args) -> int:
     io.write_preview(out / "preview.png", disp, args.min_disparity + args.num_disparities)
     valid = float(np.isfinite(disp).mean() * 100)
     print(f"{out / 'disparity.pfm'}: {disp.shape[1]}x{disp.shape[0]}, {valid:.1f} % valid; also disparity16.png, preview.png")
+    return 0
+
+
+def _cmd_slam(args) -> int:
+    import numpy as np
+
+    from hpec import backends
+    from hpec.slam import pipeline
+
+    goal = None
+    if args.goal is not None:
+        try:
+            goal = tuple(float(v) for v in args.goal.split(","))
+        except ValueError:
+            goal = ()
+        if len(goal) != 3:
+            raise ValueError(f"--goal must be x,y,z, got {args.goal!r}")
+    params = pipeline.SlamParams(resolution=args.resolution, max_range=args.max_range,
+                                 num_disparities=args.num_disparities, plan_every=args.plan_every, goal=goal,
+                                 unknown=args.unknown, backend=args.backend,
+                                 device=backends.normalize_device(args.device))
+
+    def progress(i, n, status):
+        print(f"frame {i}/{n}: {status}", file=sys.stderr, flush=True)
+
+    r = pipeline.run(args.source, args.out, params, progress)
+    tim = r["timing"]
+    stages = list(pipeline.STAGES) + ["total"]
+    print("| stage | ms median per frame |\n|---|---|")
+    for s in stages:
+        v = [t[s] for t in tim if t[s] > 0]
+        print(f"| {s} | {np.median(v) if v else 0:.1f} |")
+    print(f"{r['frames']} frames: {r['localised']} localised, {r['diverged']} diverged (not integrated); "
+          f"last plan: {r['path']['status'] if r['path'] else 'none'}")
+    chk = pipeline.gyro_rotation_check(r)
+    if chk:
+        print(f"rotation first -> last frame: estimated {chk['estimated_deg']:.2f} deg, integrated gyro "
+              f"{chk['gyro_deg']:.2f} deg, difference {chk['difference_deg']:.2f} deg over {chk['seconds']:.2f} s")
+    print(f"wrote {args.out}/ (trajectory.tum, map.npz, map.bt, map_occupied.ply, timing.csv, frames.csv, map.png)")
     return 0
 
 
@@ -318,6 +369,8 @@ def main(argv: list[str] | None = None) -> int:
             return _cmd_stereo(args)
         if args.command == "study":
             return _cmd_study(args)
+        if args.command == "slam":
+            return _cmd_slam(args)
         return _cmd_bench(args)
     except KeyboardInterrupt:
         print("hpec: interrupted", file=sys.stderr)

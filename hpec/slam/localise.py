@@ -7,8 +7,10 @@ camera-to-world pose ``T`` minimising ``sum rho(D(T p_i))`` over a frame's point
 (camera frame), ``D`` the trilinearly interpolated field and ``rho`` Huber's loss, by
 Levenberg-Marquardt on SE(3) (left perturbations ``T <- exp(xi) T``) from an initial guess (the
 previous pose, or a constant-velocity prediction). Points outside the box carry no weight. A
-result whose inlier share or residual is out of bounds is ``diverged``: the caller should not
-integrate that frame.
+result with fewer than ``min_inliers`` (60 %) of the points within the Huber threshold of the
+map, or an inlier RMS above ``max_rms`` (one voxel), is ``diverged``: the caller should not
+integrate that frame. (On 3DMatch, frames 1 and 2 against frame 0: 99 % inliers; frames 116 and
+422, far from frame 0 and started from its pose: 9-35 %.)
 """
 
 from __future__ import annotations
@@ -87,7 +89,7 @@ def _exp_se3(xi):
 
 
 def register(points, field: DistanceField, T0, *, huber: float | None = None, max_iterations: int = 30,
-             tol: float = 1e-7, max_rms: float | None = None, min_inliers: float = 0.3) -> Registration:
+             tol: float = 1e-7, max_rms: float | None = None, min_inliers: float = 0.6) -> Registration:
     p = np.asarray(points, np.float64)
     if p.ndim != 2 or p.shape[1] != 3 or p.shape[0] < 6:
         raise ValueError(f"points must be (N, 3) with N >= 6, got {p.shape}")
@@ -97,7 +99,7 @@ def register(points, field: DistanceField, T0, *, huber: float | None = None, ma
     if T.shape != (4, 4) or not np.isfinite(T).all():
         raise ValueError(f"T0 must be a finite 4x4 matrix, got shape {T.shape}")
     delta = huber if huber is not None else 2 * field.resolution
-    max_rms = max_rms if max_rms is not None else 2 * field.resolution
+    max_rms = max_rms if max_rms is not None else field.resolution
     cutoff = 3 * delta  # farther than this a point has no match in the map (ICP's correspondence distance)
 
     def evaluate(T):

@@ -1,0 +1,278 @@
+"""The GPU SLAM prototype's loop (thesis section 4.5, Fig 4-2), per frame:
+
+stereo folder (EuRoC layout): rectify -> SGM -> points; RGB-D folder (3DMatch layout): depth ->
+points; then localise against the map (from the previous pose, or a constant-velocity
+prediction), integrate the frame into the occupancy grid at that pose, and every ``plan_every``
+frames plan from the current position to the goal. A frame whose localisation diverges is
+reported and not integrated, so a rejected frame never touches the map. The first frame fixes
+the world frame (its camera frame, or its ground-truth pose when the folder has poses).
+
+Writes under ``out``: ``trajectory.tum`` (TUM format: t x y z qx qy qz qw), ``map.npz``
+(project format), ``map.bt`` (OctoMap, through pyoctomap, when installed), ``map_occupied.ply``
+(Open3D point cloud of the occupied voxels), ``timing.csv`` (ms per stage and frame),
+``frames.csv`` (status per frame) and ``map.png`` (a horizontal slice with the trajectory and
+the last path).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from hpec.slam.localise import DistanceField, register
+from hpec.slam.plan import FREE, OCCUPIED, UNKNOWN, astar, cost_grid
+
+STAGES = ("stereo", "points", "localise", "integrate", "field", "plan")
+
+
+@dataclass
+class SlamParams:
+    resolution: float = 0.05
+    max_range: float = 5.0
+    stride: int = 8  # every k-th point goes to the localiser
+    num_disparities: int = 64
+    plan_every: int = 5
+    robot_radius: float = 0.1
+    unknown: str = "penalised"
+    goal: tuple | None = None  # world point; None: 1.5 m ahead of the first camera
+    backend: str = "taichi"
+    device: str = "cpu"
+
+    def __post_init__(self):
+        if not (self.resolution > 0 and self.max_range > 0):
+            raise ValueError("resolution and max_range must be positive")
+        if not (isinstance(self.stride, int) and self.stride >= 1 and isinstance(self.plan_every, int)
+                and self.plan_every >= 1):
+            raise ValueError("stride and plan_every must be positive integers")
+
+
+@dataclass
+class FrameSource:
+    kind: str  # "stereo" or "rgbd"
+    frames: list  # (timestamp, payload) ; payload per kind
+    gt_first: np.ndarray | None = None
+    meta: dict = field(default_factory=dict)
+
+
+def open_source(path) -> FrameSource:
+    import cv2
+
+    p = Path(path)
+    mav0 = p / "mav0" if (p / "mav0").is_dir() else p
+    if (mav0 / "cam0" / "data.csv").is_file():
+        from hpec.stereo import geometry as g
+
+        rect = g.Rectifier(g.load_euroc(mav0))
+        frames = []
+        for f in sorted((mav0 / "cam0" / "data").glob("*.png")):
+            r = mav0 / "cam1" / "data" / f.name
+            if r.is_file():
+                frames.append((int(f.stem) * 1e-9, (f, r)))
+        if not frames:
+            raise ValueError(f"{p}: no stereo pairs under mav0/cam0/data and cam1/data")
+        return FrameSource("stereo", frames, None, {"rectifier": rect, "mav0": mav0})
+    seq = [q for q in sorted(p.glob("seq-*"))] or [p]
+    intr = p / "camera-intrinsics.txt"
+    if intr.is_file():
+        frames = []
+        for s in seq:
+            for d in sorted(s.glob("frame-*.depth.png")):
+                stem = d.name[: -len(".depth.png")]
+                pose = s / f"{stem}.pose.txt"
+                frames.append((float(int(stem.split("-")[1])) / 30.0, (d, pose if pose.is_file() else None)))
+        if not frames:
+            raise ValueError(f"{p}: no frame-*.depth.png")
+        K = np.loadtxt(intr)
+        first_pose = frames[0][1][1]
+        return FrameSource("rgbd", frames, np.loadtxt(first_pose) if first_pose else None, {"K": K})
+    raise ValueError(f"{p}: neither a EuRoC folder (mav0/cam0/data.csv) nor an RGB-D folder (camera-intrinsics.txt)")
+
+
+def _quat(R):
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_matrix(R).as_quat()  # x y z w
+
+
+def run(source_path, out, params: SlamParams = SlamParams(), progress=None) -> dict:
+    import cv2
+
+    from hpec.ogrid import OccupancyGrid, points_from_depth
+
+    src = open_source(source_path)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    grid = OccupancyGrid(params.resolution, backend=params.backend, device=params.device)
+    T_prev = T_prev2 = None
+    field_, traj, rows, timing, path = None, [], [], [], None
+    for n, (t, payload) in enumerate(src.frames):
+        ms = dict.fromkeys(STAGES, 0.0)
+        a = time.perf_counter()
+        if src.kind == "stereo":
+            from hpec import stereo
+
+            rect = src.meta["rectifier"]
+            left = cv2.imread(str(payload[0]), cv2.IMREAD_GRAYSCALE)
+            right = cv2.imread(str(payload[1]), cv2.IMREAD_GRAYSCALE)
+            if left is None or right is None or left.shape != right.shape:
+                raise ValueError(f"frame {n}: unreadable pair or sizes differ ({payload[0].name})")
+            lr, rr = rect.rectify(left, right)
+            disp = stereo.match(lr, rr, num_disparities=params.num_disparities, backend=params.backend,
+                                device=params.device)
+            ms["stereo"] = (time.perf_counter() - a) * 1e3
+            b = time.perf_counter()
+            from hpec.stereo.geometry import points_from_disparity
+
+            cam_pts, _ = points_from_disparity(disp, rect.Q, max_depth=params.max_range)
+        else:
+            dep = cv2.imread(str(payload[0]), cv2.IMREAD_UNCHANGED)
+            if dep is None:
+                raise ValueError(f"frame {n}: unreadable depth {payload[0]}")
+            b = time.perf_counter()
+            cam_pts, _ = points_from_depth(dep, src.meta["K"], None)
+            cam_pts = cam_pts[np.linalg.norm(cam_pts, axis=1) < params.max_range]
+        ms["points"] = (time.perf_counter() - b) * 1e3
+        status = "no points"
+        if cam_pts.shape[0] >= 50:
+            sub = cam_pts[:: params.stride]
+            c = time.perf_counter()
+            if field_ is None:
+                T = src.gt_first if src.gt_first is not None else np.eye(4)
+                status = "first frame"
+            else:
+                guess = T_prev if T_prev2 is None else T_prev @ np.linalg.inv(T_prev2) @ T_prev
+                r = register(sub, field_, guess)
+                T, status = r.T, r.status
+                if status == "diverged":  # try the previous pose before giving up on the frame
+                    r2 = register(sub, field_, T_prev)
+                    if r2.status != "diverged":
+                        T, status = r2.T, r2.status
+            ms["localise"] = (time.perf_counter() - c) * 1e3
+            if status != "diverged":
+                d = time.perf_counter()
+                world = cam_pts @ T[:3, :3].T + T[:3, 3]
+                grid.insert_point_cloud(world, T[:3, 3], max_range=params.max_range)
+                ms["integrate"] = (time.perf_counter() - d) * 1e3
+                e = time.perf_counter()
+                occ = grid.occupied_voxels()
+                if occ.shape[0]:
+                    field_ = DistanceField.from_points(occ, params.resolution, backend=params.backend,
+                                                       device=params.device)
+                ms["field"] = (time.perf_counter() - e) * 1e3
+                T_prev2, T_prev = T_prev, T
+                traj.append((t, T))
+                if n % params.plan_every == 0 or n == len(src.frames) - 1:
+                    f = time.perf_counter()
+                    path = _plan(grid, field_, T, params, traj[0][1])
+                    ms["plan"] = (time.perf_counter() - f) * 1e3
+        ms["total"] = sum(ms[s] for s in STAGES)
+        rows.append({"frame": n, "t": t, "status": status, "points": int(cam_pts.shape[0]),
+                     "plan": path["status"] if path else ""})
+        timing.append({"frame": n, **{k: round(v, 3) for k, v in ms.items()}})
+        if progress:
+            progress(n + 1, len(src.frames), status)
+    _write(out, grid, traj, rows, timing, path, params)
+    return {"frames": len(rows), "localised": sum(r["status"] in ("converged", "max_iterations") for r in rows),
+            "diverged": sum(r["status"] == "diverged" for r in rows), "trajectory": traj, "timing": timing,
+            "rows": rows, "path": path, "source": src}
+
+
+def _plan(grid, field_, T, params, T_first):
+    """Plan on a box around the known voxels, the cameras and the goal, from the camera's voxel
+    to the goal's; a status (not an exception) when there is no path."""
+    res = params.resolution
+    goal_w = np.asarray(params.goal if params.goal is not None else T_first[:3, :3] @ [0, 0, 1.5] + T_first[:3, 3])
+    centres, values = grid.known_voxels()
+    pad = 4
+    corners = np.vstack([centres, T[:3, 3], T_first[:3, 3], goal_w])
+    lo = (np.floor(corners.min(axis=0) / res) - pad) * res
+    shape = tuple(int(v) for v in np.floor(corners.max(axis=0) / res) - np.floor(lo / res) + pad + 1)
+    k = np.floor((centres - lo) / res).astype(int)
+    inside = np.all((k >= 0) & (k < shape), axis=1)
+    state = np.full(shape, UNKNOWN, np.int8)
+    kk = k[inside]
+    state[kk[:, 0], kk[:, 1], kk[:, 2]] = np.where(values[inside] > grid.sensor.threshold, OCCUPIED, FREE)
+    cost = cost_grid(state, res, params.robot_radius, unknown=params.unknown)
+    s = tuple(int(v) for v in np.floor((T[:3, 3] - lo) / res))
+    g = tuple(int(v) for v in np.floor((goal_w - lo) / res))
+    try:
+        cells, c = astar(cost, s, g)
+    except ValueError as e:
+        return {"status": f"no path: {e}", "goal": goal_w}
+    return {"status": "ok", "goal": goal_w, "cost": c, "points": (np.array(cells) + 0.5) * res + lo}
+
+
+def _write(out, grid, traj, rows, timing, path, params):
+    with open(out / "trajectory.tum", "w") as f:
+        for t, T in traj:
+            q = _quat(T[:3, :3])
+            f.write(f"{t:.9f} {T[0, 3]:.6f} {T[1, 3]:.6f} {T[2, 3]:.6f} {q[0]:.6f} {q[1]:.6f} {q[2]:.6f} {q[3]:.6f}\n")
+    for name, tab in (("frames.csv", rows), ("timing.csv", timing)):
+        with open(out / name, "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(tab[0]))
+            w.writeheader()
+            w.writerows(tab)
+    grid.save(out / "map.npz")
+    try:
+        grid.export_bt(out / "map.bt")
+    except (ImportError, AttributeError):
+        pass
+    occ = grid.occupied_voxels()
+    try:
+        import open3d as o3d
+
+        o3d.io.write_point_cloud(str(out / "map_occupied.ply"), o3d.geometry.PointCloud(o3d.utility.Vector3dVector(occ)))
+    except ImportError:
+        pass
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 6))
+    if occ.shape[0]:
+        ax.scatter(occ[:, 0], occ[:, 2], s=1, c="k", alpha=0.3, label="occupied (all heights)")
+    if traj:
+        p = np.array([T[:3, 3] for _, T in traj])
+        ax.plot(p[:, 0], p[:, 2], "b.-", label="trajectory")
+    if path and path.get("status") == "ok":
+        ax.plot(path["points"][:, 0], path["points"][:, 2], "r-", label=f"path (cost {path['cost']:.2f})")
+    ax.set_xlabel("x, m")
+    ax.set_ylabel("z, m")
+    ax.set_aspect("equal")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "map.png", dpi=100)
+    plt.close(fig)
+
+
+def gyro_rotation_check(result) -> dict | None:
+    """EuRoC: the rotation between the first and last localised frames against the integrated
+    gyro (imu0, rotated into the rectified left camera's frame): angles and their difference."""
+    src = result["source"]
+    if src.kind != "stereo" or len(result["trajectory"]) < 2:
+        return None
+    from fiducial_nav.so3 import exp_so3, log_so3
+    from hpec.stereo.geometry import _read_opencv_yaml
+
+    mav0 = src.meta["mav0"]
+    imu = np.loadtxt(mav0 / "imu0" / "data.csv", delimiter=",", comments="#")
+    (t0, T0), (t1, T1) = result["trajectory"][0], result["trajectory"][-1]
+    sel = (imu[:, 0] * 1e-9 >= t0) & (imu[:, 0] * 1e-9 <= t1)
+    R = np.eye(3)
+    ts, w = imu[sel, 0] * 1e-9, imu[sel, 1:4]
+    for k in range(len(ts) - 1):
+        R = R @ exp_so3(w[k] * (ts[k + 1] - ts[k]))
+    T_BS = np.asarray(_read_opencv_yaml(mav0 / "cam0" / "sensor.yaml")["T_BS"])  # cam0 -> body
+    R_cs = src.meta["rectifier"].R1 @ T_BS[:3, :3].T  # body (imu) -> rectified cam0
+    R_gyro_cam = R_cs @ R @ R_cs.T
+    R_est = T0[:3, :3].T @ T1[:3, :3]
+    return {"gyro_deg": math.degrees(np.linalg.norm(log_so3(R_gyro_cam))),
+            "estimated_deg": math.degrees(np.linalg.norm(log_so3(R_est))),
+            "difference_deg": math.degrees(np.linalg.norm(log_so3(R_gyro_cam.T @ R_est))),
+            "seconds": t1 - t0}
