@@ -17,8 +17,10 @@
 # replacement, no hardware prefetch, write-allocate; instruction counts are those of this
 # x86-64 build, not of the modelled processor's ISA.
 #
-# Run: `python studies/cache_profile.py [OUT.json] [--quick]` (quick: the fiducial kernel only,
-# one geometry).
+# Also the Taichi SGM kernel (compiled; Taichi's threads serialised under valgrind), whose
+# counted instructions per frame are set against the cost model's operations.
+# Run: `python studies/cache_profile.py [OUT.json] [--quick] [--kernels=a,b]` (quick: the
+# fiducial kernel only, one geometry).
 
 # %%
 import json
@@ -39,7 +41,7 @@ GEOMETRIES = {
     "this_vm": {"D1": (49152, 12, 64), "LL": (2097152, 16, 64),
                 "source": "this VM's lscpu: 48 KB L1d, 2 MB L2 per core (12- and 16-way as Intel's Xeon cores)"},
 }
-KERNELS = {"fiducial_frame": 20, "sgm8_numpy_160x120_d32": 2}
+KERNELS = {"fiducial_frame": 20, "sgm8_numpy_160x120_d32": 2, "sgm8_taichi_160x120_d32": 4}
 
 WORKER = r'''
 import sys, numpy as np
@@ -59,10 +61,13 @@ else:
     rng = np.random.default_rng(0)
     left = rng.integers(0, 256, (120, 160)).astype(np.uint8)
     right = np.roll(left, -5, axis=1)
-    p = make_plan("sgm", left.shape, 0, 32, SGMParams(paths=8))
+    backend = "taichi" if "taichi" in kernel else "numpy"
+    p = make_plan("sgm", left.shape, 0, 32, SGMParams(paths=8), backend=backend)
     p.upload(left, right)
+    p.run()  # compile outside the counted difference (it cancels anyway)
     for _ in range(n):
         p.run()
+    p.fetch()
 '''
 
 
@@ -99,14 +104,27 @@ def marginal(kernel, geo):
             "cache_LL": "%d B %d-way %d B lines" % GEOMETRIES[geo]["LL"], "instructions_per_frame": per["Ir"],
             "data_accesses_per_frame": d_acc, "d1_misses_per_frame": d1, "ll_misses_per_frame": ll,
             "d1_miss_rate_pct": 100 * d1 / d_acc, "ll_miss_rate_pct": 100 * ll / d_acc,
-            "ll_miss_bytes_per_frame": 64 * ll, "source": GEOMETRIES[geo]["source"]}
+            "ll_miss_bytes_per_frame": 64 * ll, "source": GEOMETRIES[geo]["source"], **model_check(kernel, per["Ir"])}
+
+
+def model_check(kernel, instructions):
+    """Counted instructions per frame against the cost model's operations (SGM kernels)."""
+    if not kernel.startswith("sgm8"):
+        return {"model_ops_per_frame": None, "instructions_over_model_ops": None}
+    from hpec.kernels.sgm.cost import sgm_cost, total
+    from hpec.stereo import SGMParams
+
+    c = total(sgm_cost(120, 160, 32, SGMParams(paths=8)))
+    ops = c.flops + c.int_ops + c.ops.get("fcmp", 0)
+    return {"model_ops_per_frame": ops, "instructions_over_model_ops": instructions / ops}
 
 
 # %%
 if __name__ == "__main__":
     quick = "--quick" in sys.argv
-    args = [a for a in sys.argv[1:] if a != "--quick"]
-    kernels = ["fiducial_frame"] if quick else list(KERNELS)
+    only = [a.split("=", 1)[1].split(",") for a in sys.argv[1:] if a.startswith("--kernels=")]
+    args = [a for a in sys.argv[1:] if a != "--quick" and not a.startswith("--kernels=")]
+    kernels = ["fiducial_frame"] if quick else (only[0] if only else list(KERNELS))
     geos = ["via_c7"] if quick else list(GEOMETRIES)
     if quick:
         KERNELS["fiducial_frame"] = 3
@@ -118,5 +136,7 @@ if __name__ == "__main__":
             print(f"{k:24s} {g:10s} Ir/frame {r['instructions_per_frame']:.4g}  D1 miss {r['d1_miss_rate_pct']:.2f} %"
                   f"  LL miss {r['ll_miss_rate_pct']:.3f} %  ({r['ll_miss_bytes_per_frame'] / 1e6:.3g} MB/frame)",
                   flush=True)
-    if args:
-        json.dump(rows, open(args[0], "w"), indent=1)
+    if args:  # rows of other kernels already in the file are kept
+        old = json.loads(Path(args[0]).read_text()) if Path(args[0]).is_file() else []
+        keep = [r for r in old if r["kernel"] not in kernels]
+        json.dump(keep + rows, open(args[0], "w"), indent=1)
