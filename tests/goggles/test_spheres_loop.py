@@ -154,3 +154,67 @@ def test_cli_run_and_errors(capsys, tmp_path):
     assert main(["run", str(bad), "--optics", "render-sim"]) == 1
     assert "defines step" in capsys.readouterr().err
     assert main(["run", str(bad), "--optics", "render-sim", "--start", "1,2"]) == 1
+
+
+def test_optics_video_files(tmp_path, rng):
+    import cv2
+
+    paths = []
+    for name in ("l.avi", "r.avi"):
+        w = cv2.VideoWriter(str(tmp_path / name), cv2.VideoWriter_fourcc(*"MJPG"), 10, (64, 48), isColor=False)
+        assert w.isOpened()
+        for k in range(6):
+            w.write(np.full((48, 64), 40 * k, np.uint8))
+        w.release()
+        paths.append(str(tmp_path / name))
+    o = init_two_cameras("video:" + ",".join(paths), rate_hz=100)
+    o.start()
+    frames = []
+    while (f := o.capture_two_images()) is not None:
+        frames.append(f)
+    o.close()
+    assert len(frames) == 6 and frames[0].left.shape == (48, 64)
+    assert [int(round(f.left.mean() / 40)) for f in frames] == list(range(6))
+    with pytest.raises(ValueError, match="cannot open"):
+        init_two_cameras("video:" + str(tmp_path / "none.avi") + "," + paths[1])
+
+
+def test_ground_station_cli_receives_and_saves(tmp_path, rng, capsys):
+    import threading
+
+    from fiducial_nav.goggles.cli import main
+    from fiducial_nav.goggles.network import GogglesServer
+
+    img = rng.integers(0, 256, (48, 64)).astype(np.uint8)
+    with GogglesServer(compression="zlib-chunked") as srv:
+        def feed():
+            t0 = time.monotonic()
+            while srv.clients == 0 and time.monotonic() - t0 < 5:
+                time.sleep(0.005)
+            for i in range(20):
+                srv.send_image(img, i % 2, float(i))
+                time.sleep(0.01)
+            time.sleep(0.2)
+            srv.close()
+
+        th = threading.Thread(target=feed)
+        th.start()
+        assert main(["ground", "--port", str(srv.address[1]), "--save", str(tmp_path / "frames")]) == 0
+        th.join()
+    out = capsys.readouterr().out
+    assert "received 20 frames" in out
+    saved = sorted((tmp_path / "frames").glob("*.png"))
+    assert len(saved) == 20
+    import cv2
+
+    assert np.array_equal(cv2.imread(str(saved[0]), cv2.IMREAD_GRAYSCALE), img)
+
+
+def test_cli_run_prints_the_summary(capsys):
+    from fiducial_nav.goggles.cli import main
+
+    ex = str(ROOT / "fiducial_nav" / "goggles" / "examples" / "hold_position.py")
+    assert main(["run", ex, "--optics", "render-sim", "--duration", "2", "--serve", "0", "--link", "pty"]) == 0
+    out = capsys.readouterr().out
+    assert "ended: terminated" in out and "loop ms: p50" in out and "SPHERES link: messages" in out
+    assert "serving images on 127.0.0.1:" in out
