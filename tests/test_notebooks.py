@@ -8,7 +8,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOKS = ["processor_comparison.py", "fiducial_pose_vs_pnp.py", "fiducial_experiments.py --quick",
-             "stereo_characterisation.py --quick"]
+             "stereo_characterisation.py --quick", "energy_per_frame.py"]
 
 
 @pytest.mark.parametrize("name", NOTEBOOKS)
