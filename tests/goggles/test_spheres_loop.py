@@ -218,3 +218,19 @@ def test_cli_run_prints_the_summary(capsys):
     out = capsys.readouterr().out
     assert "ended: terminated" in out and "loop ms: p50" in out and "SPHERES link: messages" in out
     assert "serving images on 127.0.0.1:" in out
+
+
+def test_user_code_on_recorded_data(tmp_path, capsys):
+    """The same loop over the recorded EuRoC frames: it ends when the recording does."""
+    from fiducial_nav.goggles.cli import main
+    from hpec.stereo.data import data_dir
+
+    user = tmp_path / "brightness.py"
+    user.write_text("def step(ctx, frame):\n"
+                    "    ctx.state.setdefault('means', []).append(float(frame.left.mean()))\n"
+                    "    return 'force_body', [0.0, 0.0, 0.0]\n"
+                    "def finish(ctx):\n"
+                    "    print('mean brightness', round(sum(ctx.state['means']) / len(ctx.state['means']), 1))\n")
+    assert main(["run", str(user), "--optics", str(data_dir() / "euroc_v1_01"), "--rate", "20"]) == 0
+    out = capsys.readouterr().out
+    assert "ended: source exhausted" in out and "mean brightness" in out
