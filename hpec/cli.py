@@ -117,6 +117,8 @@ def build_parser() -> argparse.ArgumentParser:
     nw.add_argument("--json", metavar="FILE")
     nw.add_argument("--csv", metavar="FILE")
     sl = bsub.add_parser("slam", help="localisation against the occupancy grid's distance field vs Open3D ICP (3DMatch)")
+    sl.add_argument("--pipeline", default=None, metavar="FOLDER",
+                    help="also run hpec slam on FOLDER (EuRoC or 3DMatch layout) and add its per-stage ms_median rows")
     _add_bench_options(sl, size=False)
     fd = bsub.add_parser("fiducial", help="detect + pose + MEKF on one 640x480 frame against OpenCV ArUco detectMarkers")
     fd.add_argument("--pose-iterations", type=_positive_int, default=2,
@@ -288,6 +290,7 @@ def _cmd_bench(args) -> int:
         return 0
 
     device = backends.normalize_device(args.device)
+    extra_rows: list[dict] = []  # rows measured outside the harness (bench slam --pipeline)
     if args.backend != "all":
         chosen = [args.backend]
     elif device == "cpu":
@@ -316,6 +319,9 @@ def _cmd_bench(args) -> int:
         groups = [[c for c in slam_bench.cases(field_backend, device) if c.impl.endswith("_1")],
                   [c for c in slam_bench.cases(field_backend, device) if c.impl.endswith("_2")]]
         shown = ["ms_median", "translation_error_m", "rotation_error_deg"]
+        if args.pipeline:
+            extra_rows = slam_bench.pipeline_rows(args.pipeline, field_backend if field_backend != "numpy" else "taichi",
+                                                  device)
     elif args.kernel == "fiducial":
         from fiducial_nav import bench as fiducial_bench
 
@@ -348,6 +354,7 @@ def _cmd_bench(args) -> int:
     settings = bench.Settings(repeats=args.repeats, min_time=args.min_time, warmup=args.warmup)
     # One measurement per group: a group's cases are interleaved and compared with its anchors.
     rows = [r for cases in groups for r in bench.measure(cases, settings, progress=sys.stderr.isatty())]
+    rows += extra_rows
     for path, fmt in outputs:
         bench.write_rows(rows, path, fmt)
     print(bench.markdown(rows, metrics=shown + ["first_call_time"]), end="")

@@ -87,3 +87,36 @@ def cases(backend: str = "numpy", device: str = "cpu") -> list[Case]:
                         params={"method": "robust LM on the distance field", "resolution": RES,
                                 "field_backend": backend}, versions=system.package_versions(("numpy",))))
     return out
+
+
+def pipeline_rows(folder, backend: str, device: str) -> list[dict]:
+    """`hpec slam` on ``folder``: one ``ms_median`` row per stage (over the frames that ran it)
+    and for the whole frame, plus the frame counts and, on EuRoC, the gyro rotation check."""
+    import json
+    import tempfile
+    from datetime import datetime, timezone
+
+    from hpec.slam import pipeline
+
+    with tempfile.TemporaryDirectory() as d:
+        r = pipeline.run(folder, d, pipeline.SlamParams(backend=backend, device=device))
+    stamp = datetime.now(timezone.utc).isoformat(timespec="seconds")
+    base = {"kernel": "slam_pipeline", "backend": backend, "device": device, "device_name": system.cpu_model(),
+            "workload": f"{folder} ({r['frames']} frames)", "commit": system.commit(), "host": system.host(),
+            "timestamp": stamp, "threads": None, "versions": json.dumps(system.package_versions(("numpy", "taichi")))}
+    out = []
+
+    def row(impl, metric, v, unit, n):
+        out.append({**base, "impl": impl, "metric": metric, "value": float(v), "unit": unit, "repeats": n,
+                    "min": float(v), "max": float(v), "iqr": 0.0, "params": json.dumps({"stage": impl})})
+
+    for s in list(pipeline.STAGES) + ["total"]:
+        v = [t[s] for t in r["timing"] if t[s] > 0]
+        if v:
+            row(s, "ms_median", np.median(v), "ms", len(v))
+    row("frames", "localised", r["localised"], "frames", r["frames"])
+    row("frames", "diverged", r["diverged"], "frames", r["frames"])
+    chk = pipeline.gyro_rotation_check(r)
+    if chk:
+        row("gyro_check", "rotation_difference_deg", chk["difference_deg"], "deg", 1)
+    return out
