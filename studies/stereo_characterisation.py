@@ -7,6 +7,8 @@
 #
 # Operations and minimum DRAM bytes per frame from the cost models (`hpec/kernels/sgm/cost.py`,
 # `hpec/kernels/bm/cost.py`), the memory the Taichi plans allocate (`hpec.profiles.memory`),
+# checked against the growth of the process's resident set when the plan is made (Taichi on the CPU
+# keeps its buffers in host memory; memory freed earlier may be reused, so growth can be lower),
 # and the time of the Taichi CPU backend (all hardware threads) on random-texture pairs, median
 # of a few runs. The occupancy grid's memory against extent: a dense box of float32 log-odds and
 # an int32 stamp per voxel (the thesis' 1000^3 grid at 1 byte a voxel needs 1 GB).
@@ -25,6 +27,15 @@ from hpec.profiles.memory import plan_bytes
 from hpec.stereo import BMParams, SGMParams, make_plan
 
 QUICK = "--quick" in sys.argv
+
+
+def rss() -> int:
+    """Resident set size of this process, bytes (Linux /proc)."""
+    import os
+
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+
 sizes = [(120, 160), (240, 320)] if QUICK else [(240, 320), (480, 640), (960, 1280)]
 disps = [32, 64] if QUICK else [64, 128, 256]
 timed = {(240, 320)} if not QUICK else {(120, 160)}
@@ -33,8 +44,10 @@ for h, w in sizes:
     for d in disps:
         for method, params in (("sgm8", SGMParams(paths=8)), ("bm", BMParams(block_size=9))):
             c = total(sgm_cost(h, w, d, params)) if method == "sgm8" else total(bm_cost(h, w, d, params))
+            rss0 = rss()
             plan = make_plan("sgm" if method == "sgm8" else "bm", (h, w), 0, d, params, backend="taichi")
             mem = plan_bytes(plan)["device"]
+            rss_delta = rss() - rss0  # Taichi on the CPU keeps its ndarrays in host memory
             ms = None
             if (h, w) in timed:
                 rng = np.random.default_rng(0)
@@ -50,14 +63,14 @@ for h, w in sizes:
                 ms = 1e3 * float(np.median(ts))
             rows.append({"method": method, "height": h, "width": w, "disparities": d, "gops": (c.flops + c.int_ops) / 1e9,
                          "ops_per_pixel": (c.flops + c.int_ops) / (h * w), "bytes_min_mb": c.bytes_min / 1e6,
-                         "plan_memory_mb": mem / 1e6, "taichi_cpu_ms": ms})
+                         "plan_memory_mb": mem / 1e6, "rss_delta_mb": rss_delta / 1e6, "taichi_cpu_ms": ms})
             del plan
 fmt = lambda v: "" if v is None else f"{v:.1f}"  # noqa: E731
-print("| method | size | D | G ops | ops/pixel | min traffic MB | plan memory MB | Taichi CPU ms |")
-print("|---|---|---|---|---|---|---|---|")
+print("| method | size | D | G ops | ops/pixel | min traffic MB | plan memory MB | RSS growth MB | Taichi CPU ms |")
+print("|---|---|---|---|---|---|---|---|---|")
 for r in rows:
     print(f"| {r['method']} | {r['width']}x{r['height']} | {r['disparities']} | {r['gops']:.3g} | {r['ops_per_pixel']:.0f} | "
-          f"{r['bytes_min_mb']:.4g} | {r['plan_memory_mb']:.4g} | {fmt(r['taichi_cpu_ms'])} |")
+          f"{r['bytes_min_mb']:.4g} | {r['plan_memory_mb']:.4g} | {r['rss_delta_mb']:.4g} | {fmt(r['taichi_cpu_ms'])} |")
 
 # %% [markdown]
 # ## Occupancy grid memory against extent (dense box, 8 B a voxel: float32 log-odds + int32 stamp)
