@@ -19,6 +19,9 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--camera", required=True, help="camera YAML (fiducial-nav calibrate or OpenCV's)")
     t.add_argument("--target", default=None, help="target YAML (default: the built-in target)")
     t.add_argument("--rate", type=float, default=10.0, help="frames per second of an image folder (default 10)")
+    t.add_argument("--backend", default="numpy", choices=("numpy", "taichi", "warp"),
+                   help="where detection's threshold and labelling run (numpy: OpenCV)")
+    t.add_argument("--device", default="cpu")
     t.add_argument("-o", "--out", required=True, help="CSV to write")
     s = sub.add_parser("simulate", help="render a scenario, track it, compare with the truth: CSV and plots")
     from fiducial_nav.track import SCENARIOS
@@ -63,7 +66,7 @@ def _run(args) -> int:
 
         cam = Camera.load(args.camera)
         tgt = Target.load(args.target) if args.target else Target.default()
-        tr = Tracker(cam, tgt)
+        tr = Tracker(cam, tgt, backend=args.backend, device=args.device)
         rows, ok = [], 0
         for i, (t, img) in enumerate(frames(args.source, args.rate)):
             if img.shape[::-1] != cam.size:

@@ -109,66 +109,100 @@ def grey(image) -> np.ndarray:
     return np.ascontiguousarray(a)
 
 
-def dark_mask(img: np.ndarray, params: DetectParams) -> np.ndarray:
-    """uint8 mask (1 = dark) of the threshold step."""
+def dark_mask(img: np.ndarray, params: DetectParams, backend: str = "numpy", device: str = "cpu") -> np.ndarray:
+    """uint8 mask (1 = dark) of the threshold step. On the numpy backend OpenCV computes it; on
+    Taichi and Warp the kernels of :mod:`hpec.kernels.threshold` (bit-exact with OpenCV). Otsu's
+    level is found on the host (OpenCV) either way."""
     import cv2
 
     t = params.threshold
     if t == "adaptive":
-        m = cv2.adaptiveThreshold(img, 1, cv2.ADAPTIVE_THRESH_MEAN_C, cv2.THRESH_BINARY_INV, params.block,
-                                  params.offset)
-        return m
+        if backend != "numpy":
+            from hpec.kernels import threshold
+
+            return threshold.dark_mask(img, block=params.block, offset=params.offset, backend=backend, device=device)
+        return cv2.adaptiveThreshold(img, 1, cv2.ADAPTIVE_THRESH_MEAN_C, cv2.THRESH_BINARY_INV, params.block,
+                                     params.offset)
     if t == "otsu":
         if int(img.max()) - int(img.min()) < 16:  # no contrast: nothing to split
             return np.zeros_like(img)
         level, _ = cv2.threshold(img, 0, 1, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
     else:
         level = t
+    if backend != "numpy":
+        from hpec.kernels import threshold
+
+        return threshold.dark_mask(img, method="fixed", level=int(level), backend=backend, device=device)
     return (img <= level).astype(np.uint8)
 
 
-def find_candidates(mask: np.ndarray, params: DetectParams = DetectParams()):
+_X, _Y, _W, _H, _A = 0, 1, 2, 3, 4  # cv2.CC_STAT_LEFT, TOP, WIDTH, HEIGHT, AREA
+
+
+def _candidate(params, d, darea, dbox, c_dark, j, area, c_hole):
+    """The candidate a ring d and its enclosed hole j make, or None (concentricity, area ratio)."""
+    off = float(np.hypot(*(c_dark - c_hole)))
+    radius = math.sqrt((darea + area) / math.pi)
+    if off > params.centre_tolerance_px + params.centre_tolerance_rel * radius:
+        return None
+    q = area / darea
+    if not params.area_ratio_range[0] < q < params.area_ratio_range[1]:
+        return None
+    centre = (c_dark * darea + c_hole * area) / (darea + area)
+    return Candidate(np.asarray(centre, np.float64), int(darea), int(area), off, dbox, (int(d), int(j)))
+
+
+def find_candidates(mask: np.ndarray, params: DetectParams = DetectParams(), backend: str = "numpy",
+                    device: str = "cpu"):
     """(CCC candidates in a dark mask, dark labels, light labels) -- see the module docstring.
 
-    Dark components are labelled over the whole image (8-connected); light ones (4-connected)
-    only inside the box of each dark component big enough to be a ring: a light component
-    that does not touch its crop's edge is a whole component of the image, so the holes found
-    are exactly those a whole-image labelling finds, at a fraction of its cost. The light
-    labels come back as an image holding each candidate hole's pixels (label = the hole's
-    index + 1), 0 elsewhere."""
+    Dark components are labelled over the whole image (8-connected). On the numpy backend
+    (OpenCV) light ones (4-connected) are labelled only inside the box of each dark component big
+    enough to be a ring: a light component that does not touch its crop's edge is a whole
+    component of the image, so the holes found are those a whole-image labelling finds, at a
+    fraction of its cost; the light labels come back as an image holding each candidate hole's
+    pixels (label = the hole's index + 1). On Taichi and Warp both labellings run over the whole
+    image with :mod:`hpec.kernels.ccl` and a hole is a light component whose box lies strictly
+    inside the ring's (the same holes)."""
     import cv2
 
     h, w = mask.shape
-    nd, ld, sd, cd = cv2.connectedComponentsWithStats(mask, connectivity=8)
-    ll = np.zeros((h, w), np.int32)
+    if backend == "numpy":
+        nd, ld, sd, cd = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    else:
+        from hpec.kernels import ccl
+
+        nd, ld, sd, cd = ccl.components(mask, 8, backend=backend, device=device)
+        nl, ll, sl, cl = ccl.components(1 - mask, 4, backend=backend, device=device)
     out = []
-    X, Y, W, H, A = (cv2.CC_STAT_LEFT, cv2.CC_STAT_TOP, cv2.CC_STAT_WIDTH, cv2.CC_STAT_HEIGHT, cv2.CC_STAT_AREA)
-    light = 1 - mask
-    big = np.flatnonzero((sd[:, A] >= params.min_ring_area) & (sd[:, W] >= 3) & (sd[:, H] >= 3))
+    big = np.flatnonzero((sd[:, _A] >= params.min_ring_area) & (sd[:, _W] >= 3) & (sd[:, _H] >= 3))
+    if backend == "numpy":
+        ll = np.zeros((h, w), np.int32)
+        light = 1 - mask
     for d in big[big > 0]:
-        dx0, dy0, dbw, dbh, darea = (int(v) for v in sd[d, [X, Y, W, H, A]])
-        crop = light[dy0 : dy0 + dbh, dx0 : dx0 + dbw]
-        nl, lc, sl, cl = cv2.connectedComponentsWithStats(crop, connectivity=4)
-        # enclosed (not touching the crop's edge) and big enough
-        inside = np.flatnonzero((sl[:, A] >= params.min_hole_area) & (sl[:, X] > 0) & (sl[:, Y] > 0)
-                                & (sl[:, X] + sl[:, W] < dbw) & (sl[:, Y] + sl[:, H] < dbh))
-        for j in inside:
-            x0, y0, bw, bh, area = (int(v) for v in sl[j, [X, Y, W, H, A]])
-            rows = np.flatnonzero(lc[y0 : y0 + bh, x0] == j)
-            if ld[dy0 + y0 + rows[rows.size // 2], dx0 + x0 - 1] != d:
+        dx0, dy0, dbw, dbh, darea = (int(v) for v in sd[d, [_X, _Y, _W, _H, _A]])
+        if backend == "numpy":
+            lc_, sl_, cl_ = cv2.connectedComponentsWithStats(light[dy0 : dy0 + dbh, dx0 : dx0 + dbw], connectivity=4)[1:]
+            ox, oy, bx, by = 0, 0, dbw, dbh  # crop coordinates
+        else:
+            lc_, sl_, cl_ = ll, sl, cl
+            ox, oy, bx, by = dx0, dy0, dx0 + dbw, dy0 + dbh  # image coordinates
+        # enclosed (strictly inside the ring's box) and big enough
+        inside = np.flatnonzero((sl_[:, _A] >= params.min_hole_area) & (sl_[:, _X] > ox) & (sl_[:, _Y] > oy)
+                                & (sl_[:, _X] + sl_[:, _W] < bx) & (sl_[:, _Y] + sl_[:, _H] < by))
+        shift = np.array([dx0 - ox, dy0 - oy])  # crop -> image
+        for j in inside[inside > 0]:
+            x0, y0, bw, bh, area = (int(v) for v in sl_[j, [_X, _Y, _W, _H, _A]])
+            rows = np.flatnonzero(lc_[y0 : y0 + bh, x0] == j)
+            if ld[shift[1] + y0 + rows[rows.size // 2], shift[0] + x0 - 1] != d:
                 continue  # enclosed by something else inside this ring's box
-            c_hole = cl[j] + (dx0, dy0)
-            off = float(np.hypot(*(cd[d] - c_hole)))
-            radius = math.sqrt((darea + area) / math.pi)
-            if off > params.centre_tolerance_px + params.centre_tolerance_rel * radius:
+            k = len(out) + 1 if backend == "numpy" else int(j)
+            c = _candidate(params, d, darea, (dx0, dy0, dbw, dbh), cd[d], k, area, cl_[j] + shift)
+            if c is None:
                 continue
-            q = area / darea
-            if not params.area_ratio_range[0] < q < params.area_ratio_range[1]:
-                continue
-            k = len(out) + 1
-            ll[dy0 : dy0 + dbh, dx0 : dx0 + dbw][lc == j] = k
-            centre = (cd[d] * darea + c_hole * area) / (darea + area)
-            out.append(Candidate(np.asarray(centre, np.float64), darea, area, off, (dx0, dy0, dbw, dbh), (int(d), k)))
+            if backend == "numpy":
+                ll[dy0 : dy0 + dbh, dx0 : dx0 + dbw][lc_ == j] = k
+            out.append(c)
     return out, ld, ll
 
 
@@ -227,11 +261,14 @@ def _order(key: Candidate, others) -> np.ndarray | None:
     return order
 
 
-def detect(image, target: Target | None = None, params: DetectParams = DetectParams(), roi=None) -> Detection:
+def detect(image, target: Target | None = None, params: DetectParams = DetectParams(), roi=None, *,
+           backend: str = "numpy", device: str = "cpu") -> Detection:
     """Find the target's four markers in a grey (or colour) uint8 image; see the module docstring.
 
     ``roi`` (x0, y0, x1, y1), pixels, limits the search to that window (a tracker's window
-    around the last detection); centres and candidates are still in whole-image pixels."""
+    around the last detection); centres and candidates are still in whole-image pixels.
+    ``backend``/``device`` run the threshold and labelling passes there (numpy: OpenCV); the
+    result is the same on every backend."""
     target = target or Target.default()
     img = grey(image)
     if roi is not None:
@@ -243,7 +280,7 @@ def detect(image, target: Target | None = None, params: DetectParams = DetectPar
         x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1, W), min(y1, H)
         if x1 - x0 < 8 or y1 - y0 < 8:
             raise ValueError(f"roi {roi!r} leaves less than 8x8 pixels of the {W}x{H} image")
-        d = detect(img[y0:y1, x0:x1], target, params)
+        d = detect(img[y0:y1, x0:x1], target, params, backend=backend, device=device)
         off = np.array([x0, y0], np.float64)
         for c in d.candidates:
             c.centre = c.centre + off
@@ -251,7 +288,7 @@ def detect(image, target: Target | None = None, params: DetectParams = DetectPar
         if d.centres is not None:
             d.centres = d.centres + off
         return d
-    cands, ld, ll = find_candidates(dark_mask(img, params), params)
+    cands, ld, ll = find_candidates(dark_mask(img, params, backend, device), params, backend, device)
     if not cands:
         return Detection("no_target", message="no concentric-circle candidate")
     if len(cands) > params.max_candidates:

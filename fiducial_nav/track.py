@@ -39,13 +39,15 @@ class Tracker:
     the full search (10 iterations and the second planar minimum)."""
 
     def __init__(self, camera: Camera, target: Target, *, detect_params: DetectParams = DetectParams(),
-                 mekf_params: MEKFParams | None = None, pose_iterations: int = 2, roi_margin: float | None = 0.3):
+                 mekf_params: MEKFParams | None = None, pose_iterations: int = 2, roi_margin: float | None = 0.3,
+                 backend: str = "numpy", device: str = "cpu"):
         if not isinstance(pose_iterations, int) or pose_iterations < 1:
             raise ValueError(f"pose_iterations must be a positive integer, got {pose_iterations!r}")
         if roi_margin is not None and not (isinstance(roi_margin, (int, float)) and 0 <= roi_margin < float("inf")):
             raise ValueError(f"roi_margin must be None or a finite number >= 0, got {roi_margin!r}")
         self.roi_margin = roi_margin
         self.box = None
+        self.backend, self.device = backend, device  # where detection's threshold and labelling run
         self.camera, self.target, self.detect_params = camera, target, detect_params
         self.filter = MEKF(mekf_params)
         self.pose_iterations = pose_iterations
@@ -62,9 +64,11 @@ class Tracker:
         a = time.perf_counter()
         d, search = None, "full"
         if self.roi_margin is not None and self.box is not None:
-            d, search = detect(image, self.target, self.detect_params, roi=self.box), "roi"
+            d, search = detect(image, self.target, self.detect_params, roi=self.box, backend=self.backend,
+                               device=self.device), "roi"
         if d is None or not d.ok:  # no window yet, or the target left it: search the whole frame
-            d, search = detect(image, self.target, self.detect_params), "full" if d is None else "roi+full"
+            d = detect(image, self.target, self.detect_params, backend=self.backend, device=self.device)
+            search = "full" if search == "full" else "roi+full"
         self.box = self._window(d, image.shape) if d.ok else None
         b = time.perf_counter()
         ms["detect"] = (b - a) * 1e3

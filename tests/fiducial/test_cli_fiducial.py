@@ -114,3 +114,15 @@ def test_bench_fiducial_rows(tmp_path):
     assert any(r["metric"] == "speedup_vs_opencv_aruco" and r["impl"] == "frame" for r in rows)
     with pytest.raises(SystemExit):
         hpec_main(["bench", "fiducial", "--pose-iterations", "0"])
+
+
+def test_tracker_on_a_kernel_backend_matches_opencv(taichi_target, goggles_cam, ccc, rng):
+    from fiducial_nav.track import Tracker
+
+    imgs = [render_target(goggles_cam, ccc, *look_at([0.1 + 0.01 * i, 0.05, -1.2]),
+                          imaging=Imaging(blur=1.0, noise=2.0, supersample=2), rng=rng) for i in range(4)]
+    a, b = Tracker(goggles_cam, ccc), Tracker(goggles_cam, ccc, backend="taichi", device=taichi_target.device)
+    for i, img in enumerate(imgs):
+        ra, rb = a.step(img, 0.1 * i), b.step(img, 0.1 * i)
+        assert (ra.status, ra.search) == (rb.status, rb.search)
+        np.testing.assert_allclose(rb.pose[1], ra.pose[1], rtol=0, atol=1e-9)

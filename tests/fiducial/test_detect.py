@@ -103,3 +103,26 @@ def test_bad_params():
         DetectParams(threshold="mean")
     with pytest.raises(ValueError, match="odd window"):
         DetectParams(block=10)
+
+
+def test_detection_is_the_same_on_every_backend(target, goggles_cam, ccc, rng):
+    """Threshold and labelling on the backend's kernels, the rest shared: the same candidates
+    and the same centres as with OpenCV's passes, on a target view, a partial view and a real
+    frame without the target."""
+    import skimage.data as sd
+
+    imgs = []
+    for dist, ang in ((1.0, 20), (2.5, -40)):
+        R, t = view(dist, ang)
+        imgs.append(render_target(goggles_cam, ccc, R, t, imaging=NOISY, rng=rng))
+    imgs.append(sd.camera())
+    for thr in ("adaptive", "otsu"):
+        p = DetectParams(threshold=thr)
+        for img in imgs:
+            a = detect(img, ccc, p)
+            b = detect(img, ccc, p, backend=target.backend, device=target.device)
+            assert a.status == b.status, (thr, a.message, b.message)
+            key = lambda c: (round(c.centre[0], 9), round(c.centre[1], 9), c.ring_area, c.hole_area)  # noqa: E731
+            assert sorted(map(key, a.candidates)) == sorted(map(key, b.candidates))
+            if a.ok:
+                np.testing.assert_allclose(b.centres, a.centres, rtol=0, atol=1e-9)
