@@ -313,8 +313,6 @@ def _cmd_bench(args) -> int:
     elif args.kernel == "slam":
         from hpec.slam import bench as slam_bench
 
-        if device != "cpu":
-            raise ValueError("bench slam localises on the CPU (numpy); --device cpu")
         field_backend = "numpy" if args.backend == "all" else args.backend
         groups = [[c for c in slam_bench.cases(field_backend, device) if c.impl.endswith("_1")],
                   [c for c in slam_bench.cases(field_backend, device) if c.impl.endswith("_2")]]

@@ -36,6 +36,7 @@ def pose_errors(T, Tg):
 
 
 def cases(backend: str = "numpy", device: str = "cpu") -> list[Case]:
+    """Open3D ICP (anchor) and the project's localiser on ``backend`` (EDT and normal equations)."""
     import open3d as o3d
 
     from hpec.ogrid import OccupancyGrid, points_from_depth
@@ -69,7 +70,7 @@ def cases(backend: str = "numpy", device: str = "cpu") -> list[Case]:
                 o3d.pipelines.registration.ICPConvergenceCriteria(max_iteration=30)).transformation
 
         def run_ours(st, pc=pc):
-            st["r"] = register(pc, field, T0)
+            st["r"] = register(pc, field, T0, backend=backend, device=device)
 
         def check(r):
             if r.status == "diverged":
@@ -80,12 +81,13 @@ def cases(backend: str = "numpy", device: str = "cpu") -> list[Case]:
                         work=[Work("frames_per_s", 1.0, "frames/s")], threads=None, anchor=True, label=f"open3d_icp_{i}",
                         params={"method": "point-to-plane ICP", "max_correspondence": 0.05, "target_voxel": 0.01},
                         versions=system.package_versions(("numpy", "open3d"))))
-        out.append(Case(kernel="slam_localise", impl=f"hpec_{i}", backend="numpy", device="cpu", device_name=cpu,
+        out.append(Case(kernel="slam_localise", impl=f"hpec_{i}", backend=backend, device=device, device_name=cpu,
                         workload=wl, prepare=lambda: {}, run=run_ours, fetch=lambda st: st["r"],
                         check=check, score=lambda r, s=score: s(r.T), work=[Work("frames_per_s", 1.0, "frames/s")],
-                        threads=1, label=f"hpec_{i}",
+                        threads=None, label=f"hpec_{i}",
                         params={"method": "robust LM on the distance field", "resolution": RES,
-                                "field_backend": backend}, versions=system.package_versions(("numpy",))))
+                                "backend": "EDT and the normal equations on this backend, 6x6 solves on the host"},
+                        versions=system.package_versions(("numpy", "taichi", "warp-lang"))))
     return out
 
 

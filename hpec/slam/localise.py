@@ -49,25 +49,20 @@ class DistanceField:
         g = np.stack(np.gradient(d, resolution))
         return cls((lo + 0.5) * resolution, float(resolution), d, g)
 
-    def sample(self, x: np.ndarray):
-        """(distance (N,), gradient (N, 3), inside (N,)) at world points, trilinear."""
-        u = (x - self.origin) / self.resolution
-        shape = np.array(self.distance.shape)
-        inside = np.all((u >= 0) & (u <= shape - 1.000001), axis=1)
-        u = np.clip(u, 0, shape - 1.000001)
-        i = np.floor(u).astype(np.int64)
-        f = u - i
-        d = np.zeros(x.shape[0])
-        g = np.zeros((x.shape[0], 3))
-        for dx in (0, 1):
-            for dy in (0, 1):
-                for dz in (0, 1):
-                    w = ((f[:, 0] if dx else 1 - f[:, 0]) * (f[:, 1] if dy else 1 - f[:, 1])
-                         * (f[:, 2] if dz else 1 - f[:, 2]))
-                    a, b, c = i[:, 0] + dx, i[:, 1] + dy, i[:, 2] + dz
-                    d += w * self.distance[a, b, c]
-                    g += w[:, None] * self.gradient[:, a, b, c].T
-        return d, g, inside
+    def __post_init__(self):
+        # distance and gradient side by side, one row a voxel: one gather per corner
+        self._packed = np.concatenate([self.distance[..., None], np.moveaxis(self.gradient, 0, -1)],
+                                      axis=-1).reshape(-1, 4)
+        self._buffers = {}
+
+    def buffer(self, backend: str = "numpy", device: str = "cpu"):
+        """The packed field on (backend, device), uploaded on first use."""
+        from hpec.kernels import register as rk
+
+        key = (backend, device)
+        if key not in self._buffers:
+            self._buffers[key] = rk.upload_field(self._packed, backend=backend, device=device)
+        return self._buffers[key]
 
 
 @dataclass
@@ -89,7 +84,12 @@ def _exp_se3(xi):
 
 
 def register(points, field: DistanceField, T0, *, huber: float | None = None, max_iterations: int = 30,
-             tol: float = 1e-7, max_rms: float | None = None, min_inliers: float = 0.6) -> Registration:
+             tol: float = 1e-7, max_rms: float | None = None, min_inliers: float = 0.6, backend: str = "numpy",
+             device: str = "cpu") -> Registration:
+    """See the module docstring; the sampling and normal equations run on ``backend``
+    (:mod:`hpec.kernels.register`), the 6x6 solves on the host."""
+    from hpec.kernels import register as rk
+
     p = np.asarray(points, np.float64)
     if p.ndim != 2 or p.shape[1] != 3 or p.shape[0] < 6:
         raise ValueError(f"points must be (N, 3) with N >= 6, got {p.shape}")
@@ -101,39 +101,31 @@ def register(points, field: DistanceField, T0, *, huber: float | None = None, ma
     delta = huber if huber is not None else 2 * field.resolution
     max_rms = max_rms if max_rms is not None else field.resolution
     cutoff = 3 * delta  # farther than this a point has no match in the map (ICP's correspondence distance)
+    kp = rk.plan(p, field.buffer(backend, device), field.distance.shape, field.origin, field.resolution, delta, cutoff,
+                 backend=backend, device=device)
 
     def evaluate(T):
-        x = p @ T[:3, :3].T + T[:3, 3]
-        d, g, inside = field.sample(x)
-        w = np.where(inside & (d <= cutoff), np.where(d <= delta, 1.0, delta / np.maximum(d, 1e-12)), 0.0)
-        rho = np.where(d <= delta, 0.5 * d * d, delta * (d - 0.5 * delta))
-        return x, d, g, w, float(np.sum(np.where(w > 0, rho, 0.5 * delta * cutoff)))
+        return rk.unpack(kp.normal_equations(T))
 
     lam, it, status = 1e-4, 0, "max_iterations"
-    x, d, g, w, cost = evaluate(T)
+    H, b, cost, good, sd2 = evaluate(T)
     for it in range(1, max_iterations + 1):
-        J = np.concatenate([np.cross(x, g), g], axis=1)  # d(D)/d(omega) = (x x g), d/d(v) = g
-        H = (J * w[:, None]).T @ J
-        b = (J * w[:, None]).T @ d
         while True:  # Levenberg-Marquardt: a step must lower the robust cost
             xi = -np.linalg.solve(H + lam * np.diag(np.diag(H) + 1e-12), b)
             Tn = _exp_se3(xi) @ T
-            xn, dn, gn, wn, cn = evaluate(Tn)
+            Hn, bn, cn, gn, sn = evaluate(Tn)
             if cn <= cost or lam > 1e8:
                 break
             lam *= 10
         if cn > cost:
             status = "converged"  # no step lowers the cost any more
             break
-        T, x, d, g, w, cost, lam = Tn, xn, dn, gn, wn, cn, max(lam / 10, 1e-9)
+        T, H, b, cost, good, sd2, lam = Tn, Hn, bn, cn, gn, sn, max(lam / 10, 1e-9)
         if np.abs(xi).max() < tol:
             status = "converged"
             break
-    x = p @ T[:3, :3].T + T[:3, 3]
-    d, _, inside = field.sample(x)
-    good = inside & (d <= delta)
-    share = float(good.mean())
-    rms = float(np.sqrt(np.mean(d[good] ** 2))) if good.any() else float("inf")
+    share = good / p.shape[0]
+    rms = float(np.sqrt(sd2 / good)) if good else float("inf")
     if share < min_inliers or rms > max_rms:
         status = "diverged"
     return Registration(T, status, it, rms, share)

@@ -146,10 +146,10 @@ def run(source_path, out, params: SlamParams = SlamParams(), progress=None) -> d
                 status = "first frame"
             else:
                 guess = T_prev if T_prev2 is None else T_prev @ np.linalg.inv(T_prev2) @ T_prev
-                r = register(sub, field_, guess)
+                r = register(sub, field_, guess, backend=params.backend, device=params.device)
                 T, status = r.T, r.status
                 if status == "diverged":  # try the previous pose before giving up on the frame
-                    r2 = register(sub, field_, T_prev)
+                    r2 = register(sub, field_, T_prev, backend=params.backend, device=params.device)
                     if r2.status != "diverged":
                         T, status = r2.T, r2.status
             ms["localise"] = (time.perf_counter() - c) * 1e3

@@ -87,3 +87,19 @@ def test_divergence_is_reported(scene):
         register(np.full((10, 3), np.nan), field, far)
     with pytest.raises(ValueError, match="4x4"):
         register(pc, field, np.eye(3))
+
+
+def test_normal_equations_agree_across_backends(target, scene, rng):
+    from hpec.kernels import register as rk
+    from hpec.ogrid import points_from_depth
+
+    K, fr, field = scene
+    pc, _ = points_from_depth(fr[1][0], K, None, stride=16)
+    args = (field.distance.shape, field.origin, field.resolution, 0.04, 0.12)
+    T = fr[0][1]
+    want = rk.unpack(rk.plan(pc, field.buffer(), *args).normal_equations(T))
+    got = rk.unpack(rk.plan(pc, field.buffer(target.backend, target.device), *args, backend=target.backend,
+                            device=target.device).normal_equations(T))
+    np.testing.assert_allclose(got[0], want[0], rtol=1e-9, atol=1e-9 * np.abs(want[0]).max())
+    np.testing.assert_allclose(got[1], want[1], rtol=1e-9, atol=1e-9 * np.abs(want[1]).max())
+    assert got[2] == pytest.approx(want[2], rel=1e-12) and got[3] == want[3] and got[4] == pytest.approx(want[4], rel=1e-12)

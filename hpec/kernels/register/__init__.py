@@ -1,0 +1,39 @@
+"""The localiser's inner kernel: for the points ``p_i`` under a pose ``T``, sample the map's
+distance field (trilinear, distance and gradient packed as one row a voxel), weight each point
+by Huber's loss (0 beyond ``cutoff`` or outside the field) and accumulate the Gauss-Newton
+system ``H = sum w J^T J``, ``b = sum w J^T d`` (``J = [x x g, g]``), the robust cost, the count
+of inliers (inside, ``d <= delta``) and the sum of their squared distances.
+
+``normal_equations(plan, T)`` -> (H (6, 6), b (6,), cost, inliers, sum_d2). numpy is the
+reference; Taichi and Warp run one thread per point, each writing its 45 terms, and the host
+sums them (no atomics; numpy sums the reference's terms in another order, so the results agree
+to rounding, ~1e-12 relative)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hpec import backends
+from hpec.kernels._bench import backend_module
+
+
+def upload_field(packed, *, backend="numpy", device="cpu"):
+    """The packed field (X*Y*Z, 4) float64 rows [distance, gradient x, y, z] on the backend's
+    device, to reuse across plans (a 2 cm room is ~170 MB: upload it once per map)."""
+    rt = backends.get_runtime(backend, device)
+    return backend_module(__name__, rt.backend).upload_field(rt, np.ascontiguousarray(packed, np.float64))
+
+
+def plan(points, field_buffer, shape, origin, resolution: float, delta: float, cutoff: float, *, backend="numpy",
+         device="cpu"):
+    """``field_buffer``: from :func:`upload_field` on the same backend and device; ``shape``
+    (X, Y, Z); ``origin``: world coordinates of voxel (0, 0, 0)'s centre."""
+    rt = backends.get_runtime(backend, device)
+    p = np.ascontiguousarray(points, np.float64)
+    return backend_module(__name__, rt.backend).RegisterPlan(rt, p, field_buffer, tuple(int(v) for v in shape),
+                                                             np.asarray(origin, np.float64), float(resolution),
+                                                             float(delta), float(cutoff))
+
+
+def unpack(out: np.ndarray):
+    return out[:36].reshape(6, 6), out[36:42].copy(), float(out[42]), int(round(out[43])), float(out[44])
