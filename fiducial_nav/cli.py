@@ -93,18 +93,10 @@ def _run(args) -> int:
 
 
 def main(argv=None) -> int:
+    from hpec.cli import run_guarded
+
     args = build_parser().parse_args(argv)
-    try:
-        return _run(args)
-    except KeyboardInterrupt:
-        print("fiducial-nav: interrupted", file=sys.stderr)
-        return 130
-    except Exception as e:  # noqa: BLE001 - one line per failure
-        known = (ValueError, TypeError, OSError)
-        kind = "" if isinstance(e, known) else f"{type(e).__name__}: "
-        msg = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-        print(f"fiducial-nav: error: {kind}{msg}", file=sys.stderr)
-        return 1
+    return run_guarded("fiducial-nav", lambda: _run(args))
 
 
 if __name__ == "__main__":

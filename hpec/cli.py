@@ -364,31 +364,34 @@ def _cmd_bench(args) -> int:
     return 0
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+def run_guarded(prog: str, call, known=lambda: ()) -> int:
+    """``call()``'s exit code; a failure becomes one line on stderr and exit code 1 (130 when
+    interrupted). Errors of the types ``known()`` names (beside ValueError, TypeError and
+    OSError) print their message alone; others are prefixed with their type. Shared by the
+    project's command lines (hpec, fiducial-nav, goggles)."""
     try:
-        if args.command == "info":
-            return _cmd_info(args)
-        if args.command == "stereo":
-            return _cmd_stereo(args)
-        if args.command == "study":
-            return _cmd_study(args)
-        if args.command == "slam":
-            return _cmd_slam(args)
-        return _cmd_bench(args)
+        return call()
     except KeyboardInterrupt:
-        print("hpec: interrupted", file=sys.stderr)
+        print(f"{prog}: interrupted", file=sys.stderr)
         return 130
     except Exception as e:  # noqa: BLE001 - the CLI turns every failure into one line
-        from hpec.backends import BackendError
-        from hpec.bench import CheckFailed
-
-        known = (ValueError, TypeError, OSError, BackendError, CheckFailed)
-        kind = "" if isinstance(e, known) else f"{type(e).__name__}: "
+        kind = "" if isinstance(e, (ValueError, TypeError, OSError, *known())) else f"{type(e).__name__}: "
         msg = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-        print(f"hpec: error: {kind}{msg}", file=sys.stderr)
+        print(f"{prog}: error: {kind}{msg}", file=sys.stderr)
         return 1
+
+
+def _known_errors():
+    from hpec.backends import BackendError
+    from hpec.bench import CheckFailed
+
+    return BackendError, CheckFailed
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    commands = {"info": _cmd_info, "stereo": _cmd_stereo, "study": _cmd_study, "slam": _cmd_slam}
+    return run_guarded("hpec", lambda: commands.get(args.command, _cmd_bench)(args), _known_errors)
 
 
 if __name__ == "__main__":

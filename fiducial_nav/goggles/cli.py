@@ -110,20 +110,11 @@ def _ground(args) -> int:
 
 
 def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
-    try:
-        return _run(args) if args.command == "run" else _ground(args)
-    except KeyboardInterrupt:
-        print("goggles: interrupted", file=sys.stderr)
-        return 130
-    except Exception as e:  # noqa: BLE001 - one line per failure
-        from fiducial_nav.goggles.network import FrameError
+    from hpec.cli import run_guarded
 
-        known = (ValueError, TypeError, OSError, FrameError)
-        kind = "" if isinstance(e, known) else f"{type(e).__name__}: "
-        msg = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-        print(f"goggles: error: {kind}{msg}", file=sys.stderr)
-        return 1
+    args = build_parser().parse_args(argv)
+    # FrameError is a ValueError: its message prints alone
+    return run_guarded("goggles", lambda: _run(args) if args.command == "run" else _ground(args))
 
 
 if __name__ == "__main__":
