@@ -13,35 +13,43 @@ _i32_2 = ti.types.ndarray(dtype=ti.i32, ndim=2)
 _f64_2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
 
 
+@ti.func
+def _at(src: ti.template(), axis: ti.i32, q, i0, i1):
+    """Element q of the line (i0, i1) along ``axis``."""
+    v = src[q, i0, i1]
+    if axis == 1:
+        v = src[i0, q, i1]
+    elif axis == 2:
+        v = src[i0, i1, q]
+    return v
+
+
+@ti.func
+def _put(dst: ti.template(), axis: ti.i32, q, i0, i1, value):
+    if axis == 0:
+        dst[q, i0, i1] = value
+    elif axis == 1:
+        dst[i0, q, i1] = value
+    else:
+        dst[i0, i1, q] = value
+
+
 @ti.kernel
 def _pass(src: _i64_3, dst: _i64_3, axis: ti.i32, v: _i32_2, z: _f64_2, inf: ti.i64):
     """1-D squared EDT of every line of ``src`` along ``axis`` into ``dst`` (src holds f)."""
     nx, ny, nz = src.shape[0], src.shape[1], src.shape[2]
-    n = nx
+    n, a, b = nx, ny * nz, nz  # line length, lines, the second index's extent
     if axis == 1:
-        n = ny
+        n, a, b = ny, nx * nz, nz
     elif axis == 2:
-        n = nz
-    a = ny * nz
-    b = nz
-    if axis == 1:
-        a, b = nx * nz, nz
-    elif axis == 2:
-        a, b = nx * ny, ny
+        n, a, b = nz, nx * ny, ny
     for line in range(a):
         i0 = line // b
         i1 = line % b
-
-        # f(q) on this line: index helpers inline
         k = 0
         found = 0
         for q in range(n):
-            x, y, w = q, i0, i1
-            if axis == 1:
-                x, y, w = i0, q, i1
-            elif axis == 2:
-                x, y, w = i0, i1, q
-            fq = src[x, y, w]
+            fq = _at(src, axis, q, i0, i1)
             if fq < inf:
                 if found == 0:
                     v[line, 0] = q
@@ -53,12 +61,7 @@ def _pass(src: _i64_3, dst: _i64_3, axis: ti.i32, v: _i32_2, z: _f64_2, inf: ti.
                     s = ti.cast(0.0, ti.f64)
                     while True:
                         r = v[line, k]
-                        xr, yr, wr = r, i0, i1
-                        if axis == 1:
-                            xr, yr, wr = i0, r, i1
-                        elif axis == 2:
-                            xr, yr, wr = i0, i1, r
-                        fr = src[xr, yr, wr]
+                        fr = _at(src, axis, r, i0, i1)
                         s = (ti.cast(fq + q * q, ti.f64) - ti.cast(fr + r * r, ti.f64)) / (2.0 * (q - r))
                         if s <= z[line, k] and k > 0:
                             k -= 1
@@ -75,23 +78,13 @@ def _pass(src: _i64_3, dst: _i64_3, axis: ti.i32, v: _i32_2, z: _f64_2, inf: ti.
                         z[line, k + 1] = 1e30
         k = 0
         for q in range(n):
-            x, y, w = q, i0, i1
-            if axis == 1:
-                x, y, w = i0, q, i1
-            elif axis == 2:
-                x, y, w = i0, i1, q
             if found == 0:
-                dst[x, y, w] = inf
+                _put(dst, axis, q, i0, i1, inf)
             else:
                 while z[line, k + 1] < q:
                     k += 1
                 r = v[line, k]
-                xr, yr, wr = r, i0, i1
-                if axis == 1:
-                    xr, yr, wr = i0, r, i1
-                elif axis == 2:
-                    xr, yr, wr = i0, i1, r
-                dst[x, y, w] = ti.cast((q - r) * (q - r), ti.i64) + src[xr, yr, wr]
+                _put(dst, axis, q, i0, i1, ti.cast((q - r) * (q - r), ti.i64) + _at(src, axis, r, i0, i1))
 
 
 def squared_distance(rt, m: np.ndarray) -> np.ndarray:
