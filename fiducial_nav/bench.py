@@ -91,9 +91,13 @@ def cases(rng=None, max_iterations: int = 2) -> list[Case]:
                 versions=versions, anchor=True, label="opencv_aruco")]
 
     img, cam, tgt, R, t = fiducial_frame(rng)
+
+    def check_detection(d):
+        if not d.ok:
+            raise AssertionError(f"benchmark frame not detected: {d.status} ({d.message})")
+
     d0 = detect(img, tgt)
-    if not d0.ok:
-        raise AssertionError(f"benchmark frame not detected: {d0.status} ({d0.message})")
+    check_detection(d0)
     p0 = estimate_pose(d0.centres, cam, tgt)
     warm = (p0.R, p0.t)
     workload = "640x480 CCC target at 1 m, 20 deg off axis, blur 1 px, noise sigma 2"
@@ -134,7 +138,7 @@ def cases(rng=None, max_iterations: int = 2) -> list[Case]:
 
     out += [
         Case(impl="detect", prepare=lambda: {}, run=lambda st: st.__setitem__("d", detect(img, tgt)),
-             fetch=lambda st: st["d"], check=lambda d: None if d.ok else (_ for _ in ()).throw(AssertionError(d.message)),
+             fetch=lambda st: st["d"], check=check_detection,
              params={"threshold": "adaptive"}, label="detect", **common),
         Case(impl="pose", prepare=lambda: {}, run=lambda st: st.__setitem__("p", estimate_pose(d0.centres, cam, tgt, **track)),
              fetch=lambda st: st["p"], check=check_pose, params={"max_iterations": max_iterations, "warm": True,

@@ -90,8 +90,6 @@ def run(user, ctx: Context, *, stream_every: int = 0, max_frames: int | None = N
                     ctx.server.send_image(downscale_image(f.left), 0, f.t_left)
                     sent += 1
                 loop.append(time.perf_counter() - t0)
-            if ended == "terminated" or ended == "max frames":
-                pass
         if hasattr(user, "finish"):
             user.finish(ctx)
     finally:

@@ -169,10 +169,8 @@ class Optics:
             tick = self.k * self.period
         if now > tick + self.tolerance:
             self.stats.late += 1
-        elif now > tick:
-            pass  # within the tolerance: on time
-        else:
-            time.sleep(tick - now)
+        elif now < tick:
+            time.sleep(tick - now)  # (after the tick but within the tolerance: on time, served now)
         g = self.src.grab(self.k, tick)
         if g is None:
             return None

@@ -49,6 +49,7 @@ PAYLOAD = {STATE: struct.Struct("<d3f3f4f3f"), GYRO: struct.Struct("<d3f"), TEST
            TEST_TERMINATE: struct.Struct("<B"), CTRL: struct.Struct("<B6f"), TERMINATE_CMD: struct.Struct("<")}
 MAX_PAYLOAD = max(p.size for p in PAYLOAD.values())
 MODES = {"position": 0, "force_body": 1, "force_inertial": 2}
+MODE_NAMES = {v: k for k, v in MODES.items()}
 
 
 def pack(msg_id: int, source: int, *values) -> bytes:
@@ -114,6 +115,19 @@ class Parser:
             i = end
         del b[:i]
         return out
+
+
+def receive(link, parser: Parser, stop: threading.Event):
+    """The valid messages arriving on ``link`` until it closes or ``stop`` is set (the reader
+    thread of either end)."""
+    while not stop.is_set():
+        try:
+            data = link.recv(4096)
+        except OSError:
+            return
+        if not data:
+            return
+        yield from parser.feed(data)
 
 
 def link_pair(kind: str = "socket"):
@@ -238,21 +252,14 @@ class SpheresSim:
             return self.t, self.p.copy(), self.v.copy(), self.q.copy(), self.w.copy()
 
     def _read(self):
-        while not self._stop.is_set():
-            try:
-                data = self.link.recv(4096)
-            except OSError:
-                return
-            if not data:
-                return
-            for mid, _, vals in self.parser.feed(data):
-                with self.lock:
-                    if mid == CTRL:
-                        mode = {v: k for k, v in MODES.items()}.get(vals[0])
-                        if mode is not None:
-                            self.mode, self.cmd = mode, np.array(vals[1:], float)
-                    elif mid == TERMINATE_CMD and self.started and not self.terminated:
-                        self._terminate(1)
+        for mid, _, vals in receive(self.link, self.parser, self._stop):
+            with self.lock:
+                if mid == CTRL:
+                    mode = MODE_NAMES.get(vals[0])
+                    if mode is not None:
+                        self.mode, self.cmd = mode, np.array(vals[1:], float)
+                elif mid == TERMINATE_CMD and self.started and not self.terminated:
+                    self._terminate(1)
 
     def _send(self, data):
         try:
@@ -346,25 +353,18 @@ class Spheres:
         return self.parser.stats
 
     def _read(self):
-        while not self._stop.is_set():
-            try:
-                data = self.link.recv(4096)
-            except OSError:
-                break
-            if not data:
-                break
-            for mid, _, vals in self.parser.feed(data):
-                with self._lock:
-                    if mid == STATE:
-                        self.state = Stamped(vals[0], vals[1:])
-                    elif mid == GYRO:
-                        self.gyro = Stamped(vals[0], vals[1:])
-                    elif mid == TEST_START:
-                        self.test_number = vals[0]
-                        self._start.set()
-                    elif mid == TEST_TERMINATE:
-                        self.terminate_reason = vals[0]
-                        self._term.set()
+        for mid, _, vals in receive(self.link, self.parser, self._stop):
+            with self._lock:
+                if mid == STATE:
+                    self.state = Stamped(vals[0], vals[1:])
+                elif mid == GYRO:
+                    self.gyro = Stamped(vals[0], vals[1:])
+                elif mid == TEST_START:
+                    self.test_number = vals[0]
+                    self._start.set()
+                elif mid == TEST_TERMINATE:
+                    self.terminate_reason = vals[0]
+                    self._term.set()
         self._term.set()  # a closed link ends the test
 
     def wait_test_start(self, timeout: float | None = None) -> bool:
