@@ -110,30 +110,23 @@ def grey(image) -> np.ndarray:
 
 
 def dark_mask(img: np.ndarray, params: DetectParams, backend: str = "numpy", device: str = "cpu") -> np.ndarray:
-    """uint8 mask (1 = dark) of the threshold step. On the numpy backend OpenCV computes it; on
-    Taichi and Warp the kernels of :mod:`hpec.kernels.threshold` (bit-exact with OpenCV). Otsu's
-    level is found on the host (OpenCV) either way."""
+    """uint8 mask (1 = dark) of the threshold step, by :mod:`hpec.kernels.threshold` on
+    ``backend`` (numpy: OpenCV's adaptiveThreshold; Taichi and Warp bit-exact with it). Otsu's
+    level is found on the host (OpenCV) and applied as a fixed level."""
     import cv2
+
+    from hpec.kernels import threshold
 
     t = params.threshold
     if t == "adaptive":
-        if backend != "numpy":
-            from hpec.kernels import threshold
-
-            return threshold.dark_mask(img, block=params.block, offset=params.offset, backend=backend, device=device)
-        return cv2.adaptiveThreshold(img, 1, cv2.ADAPTIVE_THRESH_MEAN_C, cv2.THRESH_BINARY_INV, params.block,
-                                     params.offset)
+        return threshold.dark_mask(img, block=params.block, offset=params.offset, backend=backend, device=device)
     if t == "otsu":
         if int(img.max()) - int(img.min()) < 16:  # no contrast: nothing to split
             return np.zeros_like(img)
         level, _ = cv2.threshold(img, 0, 1, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
     else:
         level = t
-    if backend != "numpy":
-        from hpec.kernels import threshold
-
-        return threshold.dark_mask(img, method="fixed", level=int(level), backend=backend, device=device)
-    return (img <= level).astype(np.uint8)
+    return threshold.dark_mask(img, method="fixed", level=int(level), backend=backend, device=device)
 
 
 _X, _Y, _W, _H, _A = 0, 1, 2, 3, 4  # cv2.CC_STAT_LEFT, TOP, WIDTH, HEIGHT, AREA

@@ -37,7 +37,8 @@ else:
 cat = {p.key: p for p in load_catalogue()}
 rows = study.merged_rows(study.DEFAULT_MERGE)
 machines = study.measured_machines(rows, cat)
-comp = study.comparison_table(rows, study.workload_costs(), machines)
+costs = study.workload_costs()
+comp = study.comparison_table(rows, costs, machines)
 out = []
 for r in comp:
     if r["energy_mj_per_frame"]:
@@ -46,7 +47,7 @@ for r in comp:
               f"{r['measured_ms']:9.3f} ms  {r['energy_mj_per_frame']:10.2f} mJ/frame (TDP x time)")
 
 # %%
-pred = study.prediction_table(study.workload_costs(), {k: study.catalogue_machine(p) for k, p in cat.items()}, "catalogue")
+pred = study.prediction_table(costs, {k: study.catalogue_machine(p) for k, p in cat.items()}, "catalogue")
 for w in ("stereo_sgm8", "ogrid_insert"):
     best = sorted((r for r in pred if r["workload"] == w and r["energy_mj_per_frame"]), key=lambda r: r["energy_mj_per_frame"])
     print(f"\n{w}: modelled energy per frame (TDP x roofline time), lowest first")
