@@ -50,9 +50,11 @@ class DistanceField:
         return cls((lo + 0.5) * resolution, float(resolution), d, g)
 
     def __post_init__(self):
-        # distance and gradient side by side, one row a voxel: one gather per corner
-        self._packed = np.concatenate([self.distance[..., None], np.moveaxis(self.gradient, 0, -1)],
-                                      axis=-1).reshape(-1, 4)
+        # distance and gradient side by side, one row a voxel: one gather per corner; the two
+        # attributes become views of it, so the field is held once
+        packed = np.concatenate([self.distance[..., None], np.moveaxis(self.gradient, 0, -1)], axis=-1)
+        self.distance, self.gradient = packed[..., 0], np.moveaxis(packed[..., 1:], -1, 0)
+        self._packed = packed.reshape(-1, 4)
         self._buffers = {}
 
     def buffer(self, backend: str = "numpy", device: str = "cpu"):
