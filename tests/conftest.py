@@ -95,6 +95,21 @@ def warp_target(request):
     return _runtime(request)
 
 
+@pytest.fixture(scope="session")
+def shared_data():
+    """``shared_data("rgbd_3dmatch")``: that folder of the shared data (``$HPEC_DATA`` or
+    ``../shared/data``), or a skip that names it, as the data-reading tests do."""
+    from hpec.stereo.data import data_dir
+
+    def need(name: str) -> Path:
+        folder = data_dir() / name
+        if not folder.is_dir():
+            pytest.skip(f"no {name} data in {folder}")
+        return folder
+
+    return need
+
+
 @pytest.fixture
 def rng(request):
     """A generator seeded from the test's name, so every test draws its own fresh inputs."""

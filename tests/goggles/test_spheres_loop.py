@@ -94,10 +94,8 @@ def test_optics_schedule_counts_late_and_dropped():
     o.close()
 
 
-def test_optics_euroc_folder():
-    from hpec.stereo.data import data_dir
-
-    o = init_two_cameras(data_dir() / "euroc_v1_01", rate_hz=40)
+def test_optics_euroc_folder(shared_data):
+    o = init_two_cameras(shared_data("euroc_v1_01"), rate_hz=40)
     o.start()
     frames = []
     while (f := o.capture_two_images()) is not None:
@@ -220,10 +218,9 @@ def test_cli_run_prints_the_summary(capsys):
     assert "serving images on 127.0.0.1:" in out
 
 
-def test_user_code_on_recorded_data(tmp_path, capsys):
+def test_user_code_on_recorded_data(tmp_path, capsys, shared_data):
     """The same loop over the recorded EuRoC frames: it ends when the recording does."""
     from fiducial_nav.goggles.cli import main
-    from hpec.stereo.data import data_dir
 
     user = tmp_path / "brightness.py"
     user.write_text("def step(ctx, frame):\n"
@@ -231,6 +228,6 @@ def test_user_code_on_recorded_data(tmp_path, capsys):
                     "    return 'force_body', [0.0, 0.0, 0.0]\n"
                     "def finish(ctx):\n"
                     "    print('mean brightness', round(sum(ctx.state['means']) / len(ctx.state['means']), 1))\n")
-    assert main(["run", str(user), "--optics", str(data_dir() / "euroc_v1_01"), "--rate", "20"]) == 0
+    assert main(["run", str(user), "--optics", str(shared_data("euroc_v1_01")), "--rate", "20"]) == 0
     out = capsys.readouterr().out
     assert "ended: source exhausted" in out and "mean brightness" in out

@@ -33,7 +33,8 @@ def test_edt_bad_input():
 
 
 @pytest.fixture(scope="module")
-def scene():
+def scene(shared_data):
+    shared_data("rgbd_3dmatch")
     from hpec.ogrid import OccupancyGrid
     from hpec.slam import bench as sb
     from hpec.slam.localise import DistanceField

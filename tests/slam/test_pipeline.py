@@ -9,11 +9,10 @@ from scipy.spatial.transform import Rotation
 from hpec.cli import main
 
 
-def test_rgbd_pipeline(tmp_path, capsys):
+def test_rgbd_pipeline(tmp_path, capsys, shared_data):
     from hpec.slam.bench import pose_errors
-    from hpec.stereo.data import data_dir
 
-    src = data_dir() / "rgbd_3dmatch"
+    src = shared_data("rgbd_3dmatch")
     out = tmp_path / "slam"
     assert main(["slam", str(src), "-o", str(out), "--backend", "numpy"]) == 0
     text = capsys.readouterr().out
