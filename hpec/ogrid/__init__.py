@@ -143,8 +143,9 @@ class OccupancyGrid:
         return self._keys.size
 
     def memory_bytes(self) -> int:
-        """Bytes the map holds: with bounds the dense box (4 B of log-odds a voxel, and 4 B of
-        scan stamp on Taichi / Warp), else 8 per key and 4 per log-odds value."""
+        """Bytes the map holds: with bounds the dense box (4 B of log-odds a voxel, and on Taichi /
+        Warp 1 B of scan stamp a voxel and 1 B of flag a 256), else 8 per key and 4 per log-odds
+        value."""
         if self._box is not None:
             return self._box.memory_bytes()
         return self._keys.nbytes + self._values.nbytes

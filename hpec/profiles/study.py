@@ -95,8 +95,13 @@ def workload_costs() -> dict:
     clipped = o + (pts - o) * np.minimum(1.0, rng / d)
     free, occ, _ = rc.scan_update(pts, o, res, rng)
     lo_hi = scan_bounds(pts, o, res, rng)
-    box = int(np.prod(np.floor(np.asarray(lo_hi[1]) / res) - np.floor(np.asarray(lo_hi[0]) / res) + 1))
-    out["ogrid_insert"] = insertion_cost(pts.shape[0], ray_steps(clipped, o, res), box, int(free.size + occ.size))
+    klo = np.floor(np.asarray(lo_hi[0]) / res).astype(np.int64)
+    shape = np.floor(np.asarray(lo_hi[1]) / res).astype(np.int64) - klo + 1
+    box = int(np.prod(shape))
+    touched = np.concatenate([free, occ])
+    flat = np.ravel_multi_index(tuple((rc.unpack(touched) - (klo + 32768)).T), tuple(shape))
+    swept = 256 * np.unique(flat // 256).size  # the voxels of the blocks _apply sweeps
+    out["ogrid_insert"] = insertion_cost(pts.shape[0], ray_steps(clipped, o, res), box, int(touched.size), swept)
     return out
 
 

@@ -11,7 +11,8 @@ def test_steps_model_counts_the_walk(rng):
 
 
 def test_insertion_cost_counts():
-    c = raycast.insertion_cost(n_rays=10, steps=1000, box_cells=500, touched=200)
-    assert c.bytes_min == 12 * 10 + 4 * 500 + 12 * 200
+    c = raycast.insertion_cost(n_rays=10, steps=1000, box_cells=5000, touched=200, swept=512)
+    assert c.bytes_min == 20 * 10 + 20 + 10 * 200  # 5000 voxels: 20 block flags
     assert c.flops == 10 * (25 + 15 + 12 + 2) + 1000 + 200
-    assert c.int_ops == 10 * 20 + 1000 * 3 + 500
+    assert c.int_ops == 10 * 20 + 1000 * 3 + 20 + 512
+    assert raycast.insertion_cost(10, 1000, 5000, 200).int_ops == c.int_ops - 512 + 200  # swept defaults to touched

@@ -75,7 +75,8 @@ def test_backends_equal_numpy_with_clipping(accel_target, rng):
         np.testing.assert_array_equal(y, x, err_msg=name)
     lo, hi = sensor.clamp
     assert (ref.keys()[1] == hi).any() and (ref.keys()[1] == lo).any()
-    assert dev.memory_bytes() == 2 * ref.memory_bytes()
+    cells = ref.memory_bytes() // 4
+    assert dev.memory_bytes() == 5 * cells + -(-cells // 256)
 
 
 def _device_array(target, p32):

@@ -4,8 +4,9 @@
 host-merged map); :class:`BoxMap` keeps a box of float32 log-odds on a backend's device and
 inserts scans into it there (the bounded, dense grid). numpy walks all rays in lock-step;
 Taichi and Warp give each point a thread that does OctoMap's set-up and DDA itself and stamps
-the voxels of a box (occupied beats free by ``atomic_max``), then a thread per voxel applies
-the scan's one update, so all three take OctoMap's decisions exactly and deterministically.
+the voxels of a box free, a second kernel stamps the end voxels occupied (so occupied beats
+free), then the stamped voxels get the scan's one update, so all three take OctoMap's
+decisions exactly and deterministically.
 """
 
 from __future__ import annotations
@@ -76,7 +77,7 @@ def scan_update(points: np.ndarray, origin: np.ndarray, res: float, max_range: f
     lo, shape = _scan_window(p, origin, res, max_range)
     _check_cells(shape, "the scan")
     vol = backend_module(__name__, rt.backend).Volume(rt, shape, with_values=False)
-    vol.mark(vol.points(p), c, lo, 1, 2)
+    vol.mark(vol.points(p), c, lo)
     counts = vol.read_counts()[:4]
     if counts[2] or counts[3]:
         raise RuntimeError(f"{counts[3]} rays and {counts[2]} points left their scan's window {lo.tolist()} + "
@@ -87,8 +88,8 @@ def scan_update(points: np.ndarray, origin: np.ndarray, res: float, max_range: f
 
 class BoxMap:
     """float32 log-odds of the box of voxel keys ``lo .. lo + shape - 1`` on one backend and
-    device (numpy: a host array; Taichi / Warp: device arrays, 4 B of log-odds and 4 B of
-    stamp a voxel). :meth:`insert` applies one scan with OctoMap's semantics, voxels outside
+    device (numpy: a host array; Taichi / Warp: device arrays, 4 B of log-odds and 1 B of
+    stamp a voxel, 1 B of flag a 256 voxels). :meth:`insert` applies one scan with OctoMap's semantics, voxels outside
     the box clipped and counted."""
 
     def __init__(self, lo, shape, *, backend: str = "numpy", device: str = "cpu"):
@@ -98,14 +99,13 @@ class BoxMap:
         if np.any(self.shape < 1):
             raise ValueError(f"a box needs at least one voxel along each axis, got shape {self.shape.tolist()}")
         self.cells = _check_cells(self.shape, "the box")
-        self.scans = 0
         if self.rt.backend == "numpy":
             self._values = np.full(self.cells, np.nan, np.float32)
         else:
             self._vol = backend_module(__name__, self.rt.backend).Volume(self.rt, self.shape, with_values=True)
 
     def memory_bytes(self) -> int:
-        return self.cells * (4 if self.rt.backend == "numpy" else 8)
+        return self.cells * 4 if self.rt.backend == "numpy" else self._vol.nbytes()
 
     def upload(self, points: np.ndarray):
         """Finite float32 points (N, 3) in the form :meth:`insert` takes them on this device."""
@@ -133,12 +133,8 @@ class BoxMap:
                 v = self._values[idx]
                 self._values[idx] = np.clip(np.where(np.isnan(v), np.float32(0), v) + delta, cmin, cmax)
             return np.concatenate([counts, [free.size, occ.size, 0]]).astype(np.int64)
-        if self.scans >= 2**30 - 1:
-            raise OverflowError("a box map takes at most 2**30 - 1 scans (its stamps are int32)")
-        self.scans += 1
-        fc, oc = 2 * self.scans, 2 * self.scans + 1
-        self._vol.mark(points, c, self.lo, fc, oc)
-        self._vol.apply(fc, oc, hit, miss, cmin, cmax)
+        self._vol.mark(points, c, self.lo)
+        self._vol.apply(hit, miss, cmin, cmax)
         return self._vol.read_counts() if report else None
 
     def cast_ray(self, o32: np.ndarray, d32: np.ndarray, res: float, threshold, max_range: float,

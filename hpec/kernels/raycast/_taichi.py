@@ -1,7 +1,7 @@
-"""Taichi scan insertion into a box of voxels; the same two kernels as ``_warp`` (see there):
+"""Taichi scan insertion into a box of voxels; the same kernels as ``_warp`` (see there):
 ``_mark`` (a thread per point: OctoMap's set-up, float32 operations done in double and
-rounded, the DDA, ``atomic_max`` stamps) and ``_apply`` (a thread per voxel: one clamped
-log-odds update per scan)."""
+rounded, the DDA, free stamps), ``_mark_occ`` (the end voxels' occupied stamps) and ``_apply``
+(one clamped log-odds update per stamped voxel, the stamp cleared)."""
 # No "from __future__ import annotations": the JIT reads kernel annotations as objects.
 
 import numpy as np
@@ -12,6 +12,7 @@ ti = import_taichi()
 
 SLOTS = 64
 UNKNOWN = -1.0e30
+BLOCK = 256  # voxels (consecutive linear indices) a block flag covers
 
 
 @ti.func
@@ -41,14 +42,30 @@ def _inside(k):
 
 
 @ti.func
-def _touch(stamp: ti.template(), c0, c1, c2, lo0, lo1, lo2, n0, n1, n2, code):
+def _box_index(c0, c1, c2, lo0, lo1, lo2, n0, n1, n2):
+    # the row-major index of key (c0, c1, c2) in the box, -1 outside it
     i0, i1, i2 = c0 - lo0, c1 - lo1, c2 - lo2
-    ok = 0 <= i0 < n0 and 0 <= i1 < n1 and 0 <= i2 < n2
-    if ok:
+    j = -1
+    if 0 <= i0 < n0 and 0 <= i1 < n1 and 0 <= i2 < n2:
         j = (i0 * n1 + i1) * n2 + i2
-        if stamp[j] < code:  # most voxels near the origin are crossed by many rays: read before the atomic
-            ti.atomic_max(stamp[j], code)
-    return ok
+    return j
+
+
+@ti.func
+def _free(stamp: ti.template(), flags: ti.template(), j):
+    # most voxels near the origin are crossed by many rays: read before the write; every writer
+    # of a voxel writes the same 1, so the race is harmless
+    if stamp[j] == 0:
+        stamp[j] = ti.u8(1)
+        flags[j // BLOCK] = ti.u8(1)
+
+
+@ti.func
+def _touch(stamp: ti.template(), flags: ti.template(), c0, c1, c2, lo0, lo1, lo2, n0, n1, n2):
+    j = _box_index(c0, c1, c2, lo0, lo1, lo2, n0, n1, n2)
+    if j >= 0:
+        _free(stamp, flags, j)
+    return j >= 0
 
 
 @ti.func
@@ -70,13 +87,12 @@ def _pick_axis(t0, t1, t2):
 
 
 @ti.func
-def _walk_box(stamp: ti.template(), j0_, je, j0, j1, j2, t0_, t1_, t2_, d0, d1, d2, length, code):
+def _walk_box(stamp: ti.template(), flags: ti.template(), j0_, je, j0, j1, j2, t0_, t1_, t2_, d0, d1, d2, length):
     # See _warp._walk_box: a running linear index, no bounds checks per axis.
     j, t0, t1, t2 = j0_, t0_, t1_, t2_
     cells = stamp.shape[0]
     left = False
-    if stamp[j] < code:
-        ti.atomic_max(stamp[j], code)
+    _free(stamp, flags, j)
     while True:
         dim = _pick_axis(t0, t1, t2)
         if dim == 0:
@@ -93,8 +109,7 @@ def _walk_box(stamp: ti.template(), j0_, je, j0, j1, j2, t0_, t1_, t2_, d0, d1, 
         if j < 0 or j >= cells:
             left = True
             break
-        if stamp[j] < code:
-            ti.atomic_max(stamp[j], code)
+        _free(stamp, flags, j)
     return left
 
 
@@ -113,10 +128,12 @@ def _axis(u, num_plus, num_minus, res):
 def _mark(pts: ti.types.ndarray(dtype=ti.f32, ndim=2), o0: ti.f64, o1: ti.f64, o2: ti.f64, ko0: ti.i32, ko1: ti.i32,
           ko2: ti.i32, np0: ti.f64, np1: ti.f64, np2: ti.f64, nm0: ti.f64, nm1: ti.f64, nm2: ti.f64, res: ti.f64,
           inv_res: ti.f64, max_range: ti.f64, mr32: ti.f64, lo0: ti.i32, lo1: ti.i32, lo2: ti.i32, n0: ti.i32,
-          n1: ti.i32, n2: ti.i32, free_code: ti.i32, occ_code: ti.i32, stamp: ti.types.ndarray(dtype=ti.i32, ndim=1),
+          n1: ti.i32, n2: ti.i32, stamp: ti.types.ndarray(dtype=ti.u8, ndim=1),
+          flags: ti.types.ndarray(dtype=ti.u8, ndim=1), occ: ti.types.ndarray(dtype=ti.i32, ndim=1),
           counts: ti.types.ndarray(dtype=ti.i32, ndim=1)):
     for i in range(pts.shape[0]):
         slot = i % 64
+        occ[i] = -1
         if not (_finite32(pts[i, 0]) and _finite32(pts[i, 1]) and _finite32(pts[i, 2])):
             ti.atomic_add(counts[384 + slot], 1)  # device points are not checked on the host
             continue
@@ -135,8 +152,9 @@ def _mark(pts: ti.types.ndarray(dtype=ti.f32, ndim=2), o0: ti.f64, o1: ti.f64, o
         if not (_inside(kp0) and _inside(kp1) and _inside(kp2)):
             ti.atomic_add(counts[slot], 1)
         elif near:
-            if not _touch(stamp, ti.cast(kp0, ti.i32), ti.cast(kp1, ti.i32), ti.cast(kp2, ti.i32), lo0, lo1, lo2,
-                          n0, n1, n2, occ_code):
+            occ[i] = _box_index(ti.cast(kp0, ti.i32), ti.cast(kp1, ti.i32), ti.cast(kp2, ti.i32), lo0, lo1, lo2,
+                                n0, n1, n2)
+            if occ[i] < 0:
                 ti.atomic_add(counts[128 + slot], 1)
         ke0, ke1, ke2 = _key(ex, inv_res), _key(ey, inv_res), _key(ez, inv_res)
         if _inside(ke0) and _inside(ke1) and _inside(ke2):
@@ -155,11 +173,11 @@ def _mark(pts: ti.types.ndarray(dtype=ti.f32, ndim=2), o0: ti.f64, o1: ti.f64, o
                 if _margin(ko0, e0, lo0, n0) and _margin(ko1, e1, lo1, n1) and _margin(ko2, e2, lo2, n2):
                     j = ((ko0 - lo0) * n1 + (ko1 - lo1)) * n2 + (ko2 - lo2)
                     je = ((e0 - lo0) * n1 + (e1 - lo1)) * n2 + (e2 - lo2)
-                    clipped = _walk_box(stamp, j, je, s0 * n1 * n2, s1 * n2, s2, t0, t1, t2, a0[2], a1[2], a2[2],
-                                        length, free_code)
+                    clipped = _walk_box(stamp, flags, j, je, s0 * n1 * n2, s1 * n2, s2, t0, t1, t2, a0[2], a1[2],
+                                        a2[2], length)
                     done = True
                 else:
-                    clipped = not _touch(stamp, c0, c1, c2, lo0, lo1, lo2, n0, n1, n2, free_code)
+                    clipped = not _touch(stamp, flags, c0, c1, c2, lo0, lo1, lo2, n0, n1, n2)
                 while not done:
                     dim = _pick_axis(t0, t1, t2)
                     if dim == 0:
@@ -175,38 +193,75 @@ def _mark(pts: ti.types.ndarray(dtype=ti.f32, ndim=2), o0: ti.f64, o1: ti.f64, o
                         done = True
                     elif ti.min(ti.min(t0, t1), t2) > length:
                         done = True
-                    elif not _touch(stamp, c0, c1, c2, lo0, lo1, lo2, n0, n1, n2, free_code):
+                    elif not _touch(stamp, flags, c0, c1, c2, lo0, lo1, lo2, n0, n1, n2):
                         clipped = True
                 if clipped:
                     ti.atomic_add(counts[192 + slot], 1)
 
 
 @ti.kernel
-def _apply(stamp: ti.types.ndarray(dtype=ti.i32, ndim=1), values: ti.types.ndarray(dtype=ti.f32, ndim=1),
-           free_code: ti.i32, occ_code: ti.i32, hit: ti.f32, miss: ti.f32, cmin: ti.f32, cmax: ti.f32,
-           counts: ti.types.ndarray(dtype=ti.i32, ndim=1)):
-    for i in range(stamp.shape[0]):
-        st = stamp[i]
-        if st >= free_code:
-            d = miss
-            if st == occ_code:
-                d = hit
-                ti.atomic_add(counts[320 + i % 64], 1)
-            else:
-                ti.atomic_add(counts[256 + i % 64], 1)
-            v = values[i]
-            if v < -1.0e29:
-                v = 0.0
-            values[i] = ti.min(ti.max(v + d, cmin), cmax)
+def _mark_occ(occ: ti.types.ndarray(dtype=ti.i32, ndim=1), n: ti.i32, stamp: ti.types.ndarray(dtype=ti.u8, ndim=1),
+              flags: ti.types.ndarray(dtype=ti.u8, ndim=1)):
+    # after _mark, the occupied stamps of its n points' end voxels: occupied (2) beats free
+    # whatever order the threads ran in
+    for i in range(n):
+        j = occ[i]
+        if j >= 0:
+            stamp[j] = ti.u8(2)
+            flags[j // BLOCK] = ti.u8(1)
+
+
+@ti.func
+def _update(stamp: ti.template(), values: ti.template(), j, hit, miss, cmin, cmax):
+    # one stamped voxel's clamped update; its stamp cleared for the next scan. 1 if occupied
+    st = stamp[j]
+    d = miss
+    if st == 2:
+        d = hit
+    v = values[j]
+    if v < -1.0e29:
+        v = 0.0
+    values[j] = ti.min(ti.max(v + d, cmin), cmax)
+    stamp[j] = ti.u8(0)
+    return ti.select(st == 2, 1, 0)
+
+
+@ti.kernel
+def _apply_blocks(stamp: ti.types.ndarray(dtype=ti.u8, ndim=1), flags: ti.types.ndarray(dtype=ti.u8, ndim=1),
+                  values: ti.types.ndarray(dtype=ti.f32, ndim=1), hit: ti.f32, miss: ti.f32, cmin: ti.f32,
+                  cmax: ti.f32, counts: ti.types.ndarray(dtype=ti.i32, ndim=1)):
+    # CPU: a thread a block, only the flagged blocks swept (a scan touches ~3 % of a 5 cm box)
+    for b in range(flags.shape[0]):
+        if flags[b] != 0:
+            flags[b] = ti.u8(0)
+            n_free, n_occ = 0, 0
+            for j in range(b * BLOCK, ti.min((b + 1) * BLOCK, stamp.shape[0])):
+                if stamp[j] != 0:
+                    o = _update(stamp, values, j, hit, miss, cmin, cmax)
+                    n_occ += o
+                    n_free += 1 - o
+            ti.atomic_add(counts[256 + b % 64], n_free)
+            ti.atomic_add(counts[320 + b % 64], n_occ)
+
+
+@ti.kernel
+def _apply_voxels(stamp: ti.types.ndarray(dtype=ti.u8, ndim=1), flags: ti.types.ndarray(dtype=ti.u8, ndim=1),
+                  values: ti.types.ndarray(dtype=ti.f32, ndim=1), hit: ti.f32, miss: ti.f32, cmin: ti.f32,
+                  cmax: ti.f32, counts: ti.types.ndarray(dtype=ti.i32, ndim=1)):
+    # GPU: a thread a voxel (the flags are cleared by the host after)
+    for j in range(stamp.shape[0]):
+        if flags[j // BLOCK] != 0 and stamp[j] != 0:
+            o = _update(stamp, values, j, hit, miss, cmin, cmax)
+            ti.atomic_add(counts[256 + 64 * o + j % 64], 1)
 
 
 @ti.func
 def _box_value(values: ti.template(), c0, c1, c2, lo0, lo1, lo2, n0, n1, n2):
     # a voxel's log-odds, UNKNOWN outside the box
-    i0, i1, i2 = c0 - lo0, c1 - lo1, c2 - lo2
+    j = _box_index(c0, c1, c2, lo0, lo1, lo2, n0, n1, n2)
     v = ti.f32(UNKNOWN)
-    if 0 <= i0 < n0 and 0 <= i1 < n1 and 0 <= i2 < n2:
-        v = values[(i0 * n1 + i1) * n2 + i2]
+    if j >= 0:
+        v = values[j]
     return v
 
 
@@ -327,14 +382,19 @@ def _occ_mask(values: ti.types.ndarray(dtype=ti.f32, ndim=1), n0: ti.i32, n1: ti
 
 
 class Volume:
-    """Stamps (and, for a map, float32 log-odds) of a box of voxels in Taichi ndarrays."""
+    """Stamps (uint8: 0 untouched, 1 free, 2 occupied in the scan being inserted), block flags
+    (uint8 a :data:`BLOCK` voxels: some voxel stamped) and, for a map, float32 log-odds of a box
+    of voxels in Taichi ndarrays."""
 
     def __init__(self, rt, shape, with_values: bool):
         self.on_host = not rt.is_cuda
         self.shape = tuple(int(v) for v in shape)
         cells = int(np.prod(self.shape))
-        self.stamp = ti.ndarray(ti.i32, shape=cells)
+        self.stamp = ti.ndarray(ti.u8, shape=cells)
         self.stamp.fill(0)
+        self.flags = ti.ndarray(ti.u8, shape=(cells + BLOCK - 1) // BLOCK)
+        self.flags.fill(0)
+        self.occ = ti.ndarray(ti.i32, shape=1)
         self.values = None
         if with_values:
             self.values = ti.ndarray(ti.f32, shape=cells)
@@ -360,15 +420,23 @@ class Volume:
             raise TypeError(f"device points must be a float32 (N, 3) Taichi ndarray, got {pts.dtype} {tuple(pts.shape)}")
         return pts
 
-    def mark(self, pts, c: dict, lo, free_code: int, occ_code: int) -> None:
+    def mark(self, pts, c: dict, lo) -> None:
         self.counts.fill(0)
-        if pts.shape[0]:
+        n = pts.shape[0]
+        if n:
+            if self.occ.shape[0] < n:
+                self.occ = ti.ndarray(ti.i32, shape=n)
             _mark(pts, *c["o"], *c["ko"], *c["num_plus"], *c["num_minus"], c["res"], c["inv_res"], c["max_range"],
-                  c["max_range32"], *(int(v) for v in lo), *self.shape, free_code, occ_code, self.stamp, self.counts)
+                  c["max_range32"], *(int(v) for v in lo), *self.shape, self.stamp, self.flags, self.occ, self.counts)
+            _mark_occ(self.occ, n, self.stamp, self.flags)
 
-    def apply(self, free_code: int, occ_code: int, hit, miss, cmin, cmax) -> None:
-        _apply(self.stamp, self.values, free_code, occ_code, float(hit), float(miss), float(cmin), float(cmax),
-               self.counts)
+    def apply(self, hit, miss, cmin, cmax) -> None:
+        args = (self.stamp, self.flags, self.values, float(hit), float(miss), float(cmin), float(cmax), self.counts)
+        if self.on_host:
+            _apply_blocks(*args)
+        else:
+            _apply_voxels(*args)
+            self.flags.fill(0)
 
     def cast(self, o32: np.ndarray, d32: np.ndarray, lo, res: float, thr, max_range: float, ignore_unknown: bool):
         """(hit (N,) bool, ends (N, 3) float32) of rays through this box's log-odds."""
@@ -388,6 +456,12 @@ class Volume:
         mask = ti.ndarray(ti.u8, shape=int(np.prod(shape)))
         _occ_mask(self.values, *self.shape, *(int(v) for v in start), *(int(v) for v in shape), float(thr), mask)
         return mask
+
+    def nbytes(self) -> int:
+        """Bytes the box keeps between scans: log-odds, stamps and block flags (the per-scan
+        end-voxel indices, 4 B a point, not counted)."""
+        return sum(int(np.prod(a.shape)) * k for a, k in ((self.stamp, 1), (self.flags, 1)) if a is not None) + (
+            0 if self.values is None else 4 * int(np.prod(self.values.shape)))
 
     def read_counts(self) -> np.ndarray:
         return self.counts.to_numpy().reshape(7, SLOTS).sum(axis=1).astype(np.int64)

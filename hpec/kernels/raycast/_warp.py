@@ -2,11 +2,13 @@
 
 ``_mark``: a thread per point computes OctoMap's ray set-up itself (float32 operations done in
 double and rounded, see ``_numpy.scan_constants``), walks ``computeRayKeys``' DDA and stamps
-each voxel of the box with ``atomic_max``: ``2s`` free, ``2s + 1`` occupied for scan ``s``, so
-occupied wins whatever the order and a voxel gets one update per scan. ``_apply``: a thread per
-voxel adds the hit or miss log-odds of this scan's stamp and clamps. Deterministic: no step
-depends on the order threads run in. Counters are spread over 64 slots each to keep atomics
-from queuing on one address.
+each voxel of the box free (uint8 1; every writer writes the same value, so no atomics) and
+flags its block of :data:`BLOCK` voxels, and keeps the index of the point's end voxel;
+``_mark_occ`` then stamps those occupied (2), so occupied wins whatever order the threads ran
+in and a voxel gets one update per scan. ``_apply`` adds the hit or miss log-odds of each
+stamped voxel, clamps and clears the stamp (on a CPU a thread a flagged block, on a GPU a
+thread a voxel). Deterministic: no step depends on the order threads run in. Counters are
+spread over 64 slots each to keep atomics from queuing on one address.
 """
 # No "from __future__ import annotations": the JIT reads kernel annotations as objects.
 
@@ -18,7 +20,7 @@ wp = import_warp()
 
 SLOTS = 64
 UNKNOWN = -1.0e30  # log-odds of a voxel never updated (the host shows NaN)
-APPLY_CHUNK_CPU = 4096  # voxels a CPU thread of _apply updates
+BLOCK = 256  # voxels (consecutive linear indices) a block flag covers
 
 
 @wp.func
@@ -42,16 +44,32 @@ def _inside(k: wp.float64):
 
 
 @wp.func
-def _touch(stamp: wp.array(dtype=wp.int32), c0: int, c1: int, c2: int, lo0: int, lo1: int, lo2: int, n0: int,
-           n1: int, n2: int, code: wp.int32):
+def _box_index(c0: int, c1: int, c2: int, lo0: int, lo1: int, lo2: int, n0: int, n1: int, n2: int):
+    # the row-major index of key (c0, c1, c2) in the box, -1 outside it
     i0 = c0 - lo0
     i1 = c1 - lo1
     i2 = c2 - lo2
     if i0 < 0 or i0 >= n0 or i1 < 0 or i1 >= n1 or i2 < 0 or i2 >= n2:
+        return -1
+    return (i0 * n1 + i1) * n2 + i2
+
+
+@wp.func
+def _free(stamp: wp.array(dtype=wp.uint8), flags: wp.array(dtype=wp.uint8), j: int):
+    # most voxels near the origin are crossed by many rays: read before the write; every writer
+    # of a voxel writes the same 1, so the race is harmless
+    if stamp[j] == wp.uint8(0):
+        stamp[j] = wp.uint8(1)
+        flags[j // BLOCK] = wp.uint8(1)
+
+
+@wp.func
+def _touch(stamp: wp.array(dtype=wp.uint8), flags: wp.array(dtype=wp.uint8), c0: int, c1: int, c2: int, lo0: int,
+           lo1: int, lo2: int, n0: int, n1: int, n2: int):
+    j = _box_index(c0, c1, c2, lo0, lo1, lo2, n0, n1, n2)
+    if j < 0:
         return False
-    j = (i0 * n1 + i1) * n2 + i2
-    if stamp[j] < code:  # most voxels near the origin are crossed by many rays: read before the atomic
-        wp.atomic_max(stamp, j, code)
+    _free(stamp, flags, j)
     return True
 
 
@@ -73,15 +91,14 @@ def _pick_axis(t0: wp.float64, t1: wp.float64, t2: wp.float64):
 
 
 @wp.func
-def _walk_box(stamp: wp.array(dtype=wp.int32), j: int, je: int, j0: int, j1: int, j2: int, t0: wp.float64,
-              t1: wp.float64, t2: wp.float64, d0: wp.float64, d1: wp.float64, d2: wp.float64, length: wp.float64,
-              code: wp.int32):
+def _walk_box(stamp: wp.array(dtype=wp.uint8), flags: wp.array(dtype=wp.uint8), j: int, je: int, j0: int, j1: int,
+              j2: int, t0: wp.float64, t1: wp.float64, t2: wp.float64, d0: wp.float64, d1: wp.float64,
+              d2: wp.float64, length: wp.float64):
     # The DDA of a ray whose voxels all lie in the box (a walk stays within one voxel of the box
     # spanned by its ends): a running linear index and no bounds checks per axis. Returns
     # True if the index ever left the array (it cannot; counted as clipped, never written).
     cells = stamp.shape[0]
-    if stamp[j] < code:
-        wp.atomic_max(stamp, j, code)
+    _free(stamp, flags, j)
     while True:
         dim = _pick_axis(t0, t1, t2)
         if dim == 0:
@@ -97,8 +114,7 @@ def _walk_box(stamp: wp.array(dtype=wp.int32), j: int, je: int, j0: int, j1: int
             break
         if j < 0 or j >= cells:
             return True
-        if stamp[j] < code:
-            wp.atomic_max(stamp, j, code)
+        _free(stamp, flags, j)
     return False
 
 
@@ -116,10 +132,11 @@ def _axis(u: wp.float64, num_plus: wp.float64, num_minus: wp.float64, res: wp.fl
 def _mark(pts: wp.array2d(dtype=wp.float32), o0: wp.float64, o1: wp.float64, o2: wp.float64, ko0: int, ko1: int,
           ko2: int, np0: wp.float64, np1: wp.float64, np2: wp.float64, nm0: wp.float64, nm1: wp.float64,
           nm2: wp.float64, res: wp.float64, inv_res: wp.float64, max_range: wp.float64, mr32: wp.float64, lo0: int,
-          lo1: int, lo2: int, n0: int, n1: int, n2: int, free_code: wp.int32, occ_code: wp.int32,
-          stamp: wp.array(dtype=wp.int32), counts: wp.array(dtype=wp.int32)):
+          lo1: int, lo2: int, n0: int, n1: int, n2: int, stamp: wp.array(dtype=wp.uint8),
+          flags: wp.array(dtype=wp.uint8), occ: wp.array(dtype=wp.int32), counts: wp.array(dtype=wp.int32)):
     i = wp.tid()
     slot = i % 64
+    occ[i] = -1
     if not (wp.isfinite(pts[i, 0]) and wp.isfinite(pts[i, 1]) and wp.isfinite(pts[i, 2])):
         wp.atomic_add(counts, 384 + slot, 1)  # device points are not checked on the host
         return
@@ -147,7 +164,9 @@ def _mark(pts: wp.array2d(dtype=wp.float32), o0: wp.float64, o1: wp.float64, o2:
     if not inside_p:
         wp.atomic_add(counts, slot, 1)
     elif near:
-        if not _touch(stamp, int(kp0), int(kp1), int(kp2), lo0, lo1, lo2, n0, n1, n2, occ_code):
+        jo = _box_index(int(kp0), int(kp1), int(kp2), lo0, lo1, lo2, n0, n1, n2)
+        occ[i] = jo
+        if jo < 0:
             wp.atomic_add(counts, 128 + slot, 1)
     ke0 = _key(ex, inv_res)
     ke1 = _key(ey, inv_res)
@@ -169,13 +188,13 @@ def _mark(pts: wp.array2d(dtype=wp.float32), o0: wp.float64, o1: wp.float64, o2:
     if _margin(ko0, e0, lo0, n0) and _margin(ko1, e1, lo1, n1) and _margin(ko2, e2, lo2, n2):
         j = ((ko0 - lo0) * n1 + (ko1 - lo1)) * n2 + (ko2 - lo2)
         je = ((e0 - lo0) * n1 + (e1 - lo1)) * n2 + (e2 - lo2)
-        if _walk_box(stamp, j, je, s0 * n1 * n2, s1 * n2, s2, t0, t1, t2, d0, d1, d2, length, free_code):
+        if _walk_box(stamp, flags, j, je, s0 * n1 * n2, s1 * n2, s2, t0, t1, t2, d0, d1, d2, length):
             wp.atomic_add(counts, 192 + slot, 1)
         return
     c0 = ko0
     c1 = ko1
     c2 = ko2
-    clipped = not _touch(stamp, c0, c1, c2, lo0, lo1, lo2, n0, n1, n2, free_code)
+    clipped = not _touch(stamp, flags, c0, c1, c2, lo0, lo1, lo2, n0, n1, n2)
     done = bool(False)
     while not done:
         dim = _pick_axis(t0, t1, t2)
@@ -192,51 +211,79 @@ def _mark(pts: wp.array2d(dtype=wp.float32), o0: wp.float64, o1: wp.float64, o2:
             done = True
         elif wp.min(wp.min(t0, t1), t2) > length:
             done = True
-        elif not _touch(stamp, c0, c1, c2, lo0, lo1, lo2, n0, n1, n2, free_code):
+        elif not _touch(stamp, flags, c0, c1, c2, lo0, lo1, lo2, n0, n1, n2):
             clipped = True
     if clipped:
         wp.atomic_add(counts, 192 + slot, 1)
 
 
+@wp.kernel
+def _mark_occ(occ: wp.array(dtype=wp.int32), stamp: wp.array(dtype=wp.uint8), flags: wp.array(dtype=wp.uint8)):
+    # after _mark, the occupied stamps of its points' end voxels: occupied (2) beats free
+    # whatever order the threads ran in
+    j = occ[wp.tid()]
+    if j >= 0:
+        stamp[j] = wp.uint8(2)
+        flags[j // BLOCK] = wp.uint8(1)
+
+
 @wp.func
-def _update(stamp: wp.array(dtype=wp.int32), values: wp.array(dtype=wp.float32), i: int, free_code: wp.int32,
-            occ_code: wp.int32, hit: wp.float32, miss: wp.float32, cmin: wp.float32, cmax: wp.float32,
-            counts: wp.array(dtype=wp.int32)):
-    st = stamp[i]
-    if st < free_code:
-        return
+def _update(stamp: wp.array(dtype=wp.uint8), values: wp.array(dtype=wp.float32), j: int, hit: wp.float32,
+            miss: wp.float32, cmin: wp.float32, cmax: wp.float32):
+    # one stamped voxel's clamped update; its stamp cleared for the next scan. 1 if occupied
+    occupied = stamp[j] == wp.uint8(2)
     d = miss
-    if st == occ_code:
+    if occupied:
         d = hit
-        wp.atomic_add(counts, 320 + i % 64, 1)
-    else:
-        wp.atomic_add(counts, 256 + i % 64, 1)
-    v = values[i]
+    v = values[j]
     if v < wp.float32(-1.0e29):
         v = wp.float32(0.0)
-    values[i] = wp.min(wp.max(v + d, cmin), cmax)
+    values[j] = wp.min(wp.max(v + d, cmin), cmax)
+    stamp[j] = wp.uint8(0)
+    if occupied:
+        return 1
+    return 0
 
 
 @wp.kernel
-def _apply(stamp: wp.array(dtype=wp.int32), values: wp.array(dtype=wp.float32), free_code: wp.int32,
-           occ_code: wp.int32, hit: wp.float32, miss: wp.float32, cmin: wp.float32, cmax: wp.float32,
-           counts: wp.array(dtype=wp.int32), chunk: int):
-    # chunk consecutive voxels a thread: Warp's CPU launch costs ~50 ns a thread, a GPU wants 1
-    i0 = wp.tid() * chunk
-    for i in range(i0, wp.min(i0 + chunk, stamp.shape[0])):
-        _update(stamp, values, i, free_code, occ_code, hit, miss, cmin, cmax, counts)
+def _apply_blocks(stamp: wp.array(dtype=wp.uint8), flags: wp.array(dtype=wp.uint8), values: wp.array(dtype=wp.float32),
+                  hit: wp.float32, miss: wp.float32, cmin: wp.float32, cmax: wp.float32,
+                  counts: wp.array(dtype=wp.int32)):
+    # CPU: a thread a block, only the flagged blocks swept (a scan touches ~3 % of a 5 cm box)
+    b = wp.tid()
+    if flags[b] == wp.uint8(0):
+        return
+    flags[b] = wp.uint8(0)
+    n_free = int(0)
+    n_occ = int(0)
+    for j in range(b * BLOCK, wp.min((b + 1) * BLOCK, stamp.shape[0])):
+        if stamp[j] != wp.uint8(0):
+            o = _update(stamp, values, j, hit, miss, cmin, cmax)
+            n_occ += o
+            n_free += 1 - o
+    wp.atomic_add(counts, 256 + b % 64, n_free)
+    wp.atomic_add(counts, 320 + b % 64, n_occ)
+
+
+@wp.kernel
+def _apply_voxels(stamp: wp.array(dtype=wp.uint8), flags: wp.array(dtype=wp.uint8), values: wp.array(dtype=wp.float32),
+                  hit: wp.float32, miss: wp.float32, cmin: wp.float32, cmax: wp.float32,
+                  counts: wp.array(dtype=wp.int32)):
+    # GPU: a thread a voxel (the flags are cleared by the host after)
+    j = wp.tid()
+    if flags[j // BLOCK] != wp.uint8(0) and stamp[j] != wp.uint8(0):
+        o = _update(stamp, values, j, hit, miss, cmin, cmax)
+        wp.atomic_add(counts, 256 + 64 * o + j % 64, 1)
 
 
 @wp.func
 def _box_value(values: wp.array(dtype=wp.float32), c0: int, c1: int, c2: int, lo0: int, lo1: int, lo2: int, n0: int,
                n1: int, n2: int):
     # a voxel's log-odds, UNKNOWN outside the box
-    i0 = c0 - lo0
-    i1 = c1 - lo1
-    i2 = c2 - lo2
-    if i0 < 0 or i0 >= n0 or i1 < 0 or i1 >= n1 or i2 < 0 or i2 >= n2:
+    j = _box_index(c0, c1, c2, lo0, lo1, lo2, n0, n1, n2)
+    if j < 0:
         return wp.float32(UNKNOWN)
-    return values[(i0 * n1 + i1) * n2 + i2]
+    return values[j]
 
 
 @wp.func
@@ -358,13 +405,17 @@ def _occ_mask(values: wp.array(dtype=wp.float32), n0: int, n1: int, n2: int, s0:
 
 
 class Volume:
-    """Stamps (and, for a map, float32 log-odds) of a box of voxels on one Warp device."""
+    """Stamps (uint8: 0 untouched, 1 free, 2 occupied in the scan being inserted), block flags
+    (uint8 a :data:`BLOCK` voxels: some voxel stamped) and, for a map, float32 log-odds of a box
+    of voxels on one Warp device."""
 
     def __init__(self, rt, shape, with_values: bool):
         self.dev = rt.device
         self.shape = tuple(int(v) for v in shape)
         cells = int(np.prod(self.shape))
-        self.stamp = wp.zeros(cells, dtype=wp.int32, device=self.dev)
+        self.stamp = wp.zeros(cells, dtype=wp.uint8, device=self.dev)
+        self.flags = wp.zeros((cells + BLOCK - 1) // BLOCK, dtype=wp.uint8, device=self.dev)
+        self.occ = wp.zeros(0, dtype=wp.int32, device=self.dev)
         self.values = wp.full(cells, UNKNOWN, dtype=wp.float32, device=self.dev) if with_values else None
         self.counts = wp.zeros(7 * SLOTS, dtype=wp.int32, device=self.dev)
 
@@ -384,20 +435,25 @@ class Volume:
                             f"{tuple(pts.shape)}")
         return pts
 
-    def mark(self, pts, c: dict, lo, free_code: int, occ_code: int) -> None:
+    def mark(self, pts, c: dict, lo) -> None:
         self.counts.zero_()
-        if pts.shape[0]:
-            wp.launch(_mark, dim=pts.shape[0], device=self.dev,
+        n = pts.shape[0]
+        if n:
+            if self.occ.shape[0] < n:
+                self.occ = wp.empty(n, dtype=wp.int32, device=self.dev)
+            wp.launch(_mark, dim=n, device=self.dev,
                       inputs=[pts, *c["o"], *c["ko"], *c["num_plus"], *c["num_minus"], c["res"], c["inv_res"],
-                              c["max_range"], c["max_range32"], *(int(v) for v in lo), *self.shape, free_code,
-                              occ_code, self.stamp, self.counts])
+                              c["max_range"], c["max_range32"], *(int(v) for v in lo), *self.shape, self.stamp,
+                              self.flags, self.occ, self.counts])
+            wp.launch(_mark_occ, dim=n, device=self.dev, inputs=[self.occ, self.stamp, self.flags])
 
-    def apply(self, free_code: int, occ_code: int, hit, miss, cmin, cmax) -> None:
-        chunk = APPLY_CHUNK_CPU if str(self.dev).startswith("cpu") else 1
-        cells = self.stamp.shape[0]
-        wp.launch(_apply, dim=(cells + chunk - 1) // chunk, device=self.dev,
-                  inputs=[self.stamp, self.values, free_code, occ_code, float(hit), float(miss), float(cmin),
-                          float(cmax), self.counts, chunk])
+    def apply(self, hit, miss, cmin, cmax) -> None:
+        args = [self.stamp, self.flags, self.values, float(hit), float(miss), float(cmin), float(cmax), self.counts]
+        if str(self.dev).startswith("cpu"):
+            wp.launch(_apply_blocks, dim=self.flags.shape[0], device=self.dev, inputs=args)
+        else:
+            wp.launch(_apply_voxels, dim=self.stamp.shape[0], device=self.dev, inputs=args)
+            self.flags.zero_()
 
     def cast(self, o32: np.ndarray, d32: np.ndarray, lo, res: float, thr, max_range: float, ignore_unknown: bool):
         """(hit (N,) bool, ends (N, 3) float32) of rays through this box's log-odds."""
@@ -421,6 +477,12 @@ class Volume:
         wp.launch(_occ_mask, dim=mask.shape, device=self.dev,
                   inputs=[self.values, *self.shape, *(int(v) for v in start), float(thr), mask])
         return mask
+
+    def nbytes(self) -> int:
+        """Bytes the box keeps between scans: log-odds, stamps and block flags (the per-scan
+        end-voxel indices, 4 B a point, not counted)."""
+        return sum(int(np.prod(a.shape)) * k for a, k in ((self.stamp, 1), (self.flags, 1)) if a is not None) + (
+            0 if self.values is None else 4 * int(np.prod(self.values.shape)))
 
     def read_counts(self) -> np.ndarray:
         return self.counts.numpy().reshape(7, SLOTS).sum(axis=1).astype(np.int64)

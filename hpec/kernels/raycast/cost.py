@@ -9,15 +9,20 @@ integer operations of tests and index arithmetic.
 
 Per DDA step: 3 double compares pick the axis, one double add advances its tMax, one integer
 add the linear index; one integer compare with the end's index and one min of 3 and compare
-with the length; one 4 B stamp load, and an atomic max on the voxel's first touch in the scan.
+with the length; one 1 B stamp load, and on the voxel's first touch in the scan a 1 B stamp and
+a 1 B block-flag store (no atomics: every writer writes the same value). Per point also its end
+voxel's int32 index, written by ``_mark`` and read by ``_mark_occ``, which stores the occupied
+stamp.
 
-Per voxel of the box (``_apply``): a 4 B stamp load; per voxel touched: a 4 B log-odds read
-and write, one float add and two compares (clamp).
+``_apply``: one flag load and compare per block of 256 voxels of the box; per voxel of a
+flagged block (``swept``) a stamp load and compare; per voxel touched a 4 B log-odds read and
+write, one float add, two compares (clamp) and a stamp cleared.
 
-Bytes are the fewest a frame must move through DRAM: the points (12 B each), the stamps of the
-touched voxels written once, the box's stamps read once by ``_apply`` and the touched voxels'
-log-odds read and written. A step's stamp load mostly hits in cache (rays near the origin share
-voxels) and is left out of ``bytes_min``, as is the scan's sharing of voxels between rays.
+Bytes are the fewest a frame must move through DRAM: the points (12 B each) and their end
+indices (4 B written, 4 B read), the stamps of the touched voxels written once and cleared
+once, the box's block flags read once by ``_apply`` and the touched voxels' log-odds read and
+written. A step's stamp load mostly hits in cache (rays near the origin share voxels) and is
+left out of ``bytes_min``, as is the scan's sharing of voxels between rays.
 """
 
 from __future__ import annotations
@@ -33,13 +38,16 @@ def ray_steps(points: np.ndarray, origin: np.ndarray, res: float) -> int:
     return int(d.sum())
 
 
-def insertion_cost(n_rays: int, steps: int, box_cells: int = 0, touched: int = 0) -> Cost:
+def insertion_cost(n_rays: int, steps: int, box_cells: int = 0, touched: int = 0, swept: int | None = None) -> Cost:
     """Operations and minimum bytes of one scan: ``n_rays`` points, ``steps`` DDA steps in
-    all (see :func:`ray_steps`), ``box_cells`` voxels in the box ``_apply`` sweeps (0 for the
-    host-merged map) and ``touched`` voxels updated."""
+    all (see :func:`ray_steps`), ``box_cells`` voxels in the box (0 for the host-merged map),
+    ``touched`` voxels updated and ``swept`` voxels in the blocks ``_apply`` sweeps (default
+    ``touched``, the least it can be)."""
+    swept = touched if swept is None else int(swept)
+    flags = -(-int(box_cells) // 256)
     return Cost(
         ops={"fadd": n_rays * 25 + steps + touched, "fmul": n_rays * 15, "fdiv": n_rays * 12,
              "fsqrt": n_rays * 2, "fcmp": n_rays * 30 + steps * 5 + touched * 2,
-             "int_add": n_rays * 12 + steps * 1, "int_cmp": n_rays * 8 + steps * 2 + box_cells},
-        bytes_min=12 * n_rays + 4 * touched + 4 * box_cells + 8 * touched,
+             "int_add": n_rays * 12 + steps * 1, "int_cmp": n_rays * 8 + steps * 2 + flags + swept},
+        bytes_min=20 * n_rays + 2 * touched + flags + 8 * touched,
     )

@@ -1,0 +1,26 @@
+#!/usr/bin/env bash
+# The occupancy-insertion table on this machine's CPU (studies/results/README.md): each scene
+# (synthetic room 5 cm, 3DMatch frame 0 5 cm with a 5 m range, OctoMap's laser scan 10 cm) on
+# each backend in its own run, both layouts, OctoMap timed interleaved (each ratio measured in
+# that run). Usage: studies/cpu_ogrid.sh OUTDIR
+set -euo pipefail
+out=${1:?usage: studies/cpu_ogrid.sh OUTDIR}
+mkdir -p "$out/parts"
+hpec=${HPEC:-.venv/bin/hpec}
+for backend in taichi warp; do
+  "$hpec" bench ogrid --scene synthetic --resolution 0.05 --layout both --backend "$backend" --repeats 5 \
+    --json "$out/parts/synthetic_$backend.json" > /dev/null
+  "$hpec" bench ogrid --scene 3dmatch --resolution 0.05 --max-range 5 --layout both --backend "$backend" --repeats 5 \
+    --json "$out/parts/3dmatch_$backend.json" > /dev/null
+  "$hpec" bench ogrid --scene scan --resolution 0.1 --layout both --backend "$backend" --repeats 5 \
+    --json "$out/parts/scan_$backend.json" > /dev/null
+done
+${PYTHON:-.venv/bin/python} - "$out" <<'PY'
+import json, sys
+from pathlib import Path
+from hpec import bench
+out = Path(sys.argv[1])
+rows = [r for p in sorted((out / "parts").glob("*.json")) for r in json.loads(p.read_text())]
+bench.write_rows(rows, out / "ogrid_cpu.json")
+PY
+rm -r "$out/parts"
