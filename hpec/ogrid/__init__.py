@@ -5,8 +5,10 @@ does: voxel boundaries on multiples of the resolution from the world origin, the
 ``computeRayKeys``, each voxel updated once per scan, occupied preferred over free, updates
 clamped. Two layouts, one API:
 
-- ``bounds=None``: sorted voxel keys with float32 log-odds on the host, growing without bound;
-  rays are cast on numpy, Taichi or Warp and the scan's voxels merged on the host.
+- ``bounds=None``: a map growing without bound. On Taichi / Warp block-sparse on the device
+  (:class:`hpec.kernels.raycast.BlockMap`: 8^3-voxel blocks of float32 log-odds allocated on
+  first touch, found through a host index of block keys); on numpy (the reference) sorted voxel
+  keys with float32 log-odds on the host, the scan's voxels merged there.
 - ``bounds=(min corner, max corner)``: a dense box of float32 log-odds on the backend's device
   (:class:`hpec.kernels.raycast.BoxMap`), the whole insertion done there; voxels outside the
   box are clipped and counted in the report.
@@ -115,6 +117,7 @@ class OccupancyGrid:
         self._keys = np.empty(0, np.int64)  # sorted packed keys (with bounds: a view of the box, see _view)
         self._values = np.empty(0, np.float32)
         self._box = None
+        self._blocks = None
         self.bounds = None
         if bounds is not None:
             try:
@@ -129,12 +132,14 @@ class OccupancyGrid:
                 raise ValueError(f"bounds {b.tolist()} reach outside OctoMap's key range at resolution {self.resolution}")
             self.bounds = b
             self._box = raycast.BoxMap(klo, khi - klo + 1, backend=self.backend, device=self.device)
+        elif self.backend != "numpy":
+            self._blocks = raycast.BlockMap(backend=self.backend, device=self.device)
         self._stale = False
 
     def _view(self) -> None:
         """Refresh the host view (sorted keys, log-odds) of a bounded map after insertions."""
-        if self._box is not None and self._stale:
-            self._keys, self._values = self._box.contents()
+        if self._stale:
+            self._keys, self._values = (self._box if self._box is not None else self._blocks).contents()
             self._stale = False
 
     def __len__(self) -> int:
@@ -144,10 +149,13 @@ class OccupancyGrid:
 
     def memory_bytes(self) -> int:
         """Bytes the map holds: with bounds the dense box (4 B of log-odds a voxel, and on Taichi /
-        Warp 1 B of scan stamp a voxel and 1 B of flag a 256), else 8 per key and 4 per log-odds
-        value."""
+        Warp 1 B of scan stamp a voxel and 1 B of flag a 256); without, on Taichi / Warp the
+        block pool as allocated (2 KiB a block), its index and the scan window (1 B a voxel), on
+        numpy 8 per key and 4 per log-odds value."""
         if self._box is not None:
             return self._box.memory_bytes()
+        if self._blocks is not None:
+            return self._blocks.memory_bytes()
         return self._keys.nbytes + self._values.nbytes
 
     def insert_point_cloud(self, points, origin, max_range: float = -1.0, discretize: bool = False) -> InsertionReport:
@@ -185,6 +193,10 @@ class OccupancyGrid:
             pts = raycast.discretize(pts, self.resolution)
         if self._box is not None:
             counts = self._box.insert(self._box.upload(pts), o, self.resolution, float(max_range), self.sensor)
+            self._stale = True
+            free_n, occ_n = int(counts[4]), int(counts[5])
+        elif self._blocks is not None:
+            counts = self._blocks.insert(pts, o, self.resolution, float(max_range), self.sensor)
             self._stale = True
             free_n, occ_n = int(counts[4]), int(counts[5])
         else:
@@ -388,6 +400,8 @@ class OccupancyGrid:
                        sensor=SensorModel(hit, miss, cmin, cmax, thr), backend=backend, device=device)
         if grid._box is not None:
             grid._box.set_contents(keys, values)
+        if grid._blocks is not None:
+            grid._blocks.set_contents(keys, values)
         grid._keys, grid._values = keys.copy(), values.copy()
         return grid
 

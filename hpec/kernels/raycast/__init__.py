@@ -22,7 +22,7 @@ from hpec.kernels.raycast._numpy import scan_update as _scan_update_numpy
 from hpec.kernels.raycast.cost import insertion_cost, ray_steps
 
 __all__ = ["TREE_MAX", "COUNTS", "coord_to_key", "discretize", "key_to_coord", "pack", "unpack", "ray_keys",
-           "scan_update", "BoxMap", "insertion_cost", "ray_steps", "MAX_BOX_CELLS"]
+           "scan_update", "BoxMap", "BlockMap", "insertion_cost", "ray_steps", "MAX_BOX_CELLS"]
 
 MAX_BOX_CELLS = 2**31 - 1  # voxels of a box (int32 indices on the devices)
 
@@ -188,3 +188,117 @@ class BoxMap:
             self._values = v
         else:
             self._vol.write_values(np.where(np.isnan(v), np.float32(-1.0e30), v))
+
+
+_LOCAL = np.stack(np.meshgrid(np.arange(8), np.arange(8), np.arange(8), indexing="ij"), axis=-1).reshape(512, 3)
+
+
+class BlockMap:
+    """Block-sparse float32 log-odds on a Taichi / Warp device, growing without bound: blocks of
+    8^3 voxels (x-major), allocated on first touch in a pool of device memory that doubles when
+    full, found through a host index of packed block keys (voxel key // 8, sorted; numpy
+    searches it once per scan for the scan's blocks).
+
+    :meth:`insert` marks a scan into a window box of stamps around it (the dense map's kernels,
+    so OctoMap's decisions are the same), finds the window's touched blocks on the device, gives
+    the new ones pool slots on the host and applies the updates into the pool on the device. The
+    window (uint8 stamps, block flags) is kept and reused while the scans fit in it."""
+
+    EDGE = 8
+
+    def __init__(self, *, backend: str, device: str = "cpu", blocks: int = 1024):
+        self.rt = backends.get_runtime(backend, device)
+        if self.rt.backend == "numpy":
+            raise ValueError("the block-sparse map runs on Taichi or Warp; numpy's unbounded map is the host-merged one")
+        self._mod = backend_module(__name__, self.rt.backend)
+        self._pool = self._mod.Pool(self.rt, blocks)
+        self._bkeys = np.empty(0, np.int64)  # sorted packed block keys
+        self._bslot = np.empty(0, np.int64)  # their pool slots
+        self._win = None
+
+    @property
+    def blocks(self) -> int:
+        return int(self._bkeys.size)
+
+    def memory_bytes(self) -> int:
+        """The pool as allocated (2048 B a block), the host index (16 B a block) and the window."""
+        win = 0 if self._win is None else self._win.nbytes()
+        return self._pool.capacity * 2048 + 16 * self.blocks + win
+
+    def _slots(self, bkeys: np.ndarray) -> np.ndarray:
+        """Pool slots of packed block keys (unique), new blocks allocated (the pool grown)."""
+        pos = np.searchsorted(self._bkeys, bkeys)
+        found = np.zeros(bkeys.shape, bool)
+        if self._bkeys.size:
+            found = self._bkeys[np.minimum(pos, self._bkeys.size - 1)] == bkeys
+        slots = np.empty(bkeys.shape, np.int64)
+        slots[found] = self._bslot[pos[found]]
+        new = bkeys[~found]
+        if new.size:
+            n = self.blocks
+            slots[~found] = np.arange(n, n + new.size)
+            if n + new.size > self._pool.capacity:
+                self._pool.grow(max(2 * self._pool.capacity, n + new.size))
+            keys = np.concatenate([self._bkeys, new])
+            order = np.argsort(keys, kind="stable")
+            self._bkeys, self._bslot = keys[order], np.concatenate([self._bslot, slots[~found]])[order]
+        return slots
+
+    def insert(self, points: np.ndarray, origin, res: float, max_range: float, sensor) -> np.ndarray:
+        """Insert one scan of finite host points (N, 3); the int64 counts of :meth:`BoxMap.insert`."""
+        p = np.ascontiguousarray(np.asarray(points, np.float32).reshape(-1, 3))
+        c = scan_constants(origin, res, max_range)
+        wlo, wshape = _scan_window(p, origin, res, max_range)
+        e = self.EDGE
+        lo = (wlo // e) * e
+        shape = -(-(wlo + wshape - lo) // e) * e
+        _check_cells(shape, "the scan's window")
+        if self._win is None or np.any(shape > np.asarray(self._win.shape)):
+            grown = shape if self._win is None else np.maximum(shape, self._win.shape)
+            self._win = None  # the old window's memory first
+            self._win = self._mod.Volume(self.rt, grown, with_values=False)
+        win = self._win
+        shape = np.asarray(win.shape, np.int64)
+        win.mark(win.points(p), c, lo)
+        counts = win.read_counts()
+        if counts[2] or counts[3]:
+            raise RuntimeError(f"{counts[3]} rays and {counts[2]} points left their scan's window {lo.tolist()} + "
+                               f"{shape.tolist()}: a bug in the window's bounds")
+        nb = shape // e
+        ids = win.touched_blocks(nb)
+        if ids.size:
+            b0, rem = np.divmod(ids, nb[1] * nb[2])
+            b1, b2 = np.divmod(rem, nb[2])
+            bk = np.stack([b0, b1, b2], axis=1) + lo // e
+            slots = self._slots(pack(bk))
+            hit, miss = sensor.hit, sensor.miss
+            cmin, cmax = sensor.clamp
+            win.apply_pool(ids, slots, nb, self._pool, hit, miss, cmin, cmax)
+        return win.read_counts()
+
+    def contents(self) -> tuple[np.ndarray, np.ndarray]:
+        """(sorted packed keys, log-odds) of the known voxels."""
+        n = self.blocks
+        if not n:
+            return np.empty(0, np.int64), np.empty(0, np.float32)
+        v = self._pool.read(n).reshape(n, 512)
+        base = np.empty((n, 3), np.int64)
+        base[self._bslot] = unpack(self._bkeys) * self.EDGE
+        known = v > np.float32(-1.0e29)
+        slot, local = np.nonzero(known)
+        keys = pack(base[slot] + _LOCAL[local])
+        order = np.argsort(keys)
+        return keys[order], v[slot, local][order]
+
+    def set_contents(self, keys: np.ndarray, values: np.ndarray) -> None:
+        """Replace the map by these voxels (packed keys) and log-odds."""
+        k = unpack(np.asarray(keys, np.int64))
+        bk = pack(k // self.EDGE)
+        self._bkeys, self._bslot = np.empty(0, np.int64), np.empty(0, np.int64)
+        ub, inv = np.unique(bk, return_inverse=True)
+        self._pool = self._mod.Pool(self.rt, max(1024, ub.size))
+        slots = self._slots(ub)
+        local = ((k % self.EDGE) * np.array([64, 8, 1])).sum(axis=1)
+        v = np.full(max(1, ub.size) * 512, np.float32(-1.0e30), np.float32)
+        v[slots[inv] * 512 + local] = np.asarray(values, np.float32)
+        self._pool.write(v)

@@ -212,16 +212,17 @@ def _mark_occ(occ: ti.types.ndarray(dtype=ti.i32, ndim=1), n: ti.i32, stamp: ti.
 
 
 @ti.func
-def _update(stamp: ti.template(), values: ti.template(), j, hit, miss, cmin, cmax):
-    # one stamped voxel's clamped update; its stamp cleared for the next scan. 1 if occupied
+def _update(stamp: ti.template(), values: ti.template(), j, vi, hit, miss, cmin, cmax):
+    # stamped voxel j's clamped update of log-odds values[vi]; its stamp cleared for the next
+    # scan. 1 if occupied
     st = stamp[j]
     d = miss
     if st == 2:
         d = hit
-    v = values[j]
+    v = values[vi]
     if v < -1.0e29:
         v = 0.0
-    values[j] = ti.min(ti.max(v + d, cmin), cmax)
+    values[vi] = ti.min(ti.max(v + d, cmin), cmax)
     stamp[j] = ti.u8(0)
     return ti.select(st == 2, 1, 0)
 
@@ -237,7 +238,7 @@ def _apply_blocks(stamp: ti.types.ndarray(dtype=ti.u8, ndim=1), flags: ti.types.
             n_free, n_occ = 0, 0
             for j in range(b * BLOCK, ti.min((b + 1) * BLOCK, stamp.shape[0])):
                 if stamp[j] != 0:
-                    o = _update(stamp, values, j, hit, miss, cmin, cmax)
+                    o = _update(stamp, values, j, j, hit, miss, cmin, cmax)
                     n_occ += o
                     n_free += 1 - o
             ti.atomic_add(counts[256 + b % 64], n_free)
@@ -251,8 +252,71 @@ def _apply_voxels(stamp: ti.types.ndarray(dtype=ti.u8, ndim=1), flags: ti.types.
     # GPU: a thread a voxel (the flags are cleared by the host after)
     for j in range(stamp.shape[0]):
         if flags[j // BLOCK] != 0 and stamp[j] != 0:
-            o = _update(stamp, values, j, hit, miss, cmin, cmax)
+            o = _update(stamp, values, j, j, hit, miss, cmin, cmax)
             ti.atomic_add(counts[256 + 64 * o + j % 64], 1)
+
+
+@ti.func
+def _block_voxel(b, v, n1, n2, nb1, nb2):
+    # window index of voxel v (x-major, 0..511) of the window's 8^3 block b
+    b0, b1, b2 = b // (nb1 * nb2), (b // nb2) % nb1, b % nb2
+    return ((b0 * 8 + v // 64) * n1 + b1 * 8 + (v // 8) % 8) * n2 + b2 * 8 + v % 8
+
+
+@ti.kernel
+def _touched_blocks(stamp: ti.types.ndarray(dtype=ti.u8, ndim=1), flags: ti.types.ndarray(dtype=ti.u8, ndim=1),
+                    n1: ti.i32, n2: ti.i32, nb1: ti.i32, nb2: ti.i32, touched: ti.types.ndarray(dtype=ti.u8, ndim=1)):
+    # 1 for the window's 8^3 blocks with a stamped voxel (rows of 8 looked at only where the
+    # block flags of their ends are set)
+    for b in range(touched.shape[0]):
+        hit = ti.u8(0)
+        for r in range(64):
+            j = _block_voxel(b, r * 8, n1, n2, nb1, nb2)
+            if flags[j // BLOCK] != 0 or flags[(j + 7) // BLOCK] != 0:
+                for k in range(8):
+                    if stamp[j + k] != 0:
+                        hit = ti.u8(1)
+        touched[b] = hit
+
+
+@ti.kernel
+def _apply_pool_blocks(stamp: ti.types.ndarray(dtype=ti.u8, ndim=1), ids: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                       slots: ti.types.ndarray(dtype=ti.i32, ndim=1), n1: ti.i32, n2: ti.i32, nb1: ti.i32, nb2: ti.i32,
+                       values: ti.types.ndarray(dtype=ti.f32, ndim=1), hit: ti.f32, miss: ti.f32, cmin: ti.f32,
+                       cmax: ti.f32, counts: ti.types.ndarray(dtype=ti.i32, ndim=1)):
+    # CPU: _apply_pool a thread a block, its rows of 8 found once, the counts summed locally
+    for t in range(ids.shape[0]):
+        n_free, n_occ = 0, 0
+        base = ti.cast(slots[t], ti.i64) * 512
+        for r in range(64):
+            j0 = _block_voxel(ids[t], r * 8, n1, n2, nb1, nb2)
+            for k in range(8):
+                if stamp[j0 + k] != 0:
+                    o = _update(stamp, values, j0 + k, base + r * 8 + k, hit, miss, cmin, cmax)
+                    n_occ += o
+                    n_free += 1 - o
+        ti.atomic_add(counts[256 + t % 64], n_free)
+        ti.atomic_add(counts[320 + t % 64], n_occ)
+
+
+@ti.kernel
+def _apply_pool(stamp: ti.types.ndarray(dtype=ti.u8, ndim=1), ids: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                slots: ti.types.ndarray(dtype=ti.i32, ndim=1), n1: ti.i32, n2: ti.i32, nb1: ti.i32, nb2: ti.i32,
+                values: ti.types.ndarray(dtype=ti.f32, ndim=1), hit: ti.f32, miss: ti.f32, cmin: ti.f32, cmax: ti.f32,
+                counts: ti.types.ndarray(dtype=ti.i32, ndim=1)):
+    # the update of the touched window blocks ids[t] into their pool blocks slots[t] (512
+    # float32 each, x-major), a thread a voxel
+    for t, v in ti.ndrange(ids.shape[0], 512):
+        j = _block_voxel(ids[t], v, n1, n2, nb1, nb2)
+        if stamp[j] != 0:
+            o = _update(stamp, values, j, ti.cast(slots[t], ti.i64) * 512 + v, hit, miss, cmin, cmax)
+            ti.atomic_add(counts[256 + 64 * o + v % 64], 1)
+
+
+@ti.kernel
+def _copy_f32(src: ti.types.ndarray(dtype=ti.f32, ndim=1), dst: ti.types.ndarray(dtype=ti.f32, ndim=1)):
+    for i in range(src.shape[0]):
+        dst[i] = src[i]
 
 
 @ti.func
@@ -457,6 +521,24 @@ class Volume:
         _occ_mask(self.values, *self.shape, *(int(v) for v in start), *(int(v) for v in shape), float(thr), mask)
         return mask
 
+    def touched_blocks(self, nb) -> np.ndarray:
+        """Indices (int64, ascending) of the window's 8^3 blocks (``nb`` per axis; the shape a
+        multiple of 8) with a stamped voxel."""
+        touched = ti.ndarray(ti.u8, shape=int(np.prod(nb)))
+        _touched_blocks(self.stamp, self.flags, self.shape[1], self.shape[2], int(nb[1]), int(nb[2]), touched)
+        return np.flatnonzero(touched.to_numpy())
+
+    def apply_pool(self, ids, slots, nb, pool, hit, miss, cmin, cmax) -> None:
+        """The stamped voxels of window blocks ``ids`` into pool blocks ``slots``; stamps and
+        flags cleared."""
+        ti_ids, ti_slots = ti.ndarray(ti.i32, shape=len(ids)), ti.ndarray(ti.i32, shape=len(ids))
+        ti_ids.from_numpy(np.asarray(ids, np.int32))
+        ti_slots.from_numpy(np.asarray(slots, np.int32))
+        (_apply_pool_blocks if self.on_host else _apply_pool)(
+            self.stamp, ti_ids, ti_slots, self.shape[1], self.shape[2], int(nb[1]), int(nb[2]), pool.values, float(hit),
+            float(miss), float(cmin), float(cmax), self.counts)
+        self.flags.fill(0)
+
     def nbytes(self) -> int:
         """Bytes the box keeps between scans: log-odds, stamps and block flags (the per-scan
         end-voxel indices, 4 B a point, not counted)."""
@@ -474,3 +556,30 @@ class Volume:
 
     def write_values(self, values: np.ndarray) -> None:
         self.values.from_numpy(np.ascontiguousarray(values, np.float32))
+
+
+class Pool:
+    """float32 log-odds of a block-sparse map's blocks (512 voxels each, x-major), UNKNOWN where
+    never updated, in one Taichi ndarray that grows by copying on the device."""
+
+    def __init__(self, rt, blocks: int):
+        self.values = ti.ndarray(ti.f32, shape=max(1, int(blocks)) * 512)
+        self.values.fill(UNKNOWN)
+
+    @property
+    def capacity(self) -> int:
+        return self.values.shape[0] // 512
+
+    def grow(self, blocks: int) -> None:
+        new = ti.ndarray(ti.f32, shape=int(blocks) * 512)
+        new.fill(UNKNOWN)
+        _copy_f32(self.values, new)
+        self.values = new
+
+    def read(self, blocks: int) -> np.ndarray:
+        return self.values.to_numpy()[: int(blocks) * 512]
+
+    def write(self, values: np.ndarray) -> None:
+        v = np.full(self.values.shape[0], UNKNOWN, np.float32)
+        v[: values.size] = values
+        self.values.from_numpy(v)

@@ -228,17 +228,18 @@ def _mark_occ(occ: wp.array(dtype=wp.int32), stamp: wp.array(dtype=wp.uint8), fl
 
 
 @wp.func
-def _update(stamp: wp.array(dtype=wp.uint8), values: wp.array(dtype=wp.float32), j: int, hit: wp.float32,
+def _update(stamp: wp.array(dtype=wp.uint8), values: wp.array(dtype=wp.float32), j: int, vi: int, hit: wp.float32,
             miss: wp.float32, cmin: wp.float32, cmax: wp.float32):
-    # one stamped voxel's clamped update; its stamp cleared for the next scan. 1 if occupied
+    # stamped voxel j's clamped update of log-odds values[vi]; its stamp cleared for the next
+    # scan. 1 if occupied
     occupied = stamp[j] == wp.uint8(2)
     d = miss
     if occupied:
         d = hit
-    v = values[j]
+    v = values[vi]
     if v < wp.float32(-1.0e29):
         v = wp.float32(0.0)
-    values[j] = wp.min(wp.max(v + d, cmin), cmax)
+    values[vi] = wp.min(wp.max(v + d, cmin), cmax)
     stamp[j] = wp.uint8(0)
     if occupied:
         return 1
@@ -258,7 +259,7 @@ def _apply_blocks(stamp: wp.array(dtype=wp.uint8), flags: wp.array(dtype=wp.uint
     n_occ = int(0)
     for j in range(b * BLOCK, wp.min((b + 1) * BLOCK, stamp.shape[0])):
         if stamp[j] != wp.uint8(0):
-            o = _update(stamp, values, j, hit, miss, cmin, cmax)
+            o = _update(stamp, values, j, j, hit, miss, cmin, cmax)
             n_occ += o
             n_free += 1 - o
     wp.atomic_add(counts, 256 + b % 64, n_free)
@@ -272,8 +273,73 @@ def _apply_voxels(stamp: wp.array(dtype=wp.uint8), flags: wp.array(dtype=wp.uint
     # GPU: a thread a voxel (the flags are cleared by the host after)
     j = wp.tid()
     if flags[j // BLOCK] != wp.uint8(0) and stamp[j] != wp.uint8(0):
-        o = _update(stamp, values, j, hit, miss, cmin, cmax)
+        o = _update(stamp, values, j, j, hit, miss, cmin, cmax)
         wp.atomic_add(counts, 256 + 64 * o + j % 64, 1)
+
+
+@wp.func
+def _block_voxel(b: int, v: int, n1: int, n2: int, nb1: int, nb2: int):
+    # window index of voxel v (x-major, 0..511) of the window's 8^3 block b
+    b0 = b // (nb1 * nb2)
+    b1 = (b // nb2) % nb1
+    b2 = b % nb2
+    return ((b0 * 8 + v // 64) * n1 + b1 * 8 + (v // 8) % 8) * n2 + b2 * 8 + v % 8
+
+
+@wp.kernel
+def _touched_blocks(stamp: wp.array(dtype=wp.uint8), flags: wp.array(dtype=wp.uint8), n1: int, n2: int, nb1: int,
+                    nb2: int, touched: wp.array(dtype=wp.uint8)):
+    # 1 for the window's 8^3 blocks with a stamped voxel (rows of 8 looked at only where the
+    # block flags of their ends are set)
+    b = wp.tid()
+    hit = wp.uint8(0)
+    for r in range(64):
+        j = _block_voxel(b, r * 8, n1, n2, nb1, nb2)
+        if flags[j // BLOCK] != wp.uint8(0) or flags[(j + 7) // BLOCK] != wp.uint8(0):
+            for k in range(8):
+                if stamp[j + k] != wp.uint8(0):
+                    hit = wp.uint8(1)
+    touched[b] = hit
+
+
+@wp.func
+def _pool_voxel(stamp: wp.array(dtype=wp.uint8), ids: wp.array(dtype=wp.int32), slots: wp.array(dtype=wp.int32),
+                t: int, v: int, n1: int, n2: int, nb1: int, nb2: int, values: wp.array(dtype=wp.float32),
+                hit: wp.float32, miss: wp.float32, cmin: wp.float32, cmax: wp.float32):
+    # voxel v of touched window block ids[t] into pool block slots[t]: 0 untouched, 1 free, 2 occupied
+    j = _block_voxel(int(ids[t]), v, n1, n2, nb1, nb2)
+    if stamp[j] == wp.uint8(0):
+        return 0
+    return 1 + _update(stamp, values, j, int(slots[t]) * 512 + v, hit, miss, cmin, cmax)
+
+
+@wp.kernel
+def _apply_pool_blocks(stamp: wp.array(dtype=wp.uint8), ids: wp.array(dtype=wp.int32), slots: wp.array(dtype=wp.int32),
+                       n1: int, n2: int, nb1: int, nb2: int, values: wp.array(dtype=wp.float32), hit: wp.float32,
+                       miss: wp.float32, cmin: wp.float32, cmax: wp.float32, counts: wp.array(dtype=wp.int32)):
+    # CPU: a thread a touched block
+    t = wp.tid()
+    n_free = int(0)
+    n_occ = int(0)
+    for v in range(512):
+        r = _pool_voxel(stamp, ids, slots, t, v, n1, n2, nb1, nb2, values, hit, miss, cmin, cmax)
+        if r == 1:
+            n_free += 1
+        elif r == 2:
+            n_occ += 1
+    wp.atomic_add(counts, 256 + t % 64, n_free)
+    wp.atomic_add(counts, 320 + t % 64, n_occ)
+
+
+@wp.kernel
+def _apply_pool_voxels(stamp: wp.array(dtype=wp.uint8), ids: wp.array(dtype=wp.int32), slots: wp.array(dtype=wp.int32),
+                       n1: int, n2: int, nb1: int, nb2: int, values: wp.array(dtype=wp.float32), hit: wp.float32,
+                       miss: wp.float32, cmin: wp.float32, cmax: wp.float32, counts: wp.array(dtype=wp.int32)):
+    # GPU: a thread a voxel of the touched blocks
+    i = wp.tid()
+    r = _pool_voxel(stamp, ids, slots, i // 512, i % 512, n1, n2, nb1, nb2, values, hit, miss, cmin, cmax)
+    if r > 0:
+        wp.atomic_add(counts, 192 + 64 * r + i % 64, 1)
 
 
 @wp.func
@@ -478,6 +544,26 @@ class Volume:
                   inputs=[self.values, *self.shape, *(int(v) for v in start), float(thr), mask])
         return mask
 
+    def touched_blocks(self, nb) -> np.ndarray:
+        """Indices (int64, ascending) of the window's 8^3 blocks (``nb`` per axis; the shape a
+        multiple of 8) with a stamped voxel."""
+        touched = wp.zeros(int(np.prod(nb)), dtype=wp.uint8, device=self.dev)
+        wp.launch(_touched_blocks, dim=touched.shape[0], device=self.dev,
+                  inputs=[self.stamp, self.flags, self.shape[1], self.shape[2], int(nb[1]), int(nb[2]), touched])
+        return np.flatnonzero(touched.numpy())
+
+    def apply_pool(self, ids, slots, nb, pool, hit, miss, cmin, cmax) -> None:
+        """The stamped voxels of window blocks ``ids`` into pool blocks ``slots``; stamps and
+        flags cleared."""
+        args = [self.stamp, wp.array(np.asarray(ids, np.int32), dtype=wp.int32, device=self.dev),
+                wp.array(np.asarray(slots, np.int32), dtype=wp.int32, device=self.dev), self.shape[1], self.shape[2],
+                int(nb[1]), int(nb[2]), pool.values, float(hit), float(miss), float(cmin), float(cmax), self.counts]
+        if str(self.dev).startswith("cpu"):
+            wp.launch(_apply_pool_blocks, dim=len(ids), device=self.dev, inputs=args)
+        else:
+            wp.launch(_apply_pool_voxels, dim=len(ids) * 512, device=self.dev, inputs=args)
+        self.flags.zero_()
+
     def nbytes(self) -> int:
         """Bytes the box keeps between scans: log-odds, stamps and block flags (the per-scan
         end-voxel indices, 4 B a point, not counted)."""
@@ -495,3 +581,29 @@ class Volume:
 
     def write_values(self, values: np.ndarray) -> None:
         self.values.assign(wp.array(np.ascontiguousarray(values, np.float32), dtype=wp.float32, device=self.dev))
+
+
+class Pool:
+    """float32 log-odds of a block-sparse map's blocks (512 voxels each, x-major), UNKNOWN where
+    never updated, in one Warp array that grows by copying on the device."""
+
+    def __init__(self, rt, blocks: int):
+        self.dev = rt.device
+        self.values = wp.full(max(1, int(blocks)) * 512, UNKNOWN, dtype=wp.float32, device=self.dev)
+
+    @property
+    def capacity(self) -> int:
+        return self.values.shape[0] // 512
+
+    def grow(self, blocks: int) -> None:
+        new = wp.full(int(blocks) * 512, UNKNOWN, dtype=wp.float32, device=self.dev)
+        wp.copy(new, self.values, count=self.values.shape[0])
+        self.values = new
+
+    def read(self, blocks: int) -> np.ndarray:
+        return self.values.numpy()[: int(blocks) * 512]
+
+    def write(self, values: np.ndarray) -> None:
+        v = np.full(self.values.shape[0], UNKNOWN, np.float32)
+        v[: values.size] = values
+        self.values.assign(wp.array(v, dtype=wp.float32, device=self.dev))

@@ -1,0 +1,59 @@
+"""The unbounded Taichi / Warp map (block-sparse on the device) against the numpy reference
+(host-merged keys): voxel for voxel and report for report over scans that grow the pool and
+the scan window, and through save / load."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from hpec.kernels import raycast
+from hpec.ogrid import OccupancyGrid, SensorModel
+
+
+def test_block_map_equals_numpy_over_growing_scans(accel_target, rng):
+    sensor = SensorModel(prob_hit=0.9, prob_miss=0.3)  # reaches the clamps within a few scans
+    ref = OccupancyGrid(0.06, sensor=sensor)
+    dev = OccupancyGrid(0.06, sensor=sensor, backend=accel_target.backend, device=accel_target.device)
+    dev._blocks = raycast.BlockMap(backend=accel_target.backend, device=accel_target.device, blocks=2)
+    extents = [0.5, 2.0, 1.0, 3.5, 3.5]  # the window grows twice; the pool from 2 blocks many times
+    for i, ext in enumerate(extents):
+        pts = rng.uniform([-ext, -ext, -0.5], [ext, ext, ext], (2500, 3))
+        pts[:3] = np.nan
+        org = rng.uniform(-0.3, 0.3, 3) + [5.0 * (i == 4), 0.0, 0.0]  # the last scan elsewhere
+        mr = 2.5 if i % 2 else -1.0
+        a = ref.insert_point_cloud(pts, org, max_range=mr)
+        b = dev.insert_point_cloud(pts, org, max_range=mr)
+        assert dataclasses.asdict(a) == dataclasses.asdict(b)
+        assert b.free_voxels > 1000 and b.non_finite == 3
+    for x, y, name in zip(ref.keys(), dev.keys(), ("keys", "log-odds")):
+        np.testing.assert_array_equal(y, x, err_msg=name)
+    lo, hi = sensor.clamp
+    assert (ref.keys()[1] == hi).any() and (ref.keys()[1] == lo).any()
+    blocks = dev._blocks
+    assert blocks.blocks == np.unique(raycast.pack(raycast.unpack(ref.keys()[0]) // 8)).size
+    assert blocks.memory_bytes() == blocks._pool.capacity * 2048 + 16 * blocks.blocks + blocks._win.nbytes()
+    assert dev.memory_bytes() == blocks.memory_bytes()
+    # queries read the host view of the pool
+    p = rng.uniform(-2, 2, (500, 3))
+    np.testing.assert_array_equal(dev.log_odds(p), ref.log_odds(p))
+
+
+def test_block_map_save_load(accel_target, rng, tmp_path):
+    g = OccupancyGrid(0.1, backend=accel_target.backend, device=accel_target.device)
+    g.insert_point_cloud(rng.uniform(-2, 2, (2000, 3)), np.zeros(3))
+    g.save(tmp_path / "m.npz")
+    back = OccupancyGrid.load(tmp_path / "m.npz", backend=accel_target.backend, device=accel_target.device)
+    for x, y in zip(g.keys(), back.keys()):
+        np.testing.assert_array_equal(y, x)
+    # the loaded pool takes further scans as the original does
+    pts, org = rng.uniform(-3, 3, (2000, 3)), rng.uniform(-0.2, 0.2, 3)
+    g.insert_point_cloud(pts, org)
+    back.insert_point_cloud(pts, org)
+    for x, y in zip(g.keys(), back.keys()):
+        np.testing.assert_array_equal(y, x)
+
+
+def test_block_map_is_for_taichi_and_warp():
+    with pytest.raises(ValueError, match="Taichi or Warp"):
+        raycast.BlockMap(backend="numpy")
