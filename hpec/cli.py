@@ -92,7 +92,7 @@ def build_parser() -> argparse.ArgumentParser:
     sl.add_argument("--unknown", default="penalised", choices=("free", "occupied", "penalised"))
     sl.add_argument("--bounds", default=None,
                     help="the map as a dense box on the backend's device: 'auto' (first camera +- max range + 2 m) "
-                         "or x0,y0,z0,x1,y1,z1 metres, --bounds=-5,... when x0 is negative (default: unbounded, host-merged)")
+                         "or x0,y0,z0,x1,y1,z1 metres, --bounds=-5,... when x0 is negative (default: unbounded, block-sparse)")
 
     bench = sub.add_parser("bench", help="time a kernel against its anchor")
     bsub = bench.add_subparsers(dest="kernel", required=True)
@@ -113,7 +113,8 @@ def build_parser() -> argparse.ArgumentParser:
     og.add_argument("--resolution", type=float, default=0.05, help="voxel size in metres (default: 0.05)")
     og.add_argument("--max-range", type=float, default=-1.0, help="metres; < 0: unlimited (default)")
     og.add_argument("--layout", default="both", choices=("sparse", "dense", "both"),
-                    help="map layout: sparse (unbounded, host-merged), dense (a box around the scan) or both")
+                    help="map layout: sparse (unbounded: block-sparse on Taichi / Warp, host-merged keys on "
+                         "numpy), dense (a box around the scan) or both")
     _add_bench_options(og, size=False)
     nw = bsub.add_parser("network", help="Goggles image frames over loopback TCP: rate, bandwidth, compression")
     nw.add_argument("--seconds", type=_nonneg_float, default=3.0, help="streaming time per configuration (default 3)")

@@ -94,8 +94,9 @@ class OccupancyGrid:
 
     Args:
         resolution: voxel edge in metres.
-        bounds: None (grows without bound, host-merged) or (min corner, max corner) in metres: a
-            dense box of the voxels containing those corners and all between, on the device.
+        bounds: None (grows without bound: block-sparse on Taichi / Warp, host-merged keys on
+            numpy) or (min corner, max corner) in metres: a dense box of the voxels containing
+            those corners and all between, on the device.
         sensor: inverse sensor model (OctoMap's defaults).
         backend, device: where rays are cast (and, with bounds, where the map lives).
     """

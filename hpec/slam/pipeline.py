@@ -43,7 +43,7 @@ class SlamParams:
     goal: tuple | None = None  # world point; None: 1.5 m ahead of the first camera
     backend: str = "taichi"
     device: str = "cpu"
-    # None: the unbounded map (host-merged sparse keys); "auto": a dense box on the backend's
+    # None: the unbounded map (block-sparse on Taichi / Warp, host-merged keys on numpy); "auto": a dense box on the backend's
     # device, the first camera +- (max_range + 2 m); or (x0, y0, z0, x1, y1, z1) metres
     bounds: tuple | str | None = None
 

@@ -1,8 +1,10 @@
 """Ray casting of scans into voxel keys with OctoMap's exact arithmetic.
 
 :func:`scan_update` gives a scan's (free, occupied) packed keys on any backend (for the
-host-merged map); :class:`BoxMap` keeps a box of float32 log-odds on a backend's device and
-inserts scans into it there (the bounded, dense grid). numpy walks all rays in lock-step;
+host-merged map of numpy); :class:`BlockMap` keeps 8^3-voxel blocks of float32 log-odds on a
+Taichi / Warp device, allocated on first touch (the unbounded map); :class:`BoxMap` keeps a
+box of float32 log-odds on a backend's device and inserts scans into it there (the bounded,
+dense grid). numpy walks all rays in lock-step;
 Taichi and Warp give each point a thread that does OctoMap's set-up and DDA itself and stamps
 the voxels of a box free, a second kernel stamps the end voxels occupied (so occupied beats
 free), then the stamped voxels get the scan's one update, so all three take OctoMap's
