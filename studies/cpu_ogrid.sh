@@ -8,11 +8,11 @@ out=${1:?usage: studies/cpu_ogrid.sh OUTDIR}
 mkdir -p "$out/parts"
 hpec=${HPEC:-.venv/bin/hpec}
 for backend in taichi warp; do
-  "$hpec" bench ogrid --scene synthetic --resolution 0.05 --layout both --backend "$backend" --repeats 5 \
+  "$hpec" bench ogrid --scene synthetic --resolution 0.05 --layout both --backend "$backend" --repeats "${REPEATS:-15}" \
     --json "$out/parts/synthetic_$backend.json" > /dev/null
-  "$hpec" bench ogrid --scene 3dmatch --resolution 0.05 --max-range 5 --layout both --backend "$backend" --repeats 5 \
+  "$hpec" bench ogrid --scene 3dmatch --resolution 0.05 --max-range 5 --layout both --backend "$backend" --repeats "${REPEATS:-15}" \
     --json "$out/parts/3dmatch_$backend.json" > /dev/null
-  "$hpec" bench ogrid --scene scan --resolution 0.1 --layout both --backend "$backend" --repeats 5 \
+  "$hpec" bench ogrid --scene scan --resolution 0.1 --layout both --backend "$backend" --repeats "${REPEATS:-15}" \
     --json "$out/parts/scan_$backend.json" > /dev/null
 done
 ${PYTHON:-.venv/bin/python} - "$out" <<'PY'

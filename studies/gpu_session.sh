@@ -21,7 +21,7 @@ for w in $what; do
       for be in ${HPEC_GPU_BACKENDS:-warp taichi}; do   # Taichi keeps one arch per process: one process each
         python3 -m hpec.cli bench ogrid --scene synthetic --resolution 0.05 --max-range 5.6 --layout both \
           --backend $be --device ${HPEC_GPU_DEVICE:-cuda} --repeats 10 --min-time 1 --json "$out/ogrid_synthetic_$be.json" || status=1
-        python3 -m hpec.cli bench ogrid --scene scan --resolution 0.1 --layout dense \
+        python3 -m hpec.cli bench ogrid --scene scan --resolution 0.1 --layout both \
           --backend $be --device ${HPEC_GPU_DEVICE:-cuda} --repeats 10 --min-time 1 --json "$out/ogrid_scan_$be.json" || status=1
       done ;;
     fiducial)

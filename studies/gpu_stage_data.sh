@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Stage the data the GPU session needs into .gpudata/ (git-ignored), to carry beside .gpu/p3:
-# EuRoC and 3DMatch from ../shared/data, the rectified EuRoC pair (studies/gpu_stereo.py
+# EuRoC, 3DMatch and OctoMap's laser scan from ../shared/data, the rectified EuRoC pair (studies/gpu_stereo.py
 # --save-pair) and pyoctomap's cp312 wheel (the device's python is 3.12). Prints what the last
 # staging call would carry against the device tool's 64 MiB.
 #   usage (project root, after scripts/setup.sh and ../shared/device/stage-wheels.sh):
@@ -16,6 +16,7 @@ grep -qxF "/.gpudata/" .git/info/exclude 2>/dev/null || echo "/.gpudata/" >> .gi
 rm -rf .gpudata
 mkdir -p .gpudata/pyo
 cp -r "$shared/euroc_v1_01" "$shared/rgbd_3dmatch" .gpudata/
+mkdir -p .gpudata/octomap && cp "$shared/octomap/scan.dat.bz2" .gpudata/octomap/
 HPEC_DATA=$shared .venv/bin/python studies/gpu_stereo.py --save-pair .gpudata/euroc_640x480.npz
 python3 -m pip download -q --no-deps --only-binary=:all: --python-version 3.12 --implementation cp \
   --platform manylinux_2_28_x86_64 -d .gpudata/pyo pyoctomap 2> >(grep -v '^WARNING: Location' >&2)
