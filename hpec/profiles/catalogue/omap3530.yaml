@@ -35,12 +35,15 @@ caches:
     value: 16384
     unit: B
     basis: datasheet
-    source: 'Cortex-A8: 16 KB L1 data, TI SPRS507'
+    source: 'Cortex-A8: 16 KB L1 data, TI SPRS507; checked 2026-12-15 against the OMAP 3430 (the same Cortex-A8 subsystem;
+      not a page about the 3530 itself): anandtech.com (Droid X review) says the 3630 doubled the 3430''s L1 to 32 KB
+      data'
   L2:
     value: 262144
     unit: B
     basis: datasheet
-    source: 256 KB L2, TI SPRS507
+    source: '256 KB L2, TI SPRS507; checked 2026-12-15 against the OMAP 3430: its L2 is 256 KB (anandtech.com, Droid X
+      review)'
 radiation:
   tolerance: commercial, not radiation tolerant
 notes: ''
