@@ -224,6 +224,32 @@ class OccupancyGrid:
         report.free_voxels, report.occupied_voxels, report.non_finite = (int(v) for v in counts[4:7])
         return report
 
+    @property
+    def on_device(self) -> bool:
+        """True for a bounded Taichi / Warp map: its box lives on the device and
+        :meth:`device_masks` builds masks there."""
+        return self._box is not None and self.backend != "numpy"
+
+    def device_masks(self, kind: str = "occupied", pad: int = 0):
+        """Masks built on the device of a bounded Taichi / Warp map (see :attr:`on_device`), or
+        None when no voxel is of that kind. ``kind="occupied"``: (integer key floor(x / res) of
+        the mask's voxel (0, 0, 0), shape, occupied mask) over the occupied voxels' bounding box
+        grown by ``pad`` voxels; ``kind="state"``: (key0, shape, known mask, occupied mask) over
+        the known voxels' bounding box. Masks are flat uint8 ``ti.ndarray`` or 3-D uint8
+        ``wp.array``, 1 where set."""
+        if not self.on_device:
+            raise ValueError("device masks need a bounded map on Taichi or Warp")
+        if kind == "occupied":
+            got = self._box.occupied_mask(self.sensor.threshold, pad)
+            return None if got is None else (got[0] - raycast.TREE_MAX, got[1], got[2])
+        if kind == "state":
+            got = self._box.known_mask(pad)
+            if got is None:
+                return None
+            key0, shape, known = got
+            return key0 - raycast.TREE_MAX, shape, known, self._box.mask_at(key0, shape, self.sensor.threshold)
+        raise ValueError(f"kind must be 'occupied' or 'state', got {kind!r}")
+
     def insert_depth_image(self, depth, intrinsics, pose=None, *, depth_scale: float = 1000.0, max_range: float = -1.0,
                            stride: int = 1) -> InsertionReport:
         """Insert a depth image as a scan from the camera centre (see :func:`points_from_depth`)."""

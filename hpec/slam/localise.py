@@ -65,22 +65,21 @@ class DistanceField:
         device; None when nothing is occupied. A bounded Taichi / Warp map builds the mask (and
         its bounding box) on the device and never copies the box to the host; any other map
         goes through :meth:`from_points`. Both give the same field."""
-        box = getattr(grid, "_box", None)
-        if box is None or box.rt.backend == "numpy":
+        if not grid.on_device:
             occ = grid.occupied_voxels()
             if occ.shape[0] == 0:
                 return None
             return cls.from_points(occ, grid.resolution, pad=pad, backend=grid.backend, device=grid.device)
+        from hpec import backends
         from hpec.kernels.edt import field_rows_mask
-        from hpec.kernels.raycast import TREE_MAX
 
-        got = box.occupied_mask(grid.sensor.threshold, pad)
+        got = grid.device_masks("occupied", pad)
         if got is None:
             return None
         key0, shape, mask = got
-        rows = field_rows_mask(mask, shape, grid.resolution, backend=box.rt.backend, device=box.rt.device)
-        return cls((key0 - TREE_MAX + 0.5) * grid.resolution, grid.resolution, shape, rows, box.rt.backend,
-                   box.rt.device)
+        rt = backends.get_runtime(grid.backend, grid.device)
+        rows = field_rows_mask(mask, shape, grid.resolution, backend=rt.backend, device=rt.device)
+        return cls((key0 + 0.5) * grid.resolution, grid.resolution, shape, rows, rt.backend, rt.device)
 
     def rows(self) -> np.ndarray:
         """(X*Y*Z, 4) float64 rows [distance, gradient x, y, z] on the host."""

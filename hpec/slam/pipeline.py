@@ -244,24 +244,22 @@ def _known_state(grid):
     builds it from two device masks (known, occupied) over that box, not from the whole box."""
     from hpec.kernels.raycast import TREE_MAX, unpack
 
-    box = getattr(grid, "_box", None)
-    if box is not None and box.rt.backend != "numpy":
-        got = box.occupied_mask(-1.0e29, 0)  # "known": any log-odds above the unknown marker
+    if grid.on_device:
+        got = grid.device_masks("state")
         if got is None:
             return None
-        key0, shape, kmask = got
-        occ = box._vol.occupied_mask(key0 - box.lo, shape, np.float32(grid.sensor.threshold))
-        kn = _host_mask(kmask, shape)
+        key0, shape, known, occ = got
+        kn = _host_mask(known, shape)
         st = np.where(_host_mask(occ, shape), OCCUPIED, np.where(kn, FREE, UNKNOWN)).astype(np.int8)
-        return key0 - TREE_MAX, st
-    grid._view()
-    if grid._keys.size == 0:
+        return key0, st
+    keys, values = grid.keys()
+    if keys.size == 0:
         return None
-    k = unpack(grid._keys) - TREE_MAX
+    k = unpack(keys) - TREE_MAX
     lo = k.min(axis=0)
     st = np.full(tuple(int(v) for v in k.max(axis=0) - lo + 1), UNKNOWN, np.int8)
     kk = k - lo
-    st[kk[:, 0], kk[:, 1], kk[:, 2]] = np.where(grid._values > grid.sensor.threshold, OCCUPIED, FREE)
+    st[kk[:, 0], kk[:, 1], kk[:, 2]] = np.where(values > grid.sensor.threshold, OCCUPIED, FREE)
     return lo, st
 
 

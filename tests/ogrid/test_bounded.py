@@ -167,3 +167,37 @@ def test_bounded_save_load_and_queries(tmp_path, rng):
 def test_bad_bounds(bounds, match):
     with pytest.raises(ValueError, match=match):
         OccupancyGrid(0.05, bounds=bounds)
+
+
+def test_device_masks(accel_target, rng):
+    g = OccupancyGrid(0.1, bounds=[[-3, -3, -2], [3, 3, 5]], backend=accel_target.backend, device=accel_target.device)
+    assert g.on_device and g.device_masks("state") is None and g.device_masks("occupied", 2) is None
+    ref = OccupancyGrid(0.1)
+    for pts, org in scans(rng, n=2):
+        g.insert_point_cloud(pts, org)
+        ref.insert_point_cloud(pts, org)
+    keys, values = ref.keys()
+    k = raycast.unpack(keys) - raycast.TREE_MAX
+
+    def host(mask, shape):
+        m = mask.numpy() if hasattr(mask, "numpy") else mask.to_numpy()
+        return m.reshape(tuple(int(v) for v in shape)) != 0
+
+    key0, shape, known, occ = g.device_masks("state")
+    np.testing.assert_array_equal(key0, k.min(axis=0))
+    np.testing.assert_array_equal(shape, k.max(axis=0) - k.min(axis=0) + 1)
+    want_known = np.zeros(tuple(shape), bool)
+    want_known[tuple((k - key0).T)] = True
+    want_occ = np.zeros(tuple(shape), bool)
+    o = k[values > g.sensor.threshold]
+    want_occ[tuple((o - key0).T)] = True
+    np.testing.assert_array_equal(host(known, shape), want_known)
+    np.testing.assert_array_equal(host(occ, shape), want_occ)
+    key0, shape, occ = g.device_masks("occupied", 2)
+    np.testing.assert_array_equal(key0, o.min(axis=0) - 2)
+    got = host(occ, shape)
+    assert got.sum() == o.shape[0] and got[tuple((o - key0).T)].all()
+    with pytest.raises(ValueError, match="'occupied' or 'state'"):
+        g.device_masks("free")
+    with pytest.raises(ValueError, match="bounded map on Taichi or Warp"):
+        ref.device_masks()

@@ -27,6 +27,7 @@ __all__ = ["TREE_MAX", "COUNTS", "coord_to_key", "discretize", "key_to_coord", "
            "scan_update", "BoxMap", "BlockMap", "insertion_cost", "ray_steps", "MAX_BOX_CELLS"]
 
 MAX_BOX_CELLS = 2**31 - 1  # voxels of a box (int32 indices on the devices)
+UNKNOWN_BELOW = -1.0e29  # the devices' log-odds of an unknown voxel (-1e30) lies below this
 
 
 def _check_cells(shape, what: str) -> int:
@@ -164,6 +165,17 @@ class BoxMap:
         start = bb[:3] - pad
         shape = bb[3:] - start + pad + 1
         return self.lo + start, shape, self._vol.occupied_mask(start, shape, np.float32(threshold))
+
+    def known_mask(self, pad: int = 0):
+        """As :meth:`occupied_mask` for the known voxels (any log-odds)."""
+        return self.occupied_mask(np.float32(UNKNOWN_BELOW), pad)
+
+    def mask_at(self, key0, shape, threshold):
+        """Device mask (as :meth:`occupied_mask` gives) of the voxels above ``threshold`` in the
+        sub-box of ``shape`` voxels whose voxel (0, 0, 0) has key ``key0`` (free past the box)."""
+        if self.rt.backend == "numpy":
+            raise ValueError("the numpy box map builds its mask on the host")
+        return self._vol.occupied_mask(np.asarray(key0, np.int64) - self.lo, shape, np.float32(threshold))
 
     def values(self) -> np.ndarray:
         """Host copy of the log-odds (cells,), row-major over the box, NaN where unknown."""
