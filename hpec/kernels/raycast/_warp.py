@@ -100,11 +100,16 @@ def _walk_box(stamp: wp.array(dtype=wp.uint8), flags: wp.array(dtype=wp.uint8), 
     cells = stamp.shape[0]
     _free(stamp, flags, j)
     while True:
-        dim = _pick_axis(t0, t1, t2)
-        if dim == 0:
-            j = j + j0
-            t0 = t0 + d0
-        elif dim == 1:
+        # _pick_axis's choice inlined, its step in the same branches (Warp CPU: ~10 % faster than
+        # the call and a switch on its result)
+        if t0 < t1:
+            if t0 < t2:
+                j = j + j0
+                t0 = t0 + d0
+            else:
+                j = j + j2
+                t2 = t2 + d2
+        elif t1 < t2:
             j = j + j1
             t1 = t1 + d1
         else:
