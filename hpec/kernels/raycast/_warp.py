@@ -100,16 +100,13 @@ def _walk_box(stamp: wp.array(dtype=wp.uint8), flags: wp.array(dtype=wp.uint8), 
     cells = stamp.shape[0]
     _free(stamp, flags, j)
     while True:
-        # _pick_axis's choice inlined, its step in the same branches (Warp CPU: ~10 % faster than
-        # the call and a switch on its result)
-        if t0 < t1:
-            if t0 < t2:
-                j = j + j0
-                t0 = t0 + d0
-            else:
-                j = j + j2
-                t2 = t2 + d2
-        elif t1 < t2:
+        # _pick_axis's choice inlined as two conjunctions, its step in the same branches: Warp's
+        # CPU code for this form takes ~120 ms where the call and a switch on its result take ~190
+        # (the synthetic room's 228^3 box); Taichi's is the same either way
+        if t0 < t1 and t0 < t2:
+            j = j + j0
+            t0 = t0 + d0
+        elif t1 <= t0 and t1 < t2:  # not t0 < t1 (no tMax is NaN)
             j = j + j1
             t1 = t1 + d1
         else:
