@@ -319,16 +319,18 @@ def _pool_voxel(stamp: wp.array(dtype=wp.uint8), ids: wp.array(dtype=wp.int32), 
 def _apply_pool_blocks(stamp: wp.array(dtype=wp.uint8), ids: wp.array(dtype=wp.int32), slots: wp.array(dtype=wp.int32),
                        n1: int, n2: int, nb1: int, nb2: int, values: wp.array(dtype=wp.float32), hit: wp.float32,
                        miss: wp.float32, cmin: wp.float32, cmax: wp.float32, counts: wp.array(dtype=wp.int32)):
-    # CPU: a thread a touched block
+    # CPU: a thread a touched block, its rows of 8 found once, the counts summed locally
     t = wp.tid()
     n_free = int(0)
     n_occ = int(0)
-    for v in range(512):
-        r = _pool_voxel(stamp, ids, slots, t, v, n1, n2, nb1, nb2, values, hit, miss, cmin, cmax)
-        if r == 1:
-            n_free += 1
-        elif r == 2:
-            n_occ += 1
+    base = int(slots[t]) * 512
+    for r in range(64):
+        j0 = _block_voxel(int(ids[t]), r * 8, n1, n2, nb1, nb2)
+        for k in range(8):
+            if stamp[j0 + k] != wp.uint8(0):
+                o = _update(stamp, values, j0 + k, base + r * 8 + k, hit, miss, cmin, cmax)
+                n_occ += o
+                n_free += 1 - o
     wp.atomic_add(counts, 256 + t % 64, n_free)
     wp.atomic_add(counts, 320 + t % 64, n_occ)
 
