@@ -164,23 +164,25 @@ class OccupancyGrid:
 
         An empty cloud is a no-op with a report. NaN/inf points are dropped and counted.
 
-        A bounded map on Taichi or Warp also takes the points as that backend's float32 (N, 3)
-        device array (``ti.ndarray``, ``wp.array`` on the map's device, e.g. from a GPU depth
-        or stereo stage): nothing is copied through the host and the kernel skips and counts the
-        non-finite points; ``discretize`` needs host points.
+        A map on Taichi or Warp (bounded or block-sparse) also takes the points as that backend's
+        float32 (N, 3) device array (``ti.ndarray``, ``wp.array`` on the map's device, e.g. from
+        a GPU depth or stereo stage): nothing is copied through the host (the block-sparse map
+        finds the scan's bounding box on the device, and reads the points back only when that
+        box leaves OctoMap's key range) and the kernel skips and counts the non-finite points;
+        ``discretize`` needs host points.
         """
         o = np.asarray(origin, dtype=np.float64)
         if o.shape != (3,) or not np.isfinite(o).all():
             raise ValueError(f"origin must be 3 finite numbers, got {np.asarray(origin).tolist()}")
         if isinstance(max_range, bool) or not isinstance(max_range, (int, float)) or math.isnan(max_range):
             raise ValueError(f"max_range must be a number (< 0: unlimited), got {max_range!r}")
-        on_device = self._box.device_points(points) if self._box is not None else None
+        store = self._box if self._box is not None else self._blocks
+        on_device = store.device_points(points) if store is not None else None
         if on_device is not None:
             return self._insert_device(on_device, o, float(max_range), discretize)
         if not isinstance(points, (np.ndarray, list, tuple)) and hasattr(points, "__cuda_array_interface__"):
-            raise TypeError(f"device arrays ({type(points).__name__}) go into a bounded map of the same backend "
-                            f"and device; this map is {'unbounded' if self._box is None else self.backend}: "
-                            "pass numpy points")
+            raise TypeError(f"device arrays ({type(points).__name__}) go into a map of the same backend and device "
+                            f"(Taichi / Warp); this map is {self.backend}: pass numpy points")
         pts = np.asarray(points, dtype=np.float64)
         if pts.ndim != 2 or pts.shape[1] != 3:
             raise ValueError(f"points must have shape (N, 3), got {pts.shape}")
@@ -218,7 +220,8 @@ class OccupancyGrid:
         report = InsertionReport(points=int(pts.shape[0]))
         if pts.shape[0] == 0:
             return report
-        counts = self._box.insert(pts, o, self.resolution, max_range, self.sensor)
+        store = self._box if self._box is not None else self._blocks
+        counts = store.insert(pts, o, self.resolution, max_range, self.sensor)
         self._stale = True
         report.outside, report.beyond_max_range, report.clipped_points, report.clipped_rays = (int(v) for v in counts[:4])
         report.free_voxels, report.occupied_voxels, report.non_finite = (int(v) for v in counts[4:7])

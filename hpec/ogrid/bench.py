@@ -96,6 +96,18 @@ def cases(points, origin, *, res: float, max_range: float, backend: str, device:
                         fetch=lambda st: fresh_sparse(), score=score_ours,
                         params={**params, "discretize": False, "layout": f"sparse ({kind}), API call (host points, "
                                 "report read)", **rt.notes}, label="hpec_sparse", **common))
+        if rt.is_cuda:
+            # The API call with the points already on the device: the block map finds the scan's
+            # bounding box there; it still reads the counts and the touched blocks back.
+            def prepare_sparse_device():
+                g = fresh_sparse()
+                return {"grid": g, "points": g._blocks.upload(finite_rows(pts)[0])}
+
+            out.append(Case(impl="hpec_sparse_device", prepare=prepare_sparse_device,
+                            run=lambda st: st["grid"].insert_point_cloud(st["points"], o, max_range=max_range),
+                            fetch=lambda st: fresh_sparse(), score=score_ours,
+                            params={**params, "discretize": False, "layout": f"sparse ({kind}), API call with device "
+                                    "points (report read)", **rt.notes}, label="hpec_sparse_device", **common))
     if layout in ("dense", "both"):
         bounds = scan_bounds(pts, o, res, max_range)
 

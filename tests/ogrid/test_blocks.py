@@ -57,3 +57,35 @@ def test_block_map_save_load(accel_target, rng, tmp_path):
 def test_block_map_is_for_taichi_and_warp():
     with pytest.raises(ValueError, match="Taichi or Warp"):
         raycast.BlockMap(backend="numpy")
+
+
+def test_block_map_takes_device_points(accel_target, rng):
+    host = OccupancyGrid(0.07, backend=accel_target.backend, device=accel_target.device)
+    dev = OccupancyGrid(0.07, backend=accel_target.backend, device=accel_target.device)
+    for i in range(3):
+        pts = rng.uniform([-2, -1.5, -1], [2, 1.5, 4], (3000, 3)).astype(np.float32)
+        org = rng.uniform(-0.3, 0.3, 3)
+        pts[4:8] = [np.nan, 0, 0]
+        pts[9, 2] = -np.inf
+        if i == 2:  # a point outside OctoMap's key range: the window falls back to the points' ends
+            pts[11] = [1.0e5, 0.5, 0.5]
+        mr = 2.5 if i % 2 else -1.0
+        a = host.insert_point_cloud(pts.astype(np.float64), org, max_range=mr)
+        b = dev.insert_point_cloud(dev._blocks.upload(pts), org, max_range=mr)
+        assert dataclasses.asdict(a) == dataclasses.asdict(b) and b.non_finite == 5 and b.free_voxels > 1000
+    assert b.outside == 1
+    for x, y, name in zip(host.keys(), dev.keys(), ("keys", "log-odds")):
+        np.testing.assert_array_equal(y, x, err_msg=name)
+    # all non-finite: nothing inserted, all counted
+    bad = dev.insert_point_cloud(dev._blocks.upload(np.full((6, 3), np.nan, np.float32)), np.zeros(3))
+    assert bad.non_finite == 6 and bad.free_voxels == 0
+    if accel_target.backend == "warp":
+        import warp as wp
+
+        wrong = wp.zeros((4, 2), dtype=wp.float32, device=accel_target.device)
+    else:
+        import taichi as ti
+
+        wrong = ti.ndarray(ti.f32, shape=(4, 2))
+    with pytest.raises(TypeError, match="float32 \\(N, 3\\)"):
+        dev.insert_point_cloud(wrong, np.zeros(3))

@@ -17,6 +17,7 @@ import numpy as np
 
 from hpec import backends
 from hpec.kernels._bench import backend_module
+from hpec.kernels._checks import finite_rows
 from hpec.kernels.raycast._numpy import (
     COUNTS, TREE_MAX, coord_to_key, discretize, key_to_coord, pack, ray_keys, scan_constants, scan_ends, unpack,
 )
@@ -47,20 +48,25 @@ def _box_keys(flat: np.ndarray, lo, shape) -> np.ndarray:
     return ((i0 + int(lo[0])) << 32) | ((i1 + int(lo[1])) << 16) | (i2 + int(lo[2]))
 
 
-def _scan_window(p: np.ndarray, origin, res: float, max_range: float):
+def _scan_window(p, origin, res: float, max_range: float, extent=None):
     """(lo, shape) of a box of keys holding every voxel a scan of finite float32 points ``p``
     can touch: from the points' bounding box with the origin (cut to origin +- max_range), two
     voxels of margin for float32 rounding and DDA ties. Falls back to the end points' keys when
-    the box leaves OctoMap's key range (a point outside it is dropped, not traced)."""
+    the box leaves OctoMap's key range (a point outside it is dropped, not traced). ``extent``
+    (min, max) gives the bounding box instead, and ``p`` may then be a callable giving the
+    points only if the fallback needs them."""
     o = np.asarray(origin, np.float32)
-    mn = np.minimum(np.array([p[:, i].min() for i in range(3)], np.float32), o)
-    mx = np.maximum(np.array([p[:, i].max() for i in range(3)], np.float32), o)
+    if extent is None:
+        extent = (np.array([p[:, i].min() for i in range(3)], np.float32),
+                  np.array([p[:, i].max() for i in range(3)], np.float32))
+    mn = np.minimum(np.asarray(extent[0], np.float32), o)
+    mx = np.maximum(np.asarray(extent[1], np.float32), o)
     if max_range >= 0:
         mn, mx = np.maximum(mn, o - np.float32(max_range)), np.minimum(mx, o + np.float32(max_range))
     klo, ok_lo = coord_to_key(mn, res)
     khi, ok_hi = coord_to_key(mx, res)
     if not (ok_lo and ok_hi):
-        ends, _ = scan_ends(p, o, max_range)
+        ends, _ = scan_ends(p() if callable(p) else p, o, max_range)
         k, ok = coord_to_key(ends, res)
         allk = np.concatenate([coord_to_key(o, res)[0][None], k[ok]])
         klo, khi = allk.min(axis=0), allk.max(axis=0)
@@ -258,11 +264,30 @@ class BlockMap:
             self._bkeys, self._bslot = keys[order], np.concatenate([self._bslot, slots[~found]])[order]
         return slots
 
-    def insert(self, points: np.ndarray, origin, res: float, max_range: float, sensor) -> np.ndarray:
-        """Insert one scan of finite host points (N, 3); the int64 counts of :meth:`BoxMap.insert`."""
-        p = np.ascontiguousarray(np.asarray(points, np.float32).reshape(-1, 3))
+    def device_points(self, points):
+        """As :meth:`BoxMap.device_points`."""
+        return self._mod.own_points(self.rt.device, points)
+
+    def upload(self, points: np.ndarray):
+        """A device array (Taichi ndarray / Warp array, on the CPU too) of float32 points (N, 3)."""
+        return self._mod.upload_points(self.rt.device, points)
+
+    def insert(self, points, origin, res: float, max_range: float, sensor) -> np.ndarray:
+        """Insert one scan: finite host points (N, 3), or a device array (from :meth:`upload` or
+        :meth:`device_points`; its non-finite rows skipped and counted by the kernel, its
+        bounding box found on the device). The int64 counts of :meth:`BoxMap.insert`."""
         c = scan_constants(origin, res, max_range)
-        wlo, wshape = _scan_window(p, origin, res, max_range)
+        on_device = self.device_points(points) is not None
+        if on_device:
+            p = points
+            mn, mx, finite = self._mod.points_bounds(p)
+            if finite == 0:
+                return np.array([0] * 6 + [p.shape[0]], np.int64)
+            wlo, wshape = _scan_window(lambda: finite_rows(self._mod.read_points(p))[0], origin, res, max_range,
+                                       extent=(mn, mx))
+        else:
+            p = np.ascontiguousarray(np.asarray(points, np.float32).reshape(-1, 3))
+            wlo, wshape = _scan_window(p, origin, res, max_range)
         e = self.EDGE
         lo = (wlo // e) * e
         shape = -(-(wlo + wshape - lo) // e) * e
@@ -273,7 +298,7 @@ class BlockMap:
             self._win = self._mod.Volume(self.rt, grown, with_values=False)
         win = self._win
         shape = np.asarray(win.shape, np.int64)
-        win.mark(win.points(p), c, lo)
+        win.mark(p if on_device else win.points(p), c, lo)
         counts = win.read_counts()
         if counts[2] or counts[3]:
             raise RuntimeError(f"{counts[3]} rays and {counts[2]} points left their scan's window {lo.tolist()} + "

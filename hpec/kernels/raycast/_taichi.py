@@ -314,6 +314,53 @@ def _apply_pool(stamp: ti.types.ndarray(dtype=ti.u8, ndim=1), ids: ti.types.ndar
 
 
 @ti.kernel
+def _bounds(pts: ti.types.ndarray(dtype=ti.f32, ndim=2), b: ti.types.ndarray(dtype=ti.f32, ndim=1),
+            finite: ti.types.ndarray(dtype=ti.i32, ndim=1)):
+    # min (b[0:3]) and max (b[3:6]) of the finite points, and how many are finite
+    for i in range(pts.shape[0]):
+        if _finite32(pts[i, 0]) and _finite32(pts[i, 1]) and _finite32(pts[i, 2]):
+            ti.atomic_add(finite[i % 64], 1)
+            for a in ti.static(range(3)):
+                ti.atomic_min(b[a], pts[i, a])
+                ti.atomic_max(b[3 + a], pts[i, a])
+
+
+def points_bounds(pts):
+    """(min (3,), max (3,), finite count) of device points' finite rows, float32 on the host."""
+    b = ti.ndarray(ti.f32, shape=6)
+    b.from_numpy(np.array([np.inf] * 3 + [-np.inf] * 3, np.float32))
+    finite = ti.ndarray(ti.i32, shape=64)
+    finite.fill(0)
+    _bounds(pts, b, finite)
+    v = b.to_numpy()
+    return v[:3], v[3:], int(finite.to_numpy().sum())
+
+
+def upload_points(dev, pts: np.ndarray):
+    """A float32 (N, 3) Taichi ndarray holding ``pts`` (on the arch Taichi runs on)."""
+    p = np.ascontiguousarray(pts, np.float32).reshape(-1, 3)
+    t = ti.ndarray(ti.f32, shape=p.shape)
+    if p.size:
+        t.from_numpy(p)
+    return t
+
+
+def read_points(pts) -> np.ndarray:
+    return pts.to_numpy()
+
+
+def own_points(dev, pts):
+    """``pts`` if it is a Taichi ndarray (None if it is not); it must be float32 (N, 3)."""
+    from taichi.lang._ndarray import Ndarray
+
+    if not isinstance(pts, Ndarray):
+        return None
+    if pts.dtype != ti.f32 or len(pts.shape) != 2 or pts.shape[1] != 3:
+        raise TypeError(f"device points must be a float32 (N, 3) Taichi ndarray, got {pts.dtype} {tuple(pts.shape)}")
+    return pts
+
+
+@ti.kernel
 def _copy_f32(src: ti.types.ndarray(dtype=ti.f32, ndim=1), dst: ti.types.ndarray(dtype=ti.f32, ndim=1)):
     for i in range(src.shape[0]):
         dst[i] = src[i]
@@ -475,14 +522,7 @@ class Volume:
         return t
 
     def own(self, pts):
-        """``pts`` if it is a Taichi ndarray (None if it is not); it must be float32 (N, 3)."""
-        from taichi.lang._ndarray import Ndarray
-
-        if not isinstance(pts, Ndarray):
-            return None
-        if pts.dtype != ti.f32 or len(pts.shape) != 2 or pts.shape[1] != 3:
-            raise TypeError(f"device points must be a float32 (N, 3) Taichi ndarray, got {pts.dtype} {tuple(pts.shape)}")
-        return pts
+        return own_points(None, pts)
 
     def mark(self, pts, c: dict, lo) -> None:
         self.counts.fill(0)

@@ -495,15 +495,7 @@ class Volume:
                         copy=not str(self.dev).startswith("cpu"))
 
     def own(self, pts):
-        """``pts`` if it is a Warp array (None if it is not); it must be float32 (N, 3) on this device."""
-        if not isinstance(pts, wp.array):
-            return None
-        if wp.get_device(pts.device) != wp.get_device(self.dev):
-            raise ValueError(f"points are a Warp array on {pts.device}, the map is on {self.dev}")
-        if pts.dtype != wp.float32 or pts.ndim != 2 or pts.shape[1] != 3:
-            raise TypeError(f"device points must be a float32 (N, 3) Warp array, got {wp.types.type_repr(pts.dtype)} "
-                            f"{tuple(pts.shape)}")
-        return pts
+        return own_points(self.dev, pts)
 
     def mark(self, pts, c: dict, lo) -> None:
         self.counts.zero_()
@@ -585,6 +577,48 @@ class Volume:
 
     def write_values(self, values: np.ndarray) -> None:
         self.values.assign(wp.array(np.ascontiguousarray(values, np.float32), dtype=wp.float32, device=self.dev))
+
+
+@wp.kernel
+def _bounds(pts: wp.array2d(dtype=wp.float32), b: wp.array(dtype=wp.float32), finite: wp.array(dtype=wp.int32)):
+    # min (b[0:3]) and max (b[3:6]) of the finite points, and how many are finite
+    i = wp.tid()
+    if wp.isfinite(pts[i, 0]) and wp.isfinite(pts[i, 1]) and wp.isfinite(pts[i, 2]):
+        wp.atomic_add(finite, i % 64, 1)
+        for a in range(3):
+            wp.atomic_min(b, a, pts[i, a])
+            wp.atomic_max(b, 3 + a, pts[i, a])
+
+
+def points_bounds(pts):
+    """(min (3,), max (3,), finite count) of device points' finite rows, float32 on the host."""
+    b = wp.array(np.array([np.inf] * 3 + [-np.inf] * 3, np.float32), dtype=wp.float32, device=pts.device)
+    finite = wp.zeros(64, dtype=wp.int32, device=pts.device)
+    if pts.shape[0]:
+        wp.launch(_bounds, dim=pts.shape[0], device=pts.device, inputs=[pts, b, finite])
+    v = b.numpy()
+    return v[:3], v[3:], int(finite.numpy().sum())
+
+
+def upload_points(dev, pts: np.ndarray):
+    """A float32 (N, 3) Warp array on ``dev`` holding ``pts`` (a copy, on the CPU too)."""
+    return wp.array(np.ascontiguousarray(pts, np.float32).reshape(-1, 3), dtype=wp.float32, device=dev)
+
+
+def read_points(pts) -> np.ndarray:
+    return pts.numpy()
+
+
+def own_points(dev, pts):
+    """``pts`` if it is a Warp array (None if it is not); it must be float32 (N, 3) on ``dev``."""
+    if not isinstance(pts, wp.array):
+        return None
+    if wp.get_device(pts.device) != wp.get_device(dev):
+        raise ValueError(f"points are a Warp array on {pts.device}, the map is on {dev}")
+    if pts.dtype != wp.float32 or pts.ndim != 2 or pts.shape[1] != 3:
+        raise TypeError(f"device points must be a float32 (N, 3) Warp array, got {wp.types.type_repr(pts.dtype)} "
+                        f"{tuple(pts.shape)}")
+    return pts
 
 
 class Pool:
