@@ -257,10 +257,22 @@ def _apply_voxels(stamp: ti.types.ndarray(dtype=ti.u8, ndim=1), flags: ti.types.
 
 
 @ti.func
+def _block_base(b, n1, n2, nb1, nb2):
+    # window index of voxel 0 of the window's 8^3 block b
+    b0, b1, b2 = b // (nb1 * nb2), (b // nb2) % nb1, b % nb2
+    return ((b0 * 8) * n1 + b1 * 8) * n2 + b2 * 8
+
+
+@ti.func
+def _row(r, n1, n2):
+    # offset of row r (0..63, x-major) of a block from its voxel 0
+    return (r // 8) * n1 * n2 + (r % 8) * n2
+
+
+@ti.func
 def _block_voxel(b, v, n1, n2, nb1, nb2):
     # window index of voxel v (x-major, 0..511) of the window's 8^3 block b
-    b0, b1, b2 = b // (nb1 * nb2), (b // nb2) % nb1, b % nb2
-    return ((b0 * 8 + v // 64) * n1 + b1 * 8 + (v // 8) % 8) * n2 + b2 * 8 + v % 8
+    return _block_base(b, n1, n2, nb1, nb2) + _row(v // 8, n1, n2) + v % 8
 
 
 @ti.kernel
@@ -270,8 +282,9 @@ def _touched_blocks(stamp: ti.types.ndarray(dtype=ti.u8, ndim=1), flags: ti.type
     # block flags of their ends are set)
     for b in range(touched.shape[0]):
         hit = ti.u8(0)
+        base = _block_base(b, n1, n2, nb1, nb2)
         for r in range(64):
-            j = _block_voxel(b, r * 8, n1, n2, nb1, nb2)
+            j = base + _row(r, n1, n2)
             if flags[j // BLOCK] != 0 or flags[(j + 7) // BLOCK] != 0:
                 for k in range(8):
                     if stamp[j + k] != 0:
@@ -288,8 +301,9 @@ def _apply_pool_blocks(stamp: ti.types.ndarray(dtype=ti.u8, ndim=1), ids: ti.typ
     for t in range(ids.shape[0]):
         n_free, n_occ = 0, 0
         base = ti.cast(slots[t], ti.i64) * 512
+        b0 = _block_base(ids[t], n1, n2, nb1, nb2)
         for r in range(64):
-            j0 = _block_voxel(ids[t], r * 8, n1, n2, nb1, nb2)
+            j0 = b0 + _row(r, n1, n2)
             for k in range(8):
                 if stamp[j0 + k] != 0:
                     o = _update(stamp, values, j0 + k, base + r * 8 + k, hit, miss, cmin, cmax)

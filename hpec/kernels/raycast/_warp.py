@@ -280,12 +280,24 @@ def _apply_voxels(stamp: wp.array(dtype=wp.uint8), flags: wp.array(dtype=wp.uint
 
 
 @wp.func
-def _block_voxel(b: int, v: int, n1: int, n2: int, nb1: int, nb2: int):
-    # window index of voxel v (x-major, 0..511) of the window's 8^3 block b
+def _block_base(b: int, n1: int, n2: int, nb1: int, nb2: int):
+    # window index of voxel 0 of the window's 8^3 block b
     b0 = b // (nb1 * nb2)
     b1 = (b // nb2) % nb1
     b2 = b % nb2
-    return ((b0 * 8 + v // 64) * n1 + b1 * 8 + (v // 8) % 8) * n2 + b2 * 8 + v % 8
+    return ((b0 * 8) * n1 + b1 * 8) * n2 + b2 * 8
+
+
+@wp.func
+def _row(r: int, n1: int, n2: int):
+    # offset of row r (0..63, x-major) of a block from its voxel 0
+    return (r // 8) * n1 * n2 + (r % 8) * n2
+
+
+@wp.func
+def _block_voxel(b: int, v: int, n1: int, n2: int, nb1: int, nb2: int):
+    # window index of voxel v (x-major, 0..511) of the window's 8^3 block b
+    return _block_base(b, n1, n2, nb1, nb2) + _row(v // 8, n1, n2) + v % 8
 
 
 @wp.kernel
@@ -295,8 +307,9 @@ def _touched_blocks(stamp: wp.array(dtype=wp.uint8), flags: wp.array(dtype=wp.ui
     # block flags of their ends are set)
     b = wp.tid()
     hit = wp.uint8(0)
+    base = _block_base(b, n1, n2, nb1, nb2)
     for r in range(64):
-        j = _block_voxel(b, r * 8, n1, n2, nb1, nb2)
+        j = base + _row(r, n1, n2)
         if flags[j // BLOCK] != wp.uint8(0) or flags[(j + 7) // BLOCK] != wp.uint8(0):
             for k in range(8):
                 if stamp[j + k] != wp.uint8(0):
@@ -324,8 +337,9 @@ def _apply_pool_blocks(stamp: wp.array(dtype=wp.uint8), ids: wp.array(dtype=wp.i
     n_free = int(0)
     n_occ = int(0)
     base = int(slots[t]) * 512
+    b0 = _block_base(int(ids[t]), n1, n2, nb1, nb2)
     for r in range(64):
-        j0 = _block_voxel(int(ids[t]), r * 8, n1, n2, nb1, nb2)
+        j0 = b0 + _row(r, n1, n2)
         for k in range(8):
             if stamp[j0 + k] != wp.uint8(0):
                 o = _update(stamp, values, j0 + k, base + r * 8 + k, hit, miss, cmin, cmax)
