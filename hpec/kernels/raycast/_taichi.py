@@ -294,11 +294,12 @@ def _touched_blocks(stamp: ti.types.ndarray(dtype=ti.u8, ndim=1), flags: ti.type
 
 @ti.kernel
 def _apply_pool_blocks(stamp: ti.types.ndarray(dtype=ti.u8, ndim=1), ids: ti.types.ndarray(dtype=ti.i32, ndim=1),
-                       slots: ti.types.ndarray(dtype=ti.i32, ndim=1), n1: ti.i32, n2: ti.i32, nb1: ti.i32, nb2: ti.i32,
+                       slots: ti.types.ndarray(dtype=ti.i32, ndim=1), m: ti.i32, n1: ti.i32, n2: ti.i32, nb1: ti.i32,
+                       nb2: ti.i32,
                        values: ti.types.ndarray(dtype=ti.f32, ndim=1), hit: ti.f32, miss: ti.f32, cmin: ti.f32,
                        cmax: ti.f32, counts: ti.types.ndarray(dtype=ti.i32, ndim=1)):
     # CPU: _apply_pool a thread a block, its rows of 8 found once, the counts summed locally
-    for t in range(ids.shape[0]):
+    for t in range(m):
         n_free, n_occ = 0, 0
         base = ti.cast(slots[t], ti.i64) * 512
         b0 = _block_base(ids[t], n1, n2, nb1, nb2)
@@ -315,12 +316,12 @@ def _apply_pool_blocks(stamp: ti.types.ndarray(dtype=ti.u8, ndim=1), ids: ti.typ
 
 @ti.kernel
 def _apply_pool(stamp: ti.types.ndarray(dtype=ti.u8, ndim=1), ids: ti.types.ndarray(dtype=ti.i32, ndim=1),
-                slots: ti.types.ndarray(dtype=ti.i32, ndim=1), n1: ti.i32, n2: ti.i32, nb1: ti.i32, nb2: ti.i32,
+                slots: ti.types.ndarray(dtype=ti.i32, ndim=1), m: ti.i32, n1: ti.i32, n2: ti.i32, nb1: ti.i32, nb2: ti.i32,
                 values: ti.types.ndarray(dtype=ti.f32, ndim=1), hit: ti.f32, miss: ti.f32, cmin: ti.f32, cmax: ti.f32,
                 counts: ti.types.ndarray(dtype=ti.i32, ndim=1)):
     # the update of the touched window blocks ids[t] into their pool blocks slots[t] (512
-    # float32 each, x-major), a thread a voxel
-    for t, v in ti.ndrange(ids.shape[0], 512):
+    # float32 each, x-major), t < m, a thread a voxel
+    for t, v in ti.ndrange(m, 512):
         j = _block_voxel(ids[t], v, n1, n2, nb1, nb2)
         if stamp[j] != 0:
             o = _update(stamp, values, j, ti.cast(slots[t], ti.i64) * 512 + v, hit, miss, cmin, cmax)
@@ -520,6 +521,7 @@ class Volume:
         self.flags = ti.ndarray(ti.u8, shape=(cells + BLOCK - 1) // BLOCK)
         self.flags.fill(0)
         self.occ = ti.ndarray(ti.i32, shape=1)
+        self._pairs = None  # (window block ids, pool slots) of a block-sparse map's update
         self.values = None
         if with_values:
             self.values = ti.ndarray(ti.f32, shape=cells)
@@ -585,12 +587,18 @@ class Volume:
     def apply_pool(self, ids, slots, nb, pool, hit, miss, cmin, cmax) -> None:
         """The stamped voxels of window blocks ``ids`` into pool blocks ``slots``; stamps and
         flags cleared."""
-        ti_ids, ti_slots = ti.ndarray(ti.i32, shape=len(ids)), ti.ndarray(ti.i32, shape=len(ids))
-        ti_ids.from_numpy(np.asarray(ids, np.int32))
-        ti_slots.from_numpy(np.asarray(slots, np.int32))
+        m = len(ids)
+        if self._pairs is None or self._pairs[0].shape[0] < m:  # kept between scans (no allocation a scan)
+            cap = max(m, 2 * (0 if self._pairs is None else self._pairs[0].shape[0]))
+            self._pairs = (ti.ndarray(ti.i32, shape=cap), ti.ndarray(ti.i32, shape=cap))
+        cap = self._pairs[0].shape[0]
+        for dst, src in zip(self._pairs, (ids, slots)):
+            buf = np.zeros(cap, np.int32)
+            buf[:m] = src
+            dst.from_numpy(buf)
         (_apply_pool_blocks if self.on_host else _apply_pool)(
-            self.stamp, ti_ids, ti_slots, self.shape[1], self.shape[2], int(nb[1]), int(nb[2]), pool.values, float(hit),
-            float(miss), float(cmin), float(cmax), self.counts)
+            self.stamp, *self._pairs, m, self.shape[1], self.shape[2], int(nb[1]), int(nb[2]), pool.values,
+            float(hit), float(miss), float(cmin), float(cmax), self.counts)
         self.flags.fill(0)
 
     def nbytes(self) -> int:
