@@ -522,6 +522,7 @@ class Volume:
         self.flags.fill(0)
         self.occ = ti.ndarray(ti.i32, shape=1)
         self._pairs = None  # (window block ids, pool slots) of a block-sparse map's update
+        self._touched = None  # its touched-block flags
         self.values = None
         if with_values:
             self.values = ti.ndarray(ti.f32, shape=cells)
@@ -580,9 +581,10 @@ class Volume:
     def touched_blocks(self, nb) -> np.ndarray:
         """Indices (int64, ascending) of the window's 8^3 blocks (``nb`` per axis; the shape a
         multiple of 8) with a stamped voxel."""
-        touched = ti.ndarray(ti.u8, shape=int(np.prod(nb)))
-        _touched_blocks(self.stamp, self.flags, self.shape[1], self.shape[2], int(nb[1]), int(nb[2]), touched)
-        return np.flatnonzero(touched.to_numpy())
+        if self._touched is None or self._touched.shape[0] != int(np.prod(nb)):
+            self._touched = ti.ndarray(ti.u8, shape=int(np.prod(nb)))  # every entry written by the kernel
+        _touched_blocks(self.stamp, self.flags, self.shape[1], self.shape[2], int(nb[1]), int(nb[2]), self._touched)
+        return np.flatnonzero(self._touched.to_numpy())
 
     def apply_pool(self, ids, slots, nb, pool, hit, miss, cmin, cmax) -> None:
         """The stamped voxels of window blocks ``ids`` into pool blocks ``slots``; stamps and

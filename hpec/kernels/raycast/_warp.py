@@ -500,6 +500,7 @@ class Volume:
         self.stamp = wp.zeros(cells, dtype=wp.uint8, device=self.dev)
         self.flags = wp.zeros((cells + BLOCK - 1) // BLOCK, dtype=wp.uint8, device=self.dev)
         self.occ = wp.zeros(0, dtype=wp.int32, device=self.dev)
+        self._touched = None  # a block-sparse map's touched-block flags, kept between scans
         self.values = wp.full(cells, UNKNOWN, dtype=wp.float32, device=self.dev) if with_values else None
         self.counts = wp.zeros(7 * SLOTS, dtype=wp.int32, device=self.dev)
 
@@ -557,10 +558,11 @@ class Volume:
     def touched_blocks(self, nb) -> np.ndarray:
         """Indices (int64, ascending) of the window's 8^3 blocks (``nb`` per axis; the shape a
         multiple of 8) with a stamped voxel."""
-        touched = wp.zeros(int(np.prod(nb)), dtype=wp.uint8, device=self.dev)
-        wp.launch(_touched_blocks, dim=touched.shape[0], device=self.dev,
-                  inputs=[self.stamp, self.flags, self.shape[1], self.shape[2], int(nb[1]), int(nb[2]), touched])
-        return np.flatnonzero(touched.numpy())
+        if self._touched is None or self._touched.shape[0] != int(np.prod(nb)):
+            self._touched = wp.empty(int(np.prod(nb)), dtype=wp.uint8, device=self.dev)  # every entry written
+        wp.launch(_touched_blocks, dim=self._touched.shape[0], device=self.dev,
+                  inputs=[self.stamp, self.flags, self.shape[1], self.shape[2], int(nb[1]), int(nb[2]), self._touched])
+        return np.flatnonzero(self._touched.numpy())
 
     def apply_pool(self, ids, slots, nb, pool, hit, miss, cmin, cmax) -> None:
         """The stamped voxels of window blocks ``ids`` into pool blocks ``slots``; stamps and
