@@ -18,6 +18,12 @@ stamp.
 flagged block (``swept``) a stamp load and compare; per voxel touched a 4 B log-odds read and
 write, one float add, two compares (clamp) and a stamp cleared.
 
+The block-sparse map (``BlockMap``) marks into a window box the same way, then looks at each of
+the window's 8^3 blocks (``window_blocks``): 64 rows, two block-flag loads and compares each;
+for each touched block (``touched_blocks``) its 512 voxels' stamps are read and compared (that
+is its ``swept``), a (block, slot) pair of int32 goes up and a touched flag (1 B a window block)
+comes back to the host.
+
 Bytes are the fewest a frame must move through DRAM: the points (12 B each) and their end
 indices (4 B written, 4 B read), the stamps of the touched voxels written once and cleared
 once, the box's block flags read once by ``_apply`` and the touched voxels' log-odds read and
@@ -38,16 +44,19 @@ def ray_steps(points: np.ndarray, origin: np.ndarray, res: float) -> int:
     return int(d.sum())
 
 
-def insertion_cost(n_rays: int, steps: int, box_cells: int = 0, touched: int = 0, swept: int | None = None) -> Cost:
+def insertion_cost(n_rays: int, steps: int, box_cells: int = 0, touched: int = 0, swept: int | None = None,
+                   window_blocks: int = 0, touched_blocks: int = 0) -> Cost:
     """Operations and minimum bytes of one scan: ``n_rays`` points, ``steps`` DDA steps in
-    all (see :func:`ray_steps`), ``box_cells`` voxels in the box (0 for the host-merged map),
-    ``touched`` voxels updated and ``swept`` voxels in the blocks ``_apply`` sweeps (default
-    ``touched``, the least it can be)."""
+    all (see :func:`ray_steps`), ``box_cells`` voxels in the box (or the block map's window; 0
+    for the host-merged map), ``touched`` voxels updated and ``swept`` voxels in the blocks the
+    update sweeps (default ``touched``, the least it can be; for the block map 512 a touched
+    block); for the block map also its window's 8^3 blocks and the touched ones."""
     swept = touched if swept is None else int(swept)
     flags = -(-int(box_cells) // 256)
+    blocks_cmp = 128 * int(window_blocks)  # 64 rows x 2 flag compares
     return Cost(
         ops={"fadd": n_rays * 25 + steps + touched, "fmul": n_rays * 15, "fdiv": n_rays * 12,
              "fsqrt": n_rays * 2, "fcmp": n_rays * 30 + steps * 5 + touched * 2,
-             "int_add": n_rays * 12 + steps * 1, "int_cmp": n_rays * 8 + steps * 2 + flags + swept},
-        bytes_min=20 * n_rays + 2 * touched + flags + 8 * touched,
+             "int_add": n_rays * 12 + steps * 1, "int_cmp": n_rays * 8 + steps * 2 + flags + swept + blocks_cmp},
+        bytes_min=20 * n_rays + 2 * touched + flags + 8 * touched + int(window_blocks) + 8 * int(touched_blocks),
     )
