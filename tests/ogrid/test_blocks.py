@@ -32,7 +32,8 @@ def test_block_map_equals_numpy_over_growing_scans(accel_target, rng):
     assert (ref.keys()[1] == hi).any() and (ref.keys()[1] == lo).any()
     blocks = dev._blocks
     assert blocks.blocks == np.unique(raycast.pack(raycast.unpack(ref.keys()[0]) // 8)).size
-    assert blocks.memory_bytes() == blocks._pool.capacity * 2048 + 16 * blocks.blocks + blocks._win.nbytes()
+    cells = int(np.prod(blocks._win.shape))
+    assert blocks.memory_bytes() == blocks._pool.capacity * 2048 + 16 * blocks.blocks + cells + -(-cells // 256)
     assert dev.memory_bytes() == blocks.memory_bytes()
     # queries read the host view of the pool
     p = rng.uniform(-2, 2, (500, 3))

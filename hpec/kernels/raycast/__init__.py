@@ -39,6 +39,14 @@ def _check_cells(shape, what: str) -> int:
     return cells
 
 
+def _volume_bytes(shape, with_values: bool) -> int:
+    """Bytes a backend's Volume keeps between scans: 1 B of stamp a voxel, 1 B of block flag a
+    256 voxels (the backends' BLOCK), 4 B of log-odds a voxel for a map (the per-scan end-voxel
+    indices, 4 B a point, not counted)."""
+    cells = int(np.prod(np.asarray(shape, np.int64)))
+    return cells * (5 if with_values else 1) + -(-cells // 256)
+
+
 def _box_keys(flat: np.ndarray, lo, shape) -> np.ndarray:
     """Packed keys (sorted when ``flat`` is) of row-major indices into a box of keys."""
     n1, n2 = int(shape[1]), int(shape[2])
@@ -114,7 +122,7 @@ class BoxMap:
             self._vol = backend_module(__name__, self.rt.backend).Volume(self.rt, self.shape, with_values=True)
 
     def memory_bytes(self) -> int:
-        return self.cells * 4 if self.rt.backend == "numpy" else self._vol.nbytes()
+        return self.cells * 4 if self.rt.backend == "numpy" else _volume_bytes(self.shape, True)
 
     def upload(self, points: np.ndarray):
         """Finite float32 points (N, 3) in the form :meth:`insert` takes them on this device."""
@@ -242,7 +250,7 @@ class BlockMap:
 
     def memory_bytes(self) -> int:
         """The pool as allocated (2048 B a block), the host index (16 B a block) and the window."""
-        win = 0 if self._win is None else self._win.nbytes()
+        win = 0 if self._win is None else _volume_bytes(self._win.shape, False)
         return self._pool.capacity * 2048 + 16 * self.blocks + win
 
     def _slots(self, bkeys: np.ndarray) -> np.ndarray:

@@ -227,6 +227,25 @@ def _update(stamp: ti.template(), values: ti.template(), j, vi, hit, miss, cmin,
     return ti.select(st == 2, 1, 0)
 
 
+@ti.func
+def _update_run(stamp: ti.template(), values: ti.template(), j0, v0, n, hit, miss, cmin, cmax):
+    # _update on the stamped voxels of n consecutive window indices from j0, log-odds from v0;
+    # (free, occupied) updated
+    n_free, n_occ = 0, 0
+    for k in range(n):
+        if stamp[j0 + k] != 0:
+            o = _update(stamp, values, j0 + k, v0 + k, hit, miss, cmin, cmax)
+            n_occ += o
+            n_free += 1 - o
+    return ti.Vector([n_free, n_occ], dt=ti.i32)
+
+
+@ti.func
+def _add_counts(counts: ti.template(), slot, nv):
+    ti.atomic_add(counts[256 + slot % 64], nv[0])
+    ti.atomic_add(counts[320 + slot % 64], nv[1])
+
+
 @ti.kernel
 def _apply_blocks(stamp: ti.types.ndarray(dtype=ti.u8, ndim=1), flags: ti.types.ndarray(dtype=ti.u8, ndim=1),
                   values: ti.types.ndarray(dtype=ti.f32, ndim=1), hit: ti.f32, miss: ti.f32, cmin: ti.f32,
@@ -235,14 +254,9 @@ def _apply_blocks(stamp: ti.types.ndarray(dtype=ti.u8, ndim=1), flags: ti.types.
     for b in range(flags.shape[0]):
         if flags[b] != 0:
             flags[b] = ti.u8(0)
-            n_free, n_occ = 0, 0
-            for j in range(b * BLOCK, ti.min((b + 1) * BLOCK, stamp.shape[0])):
-                if stamp[j] != 0:
-                    o = _update(stamp, values, j, j, hit, miss, cmin, cmax)
-                    n_occ += o
-                    n_free += 1 - o
-            ti.atomic_add(counts[256 + b % 64], n_free)
-            ti.atomic_add(counts[320 + b % 64], n_occ)
+            j0 = b * BLOCK
+            _add_counts(counts, b, _update_run(stamp, values, j0, j0, ti.min(BLOCK, stamp.shape[0] - j0), hit, miss,
+                                               cmin, cmax))
 
 
 @ti.kernel
@@ -300,18 +314,12 @@ def _apply_pool_blocks(stamp: ti.types.ndarray(dtype=ti.u8, ndim=1), ids: ti.typ
                        cmax: ti.f32, counts: ti.types.ndarray(dtype=ti.i32, ndim=1)):
     # CPU: _apply_pool a thread a block, its rows of 8 found once, the counts summed locally
     for t in range(m):
-        n_free, n_occ = 0, 0
+        nv = ti.Vector([0, 0], dt=ti.i32)
         base = ti.cast(slots[t], ti.i64) * 512
         b0 = _block_base(ids[t], n1, n2, nb1, nb2)
         for r in range(64):
-            j0 = b0 + _row(r, n1, n2)
-            for k in range(8):
-                if stamp[j0 + k] != 0:
-                    o = _update(stamp, values, j0 + k, base + r * 8 + k, hit, miss, cmin, cmax)
-                    n_occ += o
-                    n_free += 1 - o
-        ti.atomic_add(counts[256 + t % 64], n_free)
-        ti.atomic_add(counts[320 + t % 64], n_occ)
+            nv += _update_run(stamp, values, b0 + _row(r, n1, n2), base + r * 8, 8, hit, miss, cmin, cmax)
+        _add_counts(counts, t, nv)
 
 
 @ti.kernel
@@ -602,12 +610,6 @@ class Volume:
             self.stamp, *self._pairs, m, self.shape[1], self.shape[2], int(nb[1]), int(nb[2]), pool.values,
             float(hit), float(miss), float(cmin), float(cmax), self.counts)
         self.flags.fill(0)
-
-    def nbytes(self) -> int:
-        """Bytes the box keeps between scans: log-odds, stamps and block flags (the per-scan
-        end-voxel indices, 4 B a point, not counted)."""
-        return sum(int(np.prod(a.shape)) * k for a, k in ((self.stamp, 1), (self.flags, 1)) if a is not None) + (
-            0 if self.values is None else 4 * int(np.prod(self.values.shape)))
 
     def read_counts(self) -> np.ndarray:
         return self.counts.to_numpy().reshape(7, SLOTS).sum(axis=1).astype(np.int64)

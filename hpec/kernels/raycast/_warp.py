@@ -248,6 +248,27 @@ def _update(stamp: wp.array(dtype=wp.uint8), values: wp.array(dtype=wp.float32),
     return 0
 
 
+@wp.func
+def _update_run(stamp: wp.array(dtype=wp.uint8), values: wp.array(dtype=wp.float32), j0: int, v0: int, n: int,
+                hit: wp.float32, miss: wp.float32, cmin: wp.float32, cmax: wp.float32):
+    # _update on the stamped voxels of n consecutive window indices from j0, log-odds from v0;
+    # (free, occupied) updated
+    n_free = int(0)
+    n_occ = int(0)
+    for k in range(n):
+        if stamp[j0 + k] != wp.uint8(0):
+            o = _update(stamp, values, j0 + k, v0 + k, hit, miss, cmin, cmax)
+            n_occ += o
+            n_free += 1 - o
+    return n_free, n_occ
+
+
+@wp.func
+def _add_counts(counts: wp.array(dtype=wp.int32), slot: int, n_free: int, n_occ: int):
+    wp.atomic_add(counts, 256 + slot % 64, n_free)
+    wp.atomic_add(counts, 320 + slot % 64, n_occ)
+
+
 @wp.kernel
 def _apply_blocks(stamp: wp.array(dtype=wp.uint8), flags: wp.array(dtype=wp.uint8), values: wp.array(dtype=wp.float32),
                   hit: wp.float32, miss: wp.float32, cmin: wp.float32, cmax: wp.float32,
@@ -257,15 +278,9 @@ def _apply_blocks(stamp: wp.array(dtype=wp.uint8), flags: wp.array(dtype=wp.uint
     if flags[b] == wp.uint8(0):
         return
     flags[b] = wp.uint8(0)
-    n_free = int(0)
-    n_occ = int(0)
-    for j in range(b * BLOCK, wp.min((b + 1) * BLOCK, stamp.shape[0])):
-        if stamp[j] != wp.uint8(0):
-            o = _update(stamp, values, j, j, hit, miss, cmin, cmax)
-            n_occ += o
-            n_free += 1 - o
-    wp.atomic_add(counts, 256 + b % 64, n_free)
-    wp.atomic_add(counts, 320 + b % 64, n_occ)
+    j0 = b * BLOCK
+    n_free, n_occ = _update_run(stamp, values, j0, j0, wp.min(BLOCK, stamp.shape[0] - j0), hit, miss, cmin, cmax)
+    _add_counts(counts, b, n_free, n_occ)
 
 
 @wp.kernel
@@ -339,14 +354,10 @@ def _apply_pool_blocks(stamp: wp.array(dtype=wp.uint8), ids: wp.array(dtype=wp.i
     base = int(slots[t]) * 512
     b0 = _block_base(int(ids[t]), n1, n2, nb1, nb2)
     for r in range(64):
-        j0 = b0 + _row(r, n1, n2)
-        for k in range(8):
-            if stamp[j0 + k] != wp.uint8(0):
-                o = _update(stamp, values, j0 + k, base + r * 8 + k, hit, miss, cmin, cmax)
-                n_occ += o
-                n_free += 1 - o
-    wp.atomic_add(counts, 256 + t % 64, n_free)
-    wp.atomic_add(counts, 320 + t % 64, n_occ)
+        f, o = _update_run(stamp, values, b0 + _row(r, n1, n2), base + r * 8, 8, hit, miss, cmin, cmax)
+        n_free += f
+        n_occ += o
+    _add_counts(counts, t, n_free, n_occ)
 
 
 @wp.kernel
@@ -575,12 +586,6 @@ class Volume:
         else:
             wp.launch(_apply_pool_voxels, dim=len(ids) * 512, device=self.dev, inputs=args)
         self.flags.zero_()
-
-    def nbytes(self) -> int:
-        """Bytes the box keeps between scans: log-odds, stamps and block flags (the per-scan
-        end-voxel indices, 4 B a point, not counted)."""
-        return sum(int(np.prod(a.shape)) * k for a, k in ((self.stamp, 1), (self.flags, 1)) if a is not None) + (
-            0 if self.values is None else 4 * int(np.prod(self.values.shape)))
 
     def read_counts(self) -> np.ndarray:
         return self.counts.numpy().reshape(7, SLOTS).sum(axis=1).astype(np.int64)
