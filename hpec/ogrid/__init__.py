@@ -137,10 +137,15 @@ class OccupancyGrid:
             self._blocks = raycast.BlockMap(backend=self.backend, device=self.device)
         self._stale = False
 
+    @property
+    def _store(self):
+        """The device map behind this grid (BoxMap or BlockMap), None for numpy's unbounded one."""
+        return self._box if self._box is not None else self._blocks
+
     def _view(self) -> None:
         """Refresh the host view (sorted keys, log-odds) of a bounded map after insertions."""
         if self._stale:
-            self._keys, self._values = (self._box if self._box is not None else self._blocks).contents()
+            self._keys, self._values = self._store.contents()
             self._stale = False
 
     def __len__(self) -> int:
@@ -153,10 +158,8 @@ class OccupancyGrid:
         Warp 1 B of scan stamp a voxel and 1 B of flag a 256); without, on Taichi / Warp the
         block pool as allocated (2 KiB a block), its index and the scan window (1 B a voxel), on
         numpy 8 per key and 4 per log-odds value."""
-        if self._box is not None:
-            return self._box.memory_bytes()
-        if self._blocks is not None:
-            return self._blocks.memory_bytes()
+        if self._store is not None:
+            return self._store.memory_bytes()
         return self._keys.nbytes + self._values.nbytes
 
     def insert_point_cloud(self, points, origin, max_range: float = -1.0, discretize: bool = False) -> InsertionReport:
@@ -176,8 +179,7 @@ class OccupancyGrid:
             raise ValueError(f"origin must be 3 finite numbers, got {np.asarray(origin).tolist()}")
         if isinstance(max_range, bool) or not isinstance(max_range, (int, float)) or math.isnan(max_range):
             raise ValueError(f"max_range must be a number (< 0: unlimited), got {max_range!r}")
-        store = self._box if self._box is not None else self._blocks
-        on_device = store.device_points(points) if store is not None else None
+        on_device = self._store.device_points(points) if self._store is not None else None
         if on_device is not None:
             return self._insert_device(on_device, o, float(max_range), discretize)
         if not isinstance(points, (np.ndarray, list, tuple)) and hasattr(points, "__cuda_array_interface__"):
@@ -194,12 +196,9 @@ class OccupancyGrid:
         if discretize:
             outside = int((~raycast.coord_to_key(pts, self.resolution)[1]).sum())  # discretize drops them
             pts = raycast.discretize(pts, self.resolution)
-        if self._box is not None:
-            counts = self._box.insert(self._box.upload(pts), o, self.resolution, float(max_range), self.sensor)
-            self._stale = True
-            free_n, occ_n = int(counts[4]), int(counts[5])
-        elif self._blocks is not None:
-            counts = self._blocks.insert(pts, o, self.resolution, float(max_range), self.sensor)
+        if self._store is not None:  # the box map takes its points in its device's form; the block map host ones
+            p = self._box.upload(pts) if self._box is not None else pts
+            counts = self._store.insert(p, o, self.resolution, float(max_range), self.sensor)
             self._stale = True
             free_n, occ_n = int(counts[4]), int(counts[5])
         else:
@@ -220,8 +219,7 @@ class OccupancyGrid:
         report = InsertionReport(points=int(pts.shape[0]))
         if pts.shape[0] == 0:
             return report
-        store = self._box if self._box is not None else self._blocks
-        counts = store.insert(pts, o, self.resolution, max_range, self.sensor)
+        counts = self._store.insert(pts, o, self.resolution, max_range, self.sensor)
         self._stale = True
         report.outside, report.beyond_max_range, report.clipped_points, report.clipped_rays = (int(v) for v in counts[:4])
         report.free_voxels, report.occupied_voxels, report.non_finite = (int(v) for v in counts[4:7])
