@@ -15,12 +15,5 @@ for backend in taichi warp; do
   "$hpec" bench ogrid --scene scan --resolution 0.1 --layout both --backend "$backend" --repeats "${REPEATS:-15}" \
     --json "$out/parts/scan_$backend.json" > /dev/null
 done
-${PYTHON:-.venv/bin/python} - "$out" <<'PY'
-import json, sys
-from pathlib import Path
-from hpec import bench
-out = Path(sys.argv[1])
-rows = [r for p in sorted((out / "parts").glob("*.json")) for r in json.loads(p.read_text())]
-bench.write_rows(rows, out / "ogrid_cpu.json")
-PY
+${PYTHON:-.venv/bin/python} studies/merge_rows.py "$out/parts" "$out/ogrid_cpu.json"
 rm -r "$out/parts"

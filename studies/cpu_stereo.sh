@@ -14,12 +14,5 @@ for backend in taichi warp; do
   "$hpec" bench stereo --scene all --method bm --backend "$backend" --repeats 5 --min-time 0 --warmup 1 \
     --json "$out/parts/bm_$backend.json" > /dev/null
 done
-${PYTHON:-.venv/bin/python} - "$out" <<'PY'
-import json, sys
-from pathlib import Path
-from hpec import bench
-out = Path(sys.argv[1])
-rows = [r for p in sorted((out / "parts").glob("*.json")) for r in json.loads(p.read_text())]
-bench.write_rows(rows, out / "stereo_cpu.json")
-PY
+${PYTHON:-.venv/bin/python} studies/merge_rows.py "$out/parts" "$out/stereo_cpu.json"
 rm -r "$out/parts"
