@@ -314,10 +314,7 @@ class BlockMap:
         nb = shape // e
         ids = win.touched_blocks(nb)
         if ids.size:
-            b0, rem = np.divmod(ids, nb[1] * nb[2])
-            b1, b2 = np.divmod(rem, nb[2])
-            bk = np.stack([b0, b1, b2], axis=1) + lo // e
-            slots = self._slots(pack(bk))
+            slots = self._slots(_box_keys(ids, lo // e, nb))  # the blocks' packed keys, as a box's voxels'
             hit, miss = sensor.hit, sensor.miss
             cmin, cmax = sensor.clamp
             win.apply_pool(ids, slots, nb, self._pool, hit, miss, cmin, cmax)
