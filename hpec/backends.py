@@ -29,6 +29,8 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 from hpec.system import cpu_model
 
 BACKENDS = ("numpy", "taichi", "warp")
@@ -252,6 +254,13 @@ _lock = threading.Lock()
 _runtimes: dict[tuple[str, str], Runtime] = {}
 _taichi_device: str | None = None
 _warp_init_s: float | None = None  # wp.init() runs once per process, for all devices
+
+
+def to_host(a) -> np.ndarray:
+    """A numpy copy of a backend's array (a Warp array, a Taichi ndarray); numpy arrays as they are."""
+    if isinstance(a, np.ndarray):
+        return a
+    return a.numpy() if hasattr(a, "numpy") else a.to_numpy()
 
 
 def get_runtime(backend: str, device: str = "cpu") -> Runtime:

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hpec import backends
 from hpec.slam.localise import DistanceField, register
 from hpec.slam.plan import FREE, OCCUPIED, UNKNOWN, astar, cost_grid
 
@@ -264,8 +265,7 @@ def _known_state(grid):
 
 
 def _host_mask(mask, shape) -> np.ndarray:
-    m = mask.numpy() if hasattr(mask, "numpy") else mask.to_numpy()
-    return m.reshape(tuple(int(v) for v in shape)) != 0
+    return backends.to_host(mask).reshape(tuple(int(v) for v in shape)) != 0
 
 
 def _write(out, grid, traj, rows, timing, path, params):

@@ -71,4 +71,4 @@ def field_rows_mask(mask, shape, resolution: float, *, backend: str, device: str
 
 def rows_to_numpy(rows) -> np.ndarray:
     """(X*Y*Z, 4) float64 on the host from what :func:`field_rows` returned."""
-    return rows if isinstance(rows, np.ndarray) else rows.numpy() if hasattr(rows, "numpy") else rows.to_numpy()
+    return backends.to_host(rows)

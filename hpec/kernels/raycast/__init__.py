@@ -291,7 +291,7 @@ class BlockMap:
             mn, mx, finite = self._mod.points_bounds(p)
             if finite == 0:
                 return np.array([0] * 6 + [p.shape[0]], np.int64)
-            wlo, wshape = _scan_window(lambda: finite_rows(self._mod.read_points(p))[0], origin, res, max_range,
+            wlo, wshape = _scan_window(lambda: finite_rows(backends.to_host(p))[0], origin, res, max_range,
                                        extent=(mn, mx))
         else:
             p = np.ascontiguousarray(np.asarray(points, np.float32).reshape(-1, 3))

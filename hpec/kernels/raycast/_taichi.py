@@ -368,10 +368,6 @@ def upload_points(dev, pts: np.ndarray):
     return t
 
 
-def read_points(pts) -> np.ndarray:
-    return pts.to_numpy()
-
-
 def own_points(dev, pts):
     """``pts`` if it is a Taichi ndarray (None if it is not); it must be float32 (N, 3)."""
     from taichi.lang._ndarray import Ndarray

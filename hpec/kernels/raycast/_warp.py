@@ -626,10 +626,6 @@ def upload_points(dev, pts: np.ndarray):
     return wp.array(np.ascontiguousarray(pts, np.float32).reshape(-1, 3), dtype=wp.float32, device=dev)
 
 
-def read_points(pts) -> np.ndarray:
-    return pts.numpy()
-
-
 def own_points(dev, pts):
     """``pts`` if it is a Warp array (None if it is not); it must be float32 (N, 3) on ``dev``."""
     if not isinstance(pts, wp.array):
