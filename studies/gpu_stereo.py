@@ -28,17 +28,24 @@ ND = int(os.environ.get("HPEC_STEREO_DISPARITIES", 128))
 def main(backend, path, device="cuda"):
     rt = backends.get_runtime(backend, device)
     left, right = euroc_640x480()
-    configs = [("sgm", SGMParams(paths=8)), ("sgm", SGMParams(paths=4)), ("bm", BMParams(block_size=9))]
+    configs = [("sgm", SGMParams(paths=8), None), ("sgm", SGMParams(paths=4), None), ("bm", BMParams(block_size=9), None)]
+    if backend == "warp" and rt.is_cuda:  # the earlier block-per-line layout, for an A/B in the same run
+        configs += [("sgm", SGMParams(paths=8), "tile"), ("sgm", SGMParams(paths=4), "tile")]
     cases, agree = [], {}
-    for method, params in configs:
+    for method, params, aggregation in configs:
         ref = make_plan(method, left.shape, 0, ND, params)
         ref.upload(left, right)
         ref.run()
         want = ref.fetch()
-        impl = f"hpec_sgm{params.paths}" if method == "sgm" else "hpec_bm"
+        impl = (f"hpec_sgm{params.paths}" if method == "sgm" else "hpec_bm") + (f"_{aggregation}" if aggregation else "")
 
-        def prepare(method=method, params=params):
-            plan = make_plan(method, left.shape, 0, ND, params, backend=backend, device=device)
+        def prepare(method=method, params=params, aggregation=aggregation):
+            if aggregation:
+                from hpec.kernels.sgm import _warp
+
+                plan = _warp.SGMPlan(rt, left.shape, 0, ND, params, aggregation=aggregation)
+            else:
+                plan = make_plan(method, left.shape, 0, ND, params, backend=backend, device=device)
             plan.upload(left, right)
             return plan
 
@@ -52,7 +59,7 @@ def main(backend, path, device="cuda"):
             workload=f"euroc 640x480 D={ND}", prepare=prepare, run=lambda p: p.run(), sync=rt.synchronize,
             fetch=lambda p: p.fetch(), check=check, threads=rt.threads, versions=versions_for(backend),
             init_s=rt.init_s, label=impl,
-            params={"method": method, "num_disparities": ND, **dataclasses.asdict(params),
+            params={"method": method, "num_disparities": ND, "aggregation": aggregation or "auto", **dataclasses.asdict(params),
                     **rt.notes}))
     reps = int(os.environ.get("HPEC_STEREO_REPEATS", 10))
     rows = bench.measure(cases, bench.Settings(repeats=reps, min_time=float(os.environ.get("HPEC_STEREO_MIN_TIME", 1.0)), warmup=1))

@@ -137,3 +137,17 @@ def test_ad_bt_need_uint8():
         stereo.match(g16, g16, num_disparities=4, params=SGMParams(cost="bt"))
     with pytest.raises(ValueError, match="cost must be one of census, ad, bt"):
         SGMParams(cost="sad")
+
+
+def test_cost_model_lanes_layout():
+    """The lanes layout moves each path's L once (uint8 for census 9x7 + P2 120, uint16 for the
+    intensity cost) and S once, instead of S read and written per path."""
+    h, w, nd = 480, 640, 128
+    cells = h * w * nd
+    line = sgm_cost(h, w, nd, SGMParams())
+    lanes = sgm_cost(h, w, nd, SGMParams(), "lanes")
+    assert lanes["aggregate"].bytes_min == 8 * (cells + cells) and lanes["sum"].bytes_min == 8 * cells + 4 * cells
+    assert total(lanes).bytes_min < total(line).bytes_min / 2
+    assert sgm_cost(h, w, nd, SGMParams(cost="ad"), "lanes")["sum"].bytes_min == 8 * 2 * cells + 4 * cells
+    with pytest.raises(ValueError, match="aggregation must be"):
+        sgm_cost(h, w, nd, SGMParams(), "warp")

@@ -72,22 +72,29 @@ def test_real_pairs(accel_target, scene):
     _assert_stages_equal(ref, _run(left.shape, 0, 64, SGMParams(), left, right, accel_target.backend, accel_target.device))
 
 
+@pytest.mark.parametrize("aggregation", ["tile", "lanes"])
 @pytest.mark.parametrize(
     "shape, min_d, num_d, params",
-    [((37, 53), 0, 11, SGMParams()), ((29, 61), 3, 40, SGMParams(adaptive_p2=True)), ((20, 25), -2, 33, SGMParams(paths=4))],
+    [((37, 53), 0, 11, SGMParams()), ((29, 61), 3, 40, SGMParams(adaptive_p2=True)), ((20, 25), -2, 33, SGMParams(paths=4)),
+     ((12, 40), 0, 64, SGMParams(cost="ad")), ((9, 70), 1, 65, SGMParams(p2=250))],
 )
-def test_warp_tile_aggregation(warp_target, rng, shape, min_d, num_d, params):
-    """Warp's block-per-line aggregation (the CUDA default) equals numpy; on the CPU it runs
-    with Warp's CPU blocks, so it is checked here without a GPU."""
+def test_warp_tile_aggregation(warp_target, rng, shape, min_d, num_d, params, aggregation):
+    """Warp's block-per-line aggregations equal numpy: "tile" (a lane per disparity) and
+    "lanes" (the CUDA default: every path in one launch, 32 lanes a line, several disparities a
+    lane, each path's costs in uint8 or, for the intensity cost and a large P2, uint16). On the
+    CPU they run with Warp's CPU blocks, so they are checked here without a GPU."""
     from hpec.kernels.sgm import _warp
 
     left = rng.integers(0, 256, shape).astype(np.uint8)
     right = np.roll(left, -3, axis=1)
     ref = _run(shape, min_d, num_d, params, left, right, "numpy", "cpu")
-    plan = _warp.SGMPlan(warp_target, shape, min_d, num_d, params, aggregation="tile")
+    plan = _warp.SGMPlan(warp_target, shape, min_d, num_d, params, aggregation=aggregation)
     plan.upload(left, right)
     plan.run()
-    assert plan.aggregation == "tile"
+    assert plan.aggregation == aggregation
+    if aggregation == "lanes":
+        top = (params.census_bits if params.cost == "census" else 255) + params.p2
+        assert plan.ltype.__name__ == ("uint8" if top <= 255 else "uint16")
     for stage in ("summed", "disparity16"):
         np.testing.assert_array_equal(plan.fetch_stage(stage), ref[stage])
 
@@ -97,9 +104,11 @@ def test_warp_tile_aggregation_limits(warp_target):
 
     with pytest.raises(ValueError, match="at most 1024 disparities"):
         _warp.SGMPlan(warp_target, (8, 1100), 0, 1025, SGMParams(), aggregation="tile")
+    with pytest.raises(ValueError, match="at most 1024 disparities"):
+        _warp.SGMPlan(warp_target, (8, 1100), 0, 1025, SGMParams(), aggregation="lanes")
     with pytest.raises(ValueError, match="aggregation must be"):
         _warp.SGMPlan(warp_target, (8, 30), 0, 4, SGMParams(), aggregation="warp")
-    assert _warp.SGMPlan(warp_target, (8, 30), 0, 4, SGMParams()).aggregation == ("tile" if warp_target.is_cuda else "line")
+    assert _warp.SGMPlan(warp_target, (8, 30), 0, 4, SGMParams()).aggregation == ("lanes" if warp_target.is_cuda else "line")
 
 
 @pytest.mark.parametrize(

@@ -5,6 +5,8 @@ line walked serially, its previous costs in a scratch row).
 """
 # No "from __future__ import annotations": the JIT reads kernel annotations as objects.
 
+from typing import Any
+
 import numpy as np
 
 from hpec.backends import import_warp
@@ -206,6 +208,110 @@ def _tiled_aggregate(block_dim: int):
     return agg
 
 
+_LANES: dict = {}
+WARP = 32  # lanes of one CUDA warp
+
+
+def _lane_aggregate(ch: int, ltype):
+    """Aggregation of every path at once, one 32-lane block (a CUDA warp) per path line: lane l
+    holds disparities k = 32 j + l (j < ``ch``), so each step's loads and stores of a pixel's
+    costs are contiguous across lanes. One tile of the previous costs per step gives their
+    minimum and the k +- 1 neighbours (k - 1 of lane 0 is lane 31's previous register, k + 1 of
+    lane 31 lane 0's next). Each line writes its own path's L (``ltype``, uint8 where C + P2
+    fits, else uint16) to ``lbuf[path]``; ``_sum_paths`` adds them. The next pixel's costs are
+    loaded before the step's cooperative operations, so their latency overlaps them. Same
+    arithmetic as the line kernel, same results."""
+    key = (ch, ltype)
+    if key in _LANES:
+        return _LANES[key]
+    vec = wp.types.vector(length=ch, dtype=wp.int32)
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def agg(cost: wp.array3d(dtype=wp.uint8), img: wp.array2d(dtype=wp.int32), lbuf: wp.array4d(dtype=ltype),
+            ys: wp.array(dtype=wp.int32), xs: wp.array(dtype=wp.int32), dys: wp.array(dtype=wp.int32),
+            dxs: wp.array(dtype=wp.int32), pis: wp.array(dtype=wp.int32), p1: int, p2: int, adaptive: int):
+        i, lane = wp.tid()
+        h = cost.shape[0]
+        w = cost.shape[1]
+        nd = cost.shape[2]
+        y = ys[i]
+        x = xs[i]
+        dy = dys[i]
+        dx = dxs[i]
+        pi = pis[i]
+        v = vec()
+        for j in range(ch):  # the path starts here: L = C
+            k = j * WARP + lane
+            c = int(BIG)
+            if k < nd:
+                c = int(cost[y, x, k])
+                lbuf[pi, y, x, k] = ltype(c)
+            v[j] = c
+        py = y
+        px = x
+        y = y + dy
+        x = x + dx
+        inside = y >= 0 and y < h and x >= 0 and x < w
+        nxt = vec()
+        if inside:
+            for j in range(ch):
+                k = j * WARP + lane
+                if k < nd:
+                    nxt[j] = int(cost[y, x, k])
+        # (y, x) is the same in every lane: every lane takes the same steps and reaches each
+        # cooperative tile operation together.
+        while inside:
+            cur = nxt
+            ny = y + dy
+            nx = x + dx
+            ahead = ny >= 0 and ny < h and nx >= 0 and nx < w
+            if ahead:  # prefetch the next pixel's costs
+                for j in range(ch):
+                    k = j * WARP + lane
+                    if k < nd:
+                        nxt[j] = int(cost[ny, nx, k])
+            t = wp.tile(v)  # shape (ch, 32): t[j, l] = L(previous pixel, 32 j + l)
+            minp = wp.tile_min(t)[0]
+            p2e = p2
+            if adaptive != 0:
+                p2e = wp.max(p1, p2 // wp.max(wp.abs(img[y, x] - img[py, px]), 1))
+            for j in range(ch):
+                k = j * WARP + lane
+                if k < nd:
+                    lm = int(BIG)
+                    if lane > 0:
+                        lm = wp.tile_extract(t, j, lane - 1)
+                    elif j > 0:
+                        lm = wp.tile_extract(t, j - 1, WARP - 1)
+                    ln = int(BIG)
+                    if k + 1 < nd:
+                        if lane < WARP - 1:
+                            ln = wp.tile_extract(t, j, lane + 1)
+                        else:
+                            ln = wp.tile_extract(t, j + 1, 0)
+                    cand = wp.min(wp.min(v[j], lm + p1), wp.min(ln + p1, minp + p2e))
+                    e = cur[j] + cand - minp
+                    v[j] = e
+                    lbuf[pi, y, x, k] = ltype(e)
+            py = y
+            px = x
+            y = ny
+            x = nx
+            inside = ahead
+
+    _LANES[key] = agg
+    return agg
+
+
+@wp.kernel(enable_backward=False)
+def _sum_paths(lbuf: wp.array4d(dtype=Any), s: wp.array3d(dtype=wp.int32)):
+    y, x, k = wp.tid()
+    acc = int(0)
+    for p in range(lbuf.shape[0]):
+        acc = acc + int(lbuf[p, y, x, k])
+    s[y, x, k] = acc
+
+
 @wp.kernel
 def _select(s: wp.array3d(dtype=wp.int32), disp: wp.array2d(dtype=wp.int16), kout: wp.array2d(dtype=wp.int32),
             min_d: int, uniq: wp.int64, subpixel: int):
@@ -292,19 +398,23 @@ class SGMPlan:
     """Device buffers for one image size and disparity range; ``run`` launches every stage.
 
     ``aggregation``: ``"line"`` (one thread walks each path line), ``"tile"`` (one block per
-    line, a lane per disparity, at most 1024 disparities) or ``"auto"``: tile on CUDA, line on
+    line, a lane per disparity, at most 1024 disparities), ``"lanes"`` (every path in one
+    launch, a 32-lane block per line, each path's costs in its own uint8/uint16 buffer, summed
+    after; at most 1024 disparities) or ``"auto"``: lanes on CUDA, line on
     the CPU (where Warp runs one thread and blocks only add overhead).
     """
 
     def __init__(self, rt, shape, min_d: int, num_d: int, params: SGMParams, aggregation: str = "auto"):
         h, w = shape
         dev = rt.device
+        # the largest L a path can hold (C + P2 <= 255 + 4000 by SGMParams' bounds: uint16 always fits)
+        top = (params.census_bits if params.cost == "census" else 255) + params.p2
         if aggregation == "auto":
-            aggregation = "tile" if rt.is_cuda and num_d <= MAX_TILE_LANES else "line"
-        if aggregation not in ("line", "tile"):
-            raise ValueError(f"aggregation must be 'auto', 'line' or 'tile', got {aggregation!r}")
-        if aggregation == "tile" and num_d > MAX_TILE_LANES:
-            raise ValueError(f"tile aggregation takes at most {MAX_TILE_LANES} disparities, got {num_d}")
+            aggregation = "lanes" if rt.is_cuda and num_d <= MAX_TILE_LANES else "line"
+        if aggregation not in ("line", "tile", "lanes"):
+            raise ValueError(f"aggregation must be 'auto', 'line', 'tile' or 'lanes', got {aggregation!r}")
+        if aggregation != "line" and num_d > MAX_TILE_LANES:
+            raise ValueError(f"{aggregation} aggregation takes at most {MAX_TILE_LANES} disparities, got {num_d}")
         self.aggregation = aggregation
         self.lanes = -(-num_d // 32) * 32
         self.dev, self.shape, self.min_d, self.num_d, self.params = dev, shape, min_d, num_d, params
@@ -317,7 +427,16 @@ class SGMPlan:
         self.k, self.dr = z((h, w), wp.int32), z((h, w), wp.int32)
         self.sel, self.chk, self.out = z((h, w), wp.int16), z((h, w), wp.int16), z((h, w), wp.int16)
         self.lines = []
-        for dy, dx in PATHS[params.paths]:
+        if aggregation == "lanes":  # every path's lines in one launch, each path's L in lbuf[path]
+            starts = [(path_starts(h, w, dy, dx), dy, dx) for dy, dx in PATHS[params.paths]]
+            cols = [np.concatenate(c).astype(np.int32) for c in zip(*[
+                (ys, xs, np.full_like(ys, dy), np.full_like(ys, dx), np.full_like(ys, n))
+                for n, ((ys, xs), dy, dx) in enumerate(starts)])]
+            self.lane_lines = [wp.array(c, dtype=wp.int32, device=dev) for c in cols]
+            self.ltype = wp.uint8 if top <= 255 else wp.uint16
+            self.lbuf = z((len(starts), h, w, num_d), self.ltype)
+            self.chunks = -(-num_d // WARP)
+        for dy, dx in PATHS[params.paths] if aggregation != "lanes" else ():
             ys, xs = path_starts(h, w, dy, dx)
             buf = z((ys.shape[0], num_d), wp.int32) if aggregation == "line" else None  # the line kernel's scratch
             self.lines.append((dy, dx, wp.array(ys, dtype=wp.int32, device=dev), wp.array(xs, dtype=wp.int32, device=dev),
@@ -339,6 +458,11 @@ class SGMPlan:
         else:
             wp.launch(_intensity_cost, dim=(h, w, self.num_d // self.kchunk),
                       inputs=[self.left, self.right, self.cost, self.min_d, int(p.cost == "bt"), self.kchunk], device=dev)
+        if self.aggregation == "lanes":
+            wp.launch_tiled(_lane_aggregate(self.chunks, self.ltype), dim=[self.lane_lines[0].shape[0]], block_dim=WARP,
+                            device=dev, inputs=[self.cost, self.left, self.lbuf, *self.lane_lines, p.p1, p.p2,
+                                                int(p.adaptive_p2)])
+            wp.launch(_sum_paths, dim=(h, w, self.num_d), inputs=[self.lbuf, self.s], device=dev)
         for n, (dy, dx, ys, xs, buf) in enumerate(self.lines):  # the first path writes S, the others add
             if self.aggregation == "tile":
                 wp.launch_tiled(_tiled_aggregate(self.lanes), dim=[ys.shape[0]], block_dim=self.lanes, device=dev,

@@ -1,6 +1,7 @@
 """Cost model of the SGM stages: integer operations by type and the fewest DRAM bytes each
 stage moves as this project implements it (census codes uint64, costs uint8, summed costs
-int32, one pass over the cost volume per path)."""
+int32, one pass over the cost volume per path; each path's costs kept apart and summed once
+in the "lanes" layout)."""
 
 from __future__ import annotations
 
@@ -8,8 +9,13 @@ from hpec.kernels._cost import Cost
 from hpec.kernels.sgm.params import PATHS, SGMParams
 
 
-def sgm_cost(h: int, w: int, num_d: int, params: SGMParams) -> dict[str, Cost]:
-    """Per stage, for one frame of h x w pixels and num_d disparities (both images' census)."""
+def sgm_cost(h: int, w: int, num_d: int, params: SGMParams, aggregation: str = "line") -> dict[str, Cost]:
+    """Per stage, for one frame of h x w pixels and num_d disparities (both images' census).
+
+    ``aggregation``: "line" (and "tile"): each path adds into S in turn; "lanes" (Warp's CUDA
+    default): each path writes its own L (uint8 when census bits + P2 <= 255, else uint16) and
+    a ``sum`` stage adds them into S once.
+    """
     px, cells = h * w, h * w * num_d
     bits, paths = params.census_bits, len(PATHS[params.paths])
     stages = {
@@ -22,9 +28,17 @@ def sgm_cost(h: int, w: int, num_d: int, params: SGMParams) -> dict[str, Cost]:
         # previous minimum, 1 min for the next minimum, add into S; C read, S read and written
         "aggregate": Cost(ops={"int_add": 5 * paths * cells, "int_min": 4 * paths * cells},
                           bytes_min=paths * (cells + 8 * cells)),
-        # two passes over the cell's summed costs (winner, second best), subpixel per pixel
-        "select": Cost(ops={"int_cmp": 2 * cells, "int_add": 8 * px, "int_div": px}, bytes_min=4 * cells + 2 * px + 4 * px),
     }
+    if aggregation == "lanes":
+        lb = 1 if (bits if params.cost == "census" else 255) + params.p2 <= 255 else 2
+        # C read and L written per path; then every path's L read and S written once
+        stages["aggregate"] = Cost(ops={"int_add": 4 * paths * cells, "int_min": 4 * paths * cells},
+                                   bytes_min=paths * (cells + lb * cells))
+        stages["sum"] = Cost(ops={"int_add": paths * cells}, bytes_min=paths * lb * cells + 4 * cells)
+    elif aggregation not in ("line", "tile"):
+        raise ValueError(f"aggregation must be 'line', 'tile' or 'lanes', got {aggregation!r}")
+    # two passes over the cell's summed costs (winner, second best), subpixel per pixel
+    stages["select"] = Cost(ops={"int_cmp": 2 * cells, "int_add": 8 * px, "int_div": px}, bytes_min=4 * cells + 2 * px + 4 * px)
     if params.lr_check:
         stages["lr_check"] = Cost(ops={"int_cmp": cells + 2 * px, "int_add": cells + 2 * px}, bytes_min=4 * cells + 10 * px)
     if params.median:
