@@ -141,13 +141,14 @@ def test_ad_bt_need_uint8():
 
 def test_cost_model_lanes_layout():
     """The lanes layout moves each path's L once (uint8 for census 9x7 + P2 120, uint16 for the
-    intensity cost) and S once, instead of S read and written per path."""
+    intensity cost) and never stores S, instead of S read and written per path."""
     h, w, nd = 480, 640, 128
-    cells = h * w * nd
+    px, cells = h * w, h * w * nd
     line = sgm_cost(h, w, nd, SGMParams())
     lanes = sgm_cost(h, w, nd, SGMParams(), "lanes")
-    assert lanes["aggregate"].bytes_min == 8 * (cells + cells) and lanes["sum"].bytes_min == 8 * cells + 4 * cells
-    assert total(lanes).bytes_min < total(line).bytes_min / 2
-    assert sgm_cost(h, w, nd, SGMParams(cost="ad"), "lanes")["sum"].bytes_min == 8 * 2 * cells + 4 * cells
+    assert lanes["aggregate"].bytes_min == 8 * (cells + cells) and lanes["select"].bytes_min == 8 * cells + 6 * px
+    assert lanes["lr_check"].ops["atomic_min"] == cells
+    assert total(lanes).bytes_min < total(line).bytes_min / 3
+    assert sgm_cost(h, w, nd, SGMParams(cost="ad"), "lanes")["select"].bytes_min == 8 * 2 * cells + 6 * px
     with pytest.raises(ValueError, match="aggregation must be"):
         sgm_cost(h, w, nd, SGMParams(), "warp")

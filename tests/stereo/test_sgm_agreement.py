@@ -76,13 +76,15 @@ def test_real_pairs(accel_target, scene):
 @pytest.mark.parametrize(
     "shape, min_d, num_d, params",
     [((37, 53), 0, 11, SGMParams()), ((29, 61), 3, 40, SGMParams(adaptive_p2=True)), ((20, 25), -2, 33, SGMParams(paths=4)),
-     ((12, 40), 0, 64, SGMParams(cost="ad")), ((9, 70), 1, 65, SGMParams(p2=250))],
+     ((12, 40), 0, 64, SGMParams(cost="ad")), ((9, 70), 1, 65, SGMParams(p2=250)),
+     ((15, 44), 0, 20, SGMParams(lr_check=False, subpixel=False, median=False))],
 )
 def test_warp_tile_aggregation(warp_target, rng, shape, min_d, num_d, params, aggregation):
     """Warp's block-per-line aggregations equal numpy: "tile" (a lane per disparity) and
     "lanes" (the CUDA default: every path in one launch, 32 lanes a line, several disparities a
-    lane, each path's costs in uint8 or, for the intensity cost and a large P2, uint16). On the
-    CPU they run with Warp's CPU blocks, so they are checked here without a GPU."""
+    lane, each path's costs in uint8 or, for the intensity cost and a large P2, uint16; then the
+    sum, winner and right-view winner in one pass, 32 lanes a pixel). On the CPU they run with
+    Warp's CPU blocks, so they are checked here without a GPU."""
     from hpec.kernels.sgm import _warp
 
     left = rng.integers(0, 256, shape).astype(np.uint8)
@@ -95,8 +97,23 @@ def test_warp_tile_aggregation(warp_target, rng, shape, min_d, num_d, params, ag
     if aggregation == "lanes":
         top = (params.census_bits if params.cost == "census" else 255) + params.p2
         assert plan.ltype.__name__ == ("uint8" if top <= 255 else "uint16")
-    for stage in ("summed", "disparity16"):
-        np.testing.assert_array_equal(plan.fetch_stage(stage), ref[stage])
+    for stage in [st for st in ("selected", "right", "checked", "disparity16", "summed") if st in ref]:  # summed last
+        np.testing.assert_array_equal(plan.fetch_stage(stage), ref[stage], err_msg=stage)
+
+
+def test_warp_lanes_on_a_real_pair(warp_target):
+    """The lanes layout (Warp's CUDA default) on Tsukuba, every stage against numpy (about 10 s
+    on Warp's CPU blocks)."""
+    from hpec.kernels.sgm import _warp
+
+    try:
+        left, right, ref = _reference("tsukuba")
+    except FileNotFoundError as e:
+        pytest.skip(str(e))
+    plan = _warp.SGMPlan(warp_target, left.shape, 0, 64, SGMParams(), aggregation="lanes")
+    plan.upload(left, right)
+    plan.run()
+    _assert_stages_equal(ref, {st: plan.fetch_stage(st) for st in ref})
 
 
 def test_warp_tile_aggregation_limits(warp_target):

@@ -312,6 +312,86 @@ def _sum_paths(lbuf: wp.array4d(dtype=Any), s: wp.array3d(dtype=wp.int32)):
     s[y, x, k] = acc
 
 
+KBITS = wp.constant(10)  # a disparity index below 1024 packed under a summed cost: S * 1024 + k
+_LSEL: dict = {}
+
+
+def _lane_select(ch: int, ltype):
+    """Sum, winner and right-view winner in one pass for the lanes layout, a 32-lane block per
+    pixel (k = 32 j + lane as in ``_lane_aggregate``): S(k) is summed from every path's L and
+    never stored; the winner and its first index come from one block minimum of S * 1024 + k,
+    the second best (outside k +- 1) from another, the subpixel neighbours from a tile of S.
+    With ``right`` set, each cell offers S * 1024 + k to its right-view pixel x - d by an atomic
+    minimum (``rpack``, filled with NONE first), which keeps the lowest k on ties as
+    ``_right_winner`` does; ``_unpack_right`` turns it into disparities."""
+    key = (ch, ltype)
+    if key in _LSEL:
+        return _LSEL[key]
+    vec = wp.types.vector(length=ch, dtype=wp.int32)
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def sel(lbuf: wp.array4d(dtype=ltype), disp: wp.array2d(dtype=wp.int16), kout: wp.array2d(dtype=wp.int32),
+            rpack: wp.array2d(dtype=wp.int32), min_d: int, uniq: wp.int64, subpixel: int, right: int):
+        i, lane = wp.tid()
+        w = lbuf.shape[2]
+        nd = lbuf.shape[3]
+        y = i // w
+        x = i - y * w
+        sv = vec()
+        pk = vec()
+        for j in range(ch):
+            k = j * WARP + lane
+            acc = int(BIG)
+            code = int(NONE)
+            if k < nd:
+                acc = int(0)
+                for p in range(lbuf.shape[0]):
+                    acc = acc + int(lbuf[p, y, x, k])
+                code = (acc << KBITS) | k
+                xr = x - min_d - k
+                if right != 0 and xr >= 0 and xr < w:
+                    wp.atomic_min(rpack, y, xr, code)
+            sv[j] = acc
+            pk[j] = code
+        bp = wp.tile_min(wp.tile(pk))[0]
+        best = bp >> KBITS
+        kb = bp & ((1 << KBITS) - 1)
+        ex = vec()
+        for j in range(ch):
+            k = j * WARP + lane
+            e = int(BIG)
+            if k < nd and (k < kb - 1 or k > kb + 1):
+                e = sv[j]
+            ex[j] = e
+        second = wp.tile_min(wp.tile(ex))[0]
+        ts = wp.tile(sv)
+        km = wp.max(kb - 1, 0)
+        kn = wp.min(kb + 1, nd - 1)
+        sp = wp.tile_extract(ts, km // WARP, km % WARP)  # every lane, the same index
+        sn = wp.tile_extract(ts, kn // WARP, kn % WARP)
+        if lane == 0:
+            d16 = (min_d + kb) * SCALE
+            if subpixel != 0 and kb > 0 and kb < nd - 1:
+                d16 = d16 + subpixel_offset16(sp, sn, best)
+            if wp.int64(best) * wp.int64(10000) > wp.int64(second) * uniq:
+                d16 = (min_d - 1) * SCALE
+            disp[y, x] = wp.int16(d16)
+            kout[y, x] = kb
+
+    _LSEL[key] = sel
+    return sel
+
+
+@wp.kernel(enable_backward=False)
+def _unpack_right(rpack: wp.array2d(dtype=wp.int32), dr: wp.array2d(dtype=wp.int32), min_d: int):
+    y, xr = wp.tid()
+    code = rpack[y, xr]
+    kb = int(0)  # no cell reaches this right pixel: as _right_winner, index 0
+    if code != NONE:
+        kb = code & ((1 << KBITS) - 1)
+    dr[y, xr] = min_d + kb
+
+
 @wp.kernel
 def _select(s: wp.array3d(dtype=wp.int32), disp: wp.array2d(dtype=wp.int16), kout: wp.array2d(dtype=wp.int32),
             min_d: int, uniq: wp.int64, subpixel: int):
@@ -423,7 +503,8 @@ class SGMPlan:
         self.left, self.right = z((h, w), wp.int32), z((h, w), wp.int32)
         self.cl, self.cr = z((h, w), wp.uint64), z((h, w), wp.uint64)
         self.cost = z((h, w, num_d), wp.uint8)
-        self.s = z((h, w, num_d), wp.int32)
+        # summed costs: the lanes layout never stores them (fetch_stage("summed") sums on demand)
+        self.s = z((h, w, num_d), wp.int32) if aggregation != "lanes" else None
         self.k, self.dr = z((h, w), wp.int32), z((h, w), wp.int32)
         self.sel, self.chk, self.out = z((h, w), wp.int16), z((h, w), wp.int16), z((h, w), wp.int16)
         self.lines = []
@@ -436,6 +517,7 @@ class SGMPlan:
             self.ltype = wp.uint8 if top <= 255 else wp.uint16
             self.lbuf = z((len(starts), h, w, num_d), self.ltype)
             self.chunks = -(-num_d // WARP)
+            self.rpack = z((h, w), wp.int32)  # the right-view winner, packed S * 1024 + k
         for dy, dx in PATHS[params.paths] if aggregation != "lanes" else ():
             ys, xs = path_starts(h, w, dy, dx)
             buf = z((ys.shape[0], num_d), wp.int32) if aggregation == "line" else None  # the line kernel's scratch
@@ -458,11 +540,17 @@ class SGMPlan:
         else:
             wp.launch(_intensity_cost, dim=(h, w, self.num_d // self.kchunk),
                       inputs=[self.left, self.right, self.cost, self.min_d, int(p.cost == "bt"), self.kchunk], device=dev)
+        uniq, lr = wp.int64(p.uniqueness_x10000), p.lr_check
         if self.aggregation == "lanes":
             wp.launch_tiled(_lane_aggregate(self.chunks, self.ltype), dim=[self.lane_lines[0].shape[0]], block_dim=WARP,
                             device=dev, inputs=[self.cost, self.left, self.lbuf, *self.lane_lines, p.p1, p.p2,
                                                 int(p.adaptive_p2)])
-            wp.launch(_sum_paths, dim=(h, w, self.num_d), inputs=[self.lbuf, self.s], device=dev)
+            if lr:
+                self.rpack.fill_(NONE)
+            wp.launch_tiled(_lane_select(self.chunks, self.ltype), dim=[h * w], block_dim=WARP, device=dev,
+                            inputs=[self.lbuf, self.sel, self.k, self.rpack, self.min_d, uniq, int(p.subpixel), int(lr)])
+            if lr:
+                wp.launch(_unpack_right, dim=(h, w), inputs=[self.rpack, self.dr, self.min_d], device=dev)
         for n, (dy, dx, ys, xs, buf) in enumerate(self.lines):  # the first path writes S, the others add
             if self.aggregation == "tile":
                 wp.launch_tiled(_tiled_aggregate(self.lanes), dim=[ys.shape[0]], block_dim=self.lanes, device=dev,
@@ -472,10 +560,12 @@ class SGMPlan:
                 wp.launch(_aggregate, dim=ys.shape[0], device=dev,
                           inputs=[self.cost, self.left, self.s, buf, ys, xs, dy, dx, p.p1, p.p2, int(p.adaptive_p2),
                                   int(n > 0)])
-        wp.launch(_select, dim=(h, w), inputs=[self.s, self.sel, self.k, self.min_d, wp.int64(p.uniqueness_x10000), int(p.subpixel)], device=dev)
+        if self.aggregation != "lanes":
+            wp.launch(_select, dim=(h, w), inputs=[self.s, self.sel, self.k, self.min_d, uniq, int(p.subpixel)], device=dev)
+            if lr:
+                wp.launch(_right_winner, dim=(h, w), inputs=[self.s, self.dr, self.min_d], device=dev)
         last = self.sel
-        if p.lr_check:
-            wp.launch(_right_winner, dim=(h, w), inputs=[self.s, self.dr, self.min_d], device=dev)
+        if lr:
             wp.launch(_lr_check, dim=(h, w), inputs=[self.sel, self.chk, self.k, self.dr, self.min_d, p.lr_max_diff], device=dev)
             last = self.chk
         if p.median:
@@ -487,6 +577,10 @@ class SGMPlan:
         return self._last.numpy()
 
     def fetch_stage(self, name: str) -> np.ndarray:
+        if name == "summed" and self.s is None:  # the lanes layout: sum the paths' L now
+            h, w = self.shape
+            self.s = wp.zeros((h, w, self.num_d), dtype=wp.int32, device=self.dev)
+            wp.launch(_sum_paths, dim=(h, w, self.num_d), inputs=[self.lbuf, self.s], device=self.dev)
         table = {"census_left": self.cl, "census_right": self.cr, "cost": self.cost, "summed": self.s,
                  "selected": self.sel, "right": self.dr, "checked": self.chk if self.params.lr_check else self.sel,
                  "disparity16": self._last}

@@ -14,7 +14,7 @@ def sgm_cost(h: int, w: int, num_d: int, params: SGMParams, aggregation: str = "
 
     ``aggregation``: "line" (and "tile"): each path adds into S in turn; "lanes" (Warp's CUDA
     default): each path writes its own L (uint8 when census bits + P2 <= 255, else uint16) and
-    a ``sum`` stage adds them into S once.
+    the select stage sums them without storing S, the right view's winner by atomic minima.
     """
     px, cells = h * w, h * w * num_d
     bits, paths = params.census_bits, len(PATHS[params.paths])
@@ -29,18 +29,23 @@ def sgm_cost(h: int, w: int, num_d: int, params: SGMParams, aggregation: str = "
         "aggregate": Cost(ops={"int_add": 5 * paths * cells, "int_min": 4 * paths * cells},
                           bytes_min=paths * (cells + 8 * cells)),
     }
-    if aggregation == "lanes":
-        lb = 1 if (bits if params.cost == "census" else 255) + params.p2 <= 255 else 2
-        # C read and L written per path; then every path's L read and S written once
-        stages["aggregate"] = Cost(ops={"int_add": 4 * paths * cells, "int_min": 4 * paths * cells},
-                                   bytes_min=paths * (cells + lb * cells))
-        stages["sum"] = Cost(ops={"int_add": paths * cells}, bytes_min=paths * lb * cells + 4 * cells)
-    elif aggregation not in ("line", "tile"):
-        raise ValueError(f"aggregation must be 'line', 'tile' or 'lanes', got {aggregation!r}")
     # two passes over the cell's summed costs (winner, second best), subpixel per pixel
     stages["select"] = Cost(ops={"int_cmp": 2 * cells, "int_add": 8 * px, "int_div": px}, bytes_min=4 * cells + 2 * px + 4 * px)
     if params.lr_check:
         stages["lr_check"] = Cost(ops={"int_cmp": cells + 2 * px, "int_add": cells + 2 * px}, bytes_min=4 * cells + 10 * px)
+    if aggregation == "lanes":
+        lb = 1 if (bits if params.cost == "census" else 255) + params.p2 <= 255 else 2
+        # C read and L written per path
+        stages["aggregate"] = Cost(ops={"int_add": 4 * paths * cells, "int_min": 4 * paths * cells},
+                                   bytes_min=paths * (cells + lb * cells))
+        # S summed from every path's L (read once) and never stored; packing S * 1024 + k, two
+        # block minima; the right view's winner by an atomic minimum per cell
+        stages["select"] = Cost(ops={"int_add": paths * cells + 8 * px, "int_cmp": 2 * cells, "int_shift": cells,
+                                     "int_div": px}, bytes_min=paths * lb * cells + 2 * px + 4 * px)
+        if params.lr_check:
+            stages["lr_check"] = Cost(ops={"atomic_min": cells, "int_cmp": 2 * px, "int_add": 2 * px}, bytes_min=18 * px)
+    elif aggregation not in ("line", "tile"):
+        raise ValueError(f"aggregation must be 'line', 'tile' or 'lanes', got {aggregation!r}")
     if params.median:
         stages["median"] = Cost(ops={"int_cmp": 162 * px}, bytes_min=4 * px)
     return stages
