@@ -30,7 +30,8 @@ def main(backend, path, device="cuda"):
     left, right = euroc_640x480()
     configs = [("sgm", SGMParams(paths=8), None), ("sgm", SGMParams(paths=4), None), ("bm", BMParams(block_size=9), None)]
     if backend == "warp" and rt.is_cuda:  # the earlier block-per-line layout, for an A/B in the same run
-        configs += [("sgm", SGMParams(paths=8), "tile"), ("sgm", SGMParams(paths=4), "tile")]
+        configs += [("sgm", SGMParams(paths=8), "tile"), ("sgm", SGMParams(paths=4), "tile"),
+                    ("sgm", SGMParams(paths=8), "nograph")]
     cases, agree = [], {}
     for method, params, aggregation in configs:
         ref = make_plan(method, left.shape, 0, ND, params)
@@ -43,7 +44,10 @@ def main(backend, path, device="cuda"):
             if aggregation:
                 from hpec.kernels.sgm import _warp
 
-                plan = _warp.SGMPlan(rt, left.shape, 0, ND, params, aggregation=aggregation)
+                if aggregation == "nograph":  # the default layout launched kernel by kernel
+                    plan = _warp.SGMPlan(rt, left.shape, 0, ND, params, graph=False)
+                else:
+                    plan = _warp.SGMPlan(rt, left.shape, 0, ND, params, aggregation=aggregation)
             else:
                 plan = make_plan(method, left.shape, 0, ND, params, backend=backend, device=device)
             plan.upload(left, right)
@@ -80,6 +84,8 @@ def kernel_times(cases, rt, path, runs: int = 20):
     table = {}
     for c in cases:
         plan = c.prepare()
+        if getattr(plan, "use_graph", False):  # Warp's timer sees eager launches, not a graph's kernels
+            plan.use_graph = False
         plan.run()
         rt.synchronize()
         wp.timing_begin(cuda_filter=wp.TIMING_KERNEL)

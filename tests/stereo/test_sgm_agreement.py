@@ -125,6 +125,9 @@ def test_warp_tile_aggregation_limits(warp_target):
         _warp.SGMPlan(warp_target, (8, 1100), 0, 1025, SGMParams(), aggregation="lanes")
     with pytest.raises(ValueError, match="aggregation must be"):
         _warp.SGMPlan(warp_target, (8, 30), 0, 4, SGMParams(), aggregation="warp")
+    if not warp_target.is_cuda:
+        with pytest.raises(ValueError, match="graph replay needs CUDA"):
+            _warp.SGMPlan(warp_target, (8, 30), 0, 4, SGMParams(), graph=True)
     assert _warp.SGMPlan(warp_target, (8, 30), 0, 4, SGMParams()).aggregation == ("lanes" if warp_target.is_cuda else "line")
 
 

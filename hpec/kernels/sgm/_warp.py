@@ -484,9 +484,16 @@ class SGMPlan:
     the CPU (where Warp runs one thread and blocks only add overhead).
     """
 
-    def __init__(self, rt, shape, min_d: int, num_d: int, params: SGMParams, aggregation: str = "auto"):
+    def __init__(self, rt, shape, min_d: int, num_d: int, params: SGMParams, aggregation: str = "auto",
+                 graph: bool | None = None):
         h, w = shape
         dev = rt.device
+        # CUDA: replay the frame's launches as one CUDA graph after the first run (default on
+        # CUDA; the first run launches eagerly, which also loads the modules)
+        self.use_graph = rt.is_cuda if graph is None else bool(graph)
+        if self.use_graph and not rt.is_cuda:
+            raise ValueError("graph replay needs CUDA")
+        self._graph = None
         # the largest L a path can hold (C + P2 <= 255 + 4000 by SGMParams' bounds: uint16 always fits)
         top = (params.census_bits if params.cost == "census" else 255) + params.p2
         if aggregation == "auto":
@@ -529,6 +536,16 @@ class SGMPlan:
         wp.copy(self.right, wp.array(right.astype(np.int32), dtype=wp.int32, device=self.dev))
 
     def run(self) -> None:
+        if self._graph is not None:
+            wp.capture_launch(self._graph)
+            return
+        self._launch()
+        if self.use_graph:
+            with wp.ScopedCapture(device=self.dev, force_module_load=False) as cap:
+                self._launch()
+            self._graph = cap.graph
+
+    def _launch(self) -> None:
         p, dev = self.params, self.dev
         h, w = self.shape
         rx, ry = p.census_width // 2, p.census_height // 2
