@@ -18,7 +18,7 @@ from hpec.kernels.bm import BMParams
 from hpec.kernels.bm._numpy import worst_term
 from hpec.kernels.sgm import DISP_SCALE, SGMParams
 
-__all__ = ["match", "to_grey", "SGMParams", "BMParams", "METHODS", "disparity_from_fixed", "make_plan"]
+__all__ = ["match", "match_plan", "to_grey", "SGMParams", "BMParams", "METHODS", "disparity_from_fixed", "make_plan"]
 
 METHODS = ("sgm", "bm")
 _PARAMS = {"sgm": SGMParams, "bm": BMParams}
@@ -76,7 +76,32 @@ def match(
     backend: str = "numpy",
     device: str = "cpu",
 ) -> np.ndarray:
-    """Disparity of the left view.
+    """Disparity of the left view (the arguments of :func:`match_plan`).
+
+    Returns:
+        float32 (H, W), pixels, NaN where invalid.
+    """
+    plan = match_plan(left, right, method=method, num_disparities=num_disparities, min_disparity=min_disparity,
+                      params=params, backend=backend, device=device)
+    return disparity_from_fixed(plan.fetch(), int(min_disparity))
+
+
+def match_plan(
+    left,
+    right,
+    *,
+    method: str = "sgm",
+    num_disparities: int,
+    min_disparity: int = 0,
+    params: SGMParams | None = None,
+    backend: str = "numpy",
+    device: str = "cpu",
+):
+    """Match the pair and return the plan that did it, its int16 disparity (1/16 px, the
+    invalid code ``(min_disparity - 1) * 16``) still on the device: ``plan.device_disparity()``
+    (a Taichi ndarray / Warp array; numpy's is a host array), ``plan.fetch()`` to read it.
+    Plans are kept per (method, backend, device, shape, range, params) and reused: the next
+    call with the same key overwrites this one's output.
 
     Args:
         left, right: rectified images, uint8 or uint16, grey (H, W) or colour (H, W, 3|4, RGB
@@ -87,9 +112,6 @@ def match(
         params: :class:`SGMParams` for sgm (defaults as libSGM), :class:`BMParams` for bm
             (defaults as OpenCV StereoBM).
         backend, device: where to run (see :mod:`hpec.backends`); never falls back.
-
-    Returns:
-        float32 (H, W), pixels, NaN where invalid.
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
@@ -124,4 +146,4 @@ def match(
         _PLANS.popitem(last=False)
     plan.upload(gl, gr)
     plan.run()
-    return disparity_from_fixed(plan.fetch(), min_d)
+    return plan

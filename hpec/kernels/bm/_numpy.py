@@ -110,6 +110,10 @@ class BMPlan:
             disp16 = lr_check(disp16, k, st["right"], self.min_d, p.lr_max_diff)
         st["disparity16"] = disp16
 
+    def device_disparity(self):
+        """The last run's int16 disparity where it was computed (not a copy)."""
+        return self.stages["disparity16"]
+
     def fetch(self) -> np.ndarray:
         return self.stages["disparity16"].copy()
 

@@ -181,6 +181,10 @@ class BMPlan:
             sgm._lr_check(self.sel, self.chk, self.k, self.dr, self.min_d, p.lr_max_diff)
             self._last = self.chk
 
+    def device_disparity(self):
+        """The last run's int16 disparity where it was computed (not a copy)."""
+        return self._last
+
     def fetch(self) -> np.ndarray:
         return self._last.to_numpy()
 

@@ -189,6 +189,10 @@ class BMPlan:
                       device=dev)
             self._last = self.chk
 
+    def device_disparity(self):
+        """The last run's int16 disparity where it was computed (not a copy)."""
+        return self._last
+
     def fetch(self) -> np.ndarray:
         return self._last.numpy()
 

@@ -240,6 +240,10 @@ class SGMPlan:
         st["checked"] = disp16
         st["disparity16"] = median3(disp16) if p.median else disp16
 
+    def device_disparity(self):
+        """The last run's int16 disparity where it was computed (not a copy)."""
+        return self.stages["disparity16"]
+
     def fetch(self) -> np.ndarray:
         return self.stages["disparity16"].copy()
 

@@ -590,6 +590,10 @@ class SGMPlan:
             last = self.out
         self._last = last
 
+    def device_disparity(self):
+        """The last run's int16 disparity where it was computed (not a copy)."""
+        return self._last
+
     def fetch(self) -> np.ndarray:
         return self._last.numpy()
 

@@ -1,0 +1,69 @@
+"""Taichi disparity points (package docstring): a thread per pixel."""
+# No "from __future__ import annotations": the JIT reads kernel annotations as objects.
+
+import numpy as np
+
+from hpec.backends import import_taichi
+from hpec.kernels.points import pose_f32
+from hpec.kernels.sgm.params import DISP_SCALE
+
+ti = import_taichi()
+
+
+@ti.kernel
+def _points(disp: ti.types.ndarray(dtype=ti.i16, ndim=2), q: ti.types.ndarray(dtype=ti.f32, ndim=2),
+            rot: ti.types.ndarray(dtype=ti.f32, ndim=2), tr: ti.types.ndarray(dtype=ti.f32, ndim=1), inv16: ti.i32,
+            limit: ti.f32, out: ti.types.ndarray(dtype=ti.f32, ndim=2)):
+    h, w = disp.shape[0], disp.shape[1]
+    for y, x in ti.ndrange(h, w):
+        i = y * w + x
+        d16 = ti.cast(disp[y, x], ti.i32)
+        fx = ti.cast(x, ti.f32)
+        fy = ti.cast(y, ti.f32)
+        d = ti.cast(d16, ti.f32) / ti.cast(DISP_SCALE, ti.f32)
+        v = ti.Vector([0.0, 0.0, 0.0, 0.0], ti.f32)
+        for r in ti.static(range(4)):
+            v[r] = ((q[r, 0] * fx + q[r, 1] * fy) + q[r, 2] * d) + q[r, 3]
+        o = ti.Vector([ti.math.nan, ti.math.nan, ti.math.nan], ti.f32)
+        if d16 != inv16 and d > 0.0 and v[3] != 0.0:
+            p = ti.Vector([v[0] / v[3], v[1] / v[3], v[2] / v[3]], ti.f32)
+            fin = not (ti.math.isinf(p[0]) or ti.math.isnan(p[0]) or ti.math.isinf(p[1]) or ti.math.isnan(p[1])
+                       or ti.math.isinf(p[2]) or ti.math.isnan(p[2]))
+            if fin and p[2] <= limit:
+                for r in ti.static(range(3)):
+                    o[r] = ((rot[r, 0] * p[0] + rot[r, 1] * p[1]) + rot[r, 2] * p[2]) + tr[r]
+        for r in ti.static(range(3)):
+            out[i, r] = o[r]
+
+
+class PointsPlan:
+    def __init__(self, rt, shape, q, inv16, limit):
+        self.shape, self.inv16, self.limit = shape, int(inv16), float(limit)
+        self.q = ti.ndarray(ti.f32, shape=(4, 4))
+        self.q.from_numpy(q)
+        self.rot, self.tr = ti.ndarray(ti.f32, shape=(3, 3)), ti.ndarray(ti.f32, shape=(3,))
+        self.disp = ti.ndarray(ti.i16, shape=shape)
+        self.points = ti.ndarray(ti.f32, shape=(shape[0] * shape[1], 3))
+
+    def upload(self, disp16):
+        d = np.asarray(disp16)
+        if d.dtype != np.int16 or d.shape != self.shape:
+            raise ValueError(f"disparity must be int16 {self.shape}, got {d.dtype} {d.shape}")
+        self.disp.from_numpy(np.ascontiguousarray(d))
+
+    def run(self, R=None, t=None, disp=None):
+        src = self.disp if disp is None else self._own(disp)
+        Rm, tv = pose_f32(R, t)
+        self.rot.from_numpy(Rm)
+        self.tr.from_numpy(tv)
+        _points(src, self.q, self.rot, self.tr, self.inv16, self.limit, self.points)
+
+    def _own(self, disp):
+        from taichi.lang._ndarray import Ndarray
+
+        if not isinstance(disp, Ndarray) or disp.dtype != ti.i16 or tuple(disp.shape) != self.shape:
+            raise ValueError(f"disparity must be an int16 {self.shape} Taichi ndarray, got {type(disp).__name__}")
+        return disp
+
+    def fetch(self) -> np.ndarray:
+        return self.points.to_numpy()

@@ -1,0 +1,72 @@
+"""Warp disparity points (package docstring): a thread per pixel."""
+# No "from __future__ import annotations": the JIT reads kernel annotations as objects.
+
+import numpy as np
+
+from hpec.backends import import_warp
+from hpec.kernels.points import pose_f32
+from hpec.kernels.sgm.params import DISP_SCALE
+
+wp = import_warp()
+
+
+@wp.kernel(enable_backward=False)
+def _points(disp: wp.array2d(dtype=wp.int16), q: wp.mat44, rot: wp.mat33, tr: wp.vec3, inv16: int,
+            limit: float, out: wp.array2d(dtype=wp.float32)):
+    y, x = wp.tid()
+    w = disp.shape[1]
+    i = y * w + x
+    d16 = int(disp[y, x])
+    fx = float(x)
+    fy = float(y)
+    d = float(d16) / float(DISP_SCALE)
+    X = ((q[0, 0] * fx + q[0, 1] * fy) + q[0, 2] * d) + q[0, 3]
+    Y = ((q[1, 0] * fx + q[1, 1] * fy) + q[1, 2] * d) + q[1, 3]
+    Z = ((q[2, 0] * fx + q[2, 1] * fy) + q[2, 2] * d) + q[2, 3]
+    W = ((q[3, 0] * fx + q[3, 1] * fy) + q[3, 2] * d) + q[3, 3]
+    nan = wp.nan
+    ox = nan
+    oy = nan
+    oz = nan
+    if d16 != inv16 and d > 0.0 and W != 0.0:
+        px = X / W
+        py = Y / W
+        pz = Z / W
+        if wp.isfinite(px) and wp.isfinite(py) and wp.isfinite(pz) and pz <= limit:
+            ox = ((rot[0, 0] * px + rot[0, 1] * py) + rot[0, 2] * pz) + tr[0]
+            oy = ((rot[1, 0] * px + rot[1, 1] * py) + rot[1, 2] * pz) + tr[1]
+            oz = ((rot[2, 0] * px + rot[2, 1] * py) + rot[2, 2] * pz) + tr[2]
+    out[i, 0] = ox
+    out[i, 1] = oy
+    out[i, 2] = oz
+
+
+class PointsPlan:
+    def __init__(self, rt, shape, q, inv16, limit):
+        self.rt, self.dev, self.shape = rt, rt.device, shape
+        self.q, self.inv16, self.limit = wp.mat44(*q.ravel().tolist()), int(inv16), float(limit)
+        self.disp = wp.zeros(shape, dtype=wp.int16, device=self.dev)
+        self.points = wp.zeros((shape[0] * shape[1], 3), dtype=wp.float32, device=self.dev)
+
+    def upload(self, disp16):
+        d = np.asarray(disp16)
+        if d.dtype != np.int16 or d.shape != self.shape:
+            raise ValueError(f"disparity must be int16 {self.shape}, got {d.dtype} {d.shape}")
+        wp.copy(self.disp, wp.array(np.ascontiguousarray(d), dtype=wp.int16, device=self.dev))
+
+    def run(self, R=None, t=None, disp=None):
+        src = self.disp if disp is None else self._own(disp)
+        Rm, tv = pose_f32(R, t)
+        wp.launch(_points, dim=self.shape, device=self.dev,
+                  inputs=[src, self.q, wp.mat33(*Rm.ravel().tolist()), wp.vec3(*tv.tolist()), self.inv16, self.limit,
+                          self.points])
+
+    def _own(self, disp):
+        if not isinstance(disp, wp.array) or disp.dtype != wp.int16 or tuple(disp.shape) != self.shape:
+            raise ValueError(f"disparity must be an int16 {self.shape} Warp array, got {type(disp).__name__}")
+        if wp.get_device(disp.device) != wp.get_device(self.dev):
+            raise ValueError(f"disparity is on {disp.device}, the plan on {self.dev}")
+        return disp
+
+    def fetch(self) -> np.ndarray:
+        return self.points.numpy()
