@@ -124,6 +124,8 @@ def run(source_path, out, params: SlamParams = SlamParams(), progress=None, writ
     false (a benchmark wants only the returned timings)."""
     import cv2
 
+    from hpec.kernels import points as points_kernel
+    from hpec.kernels._checks import finite_rows
     from hpec.ogrid import OccupancyGrid, points_from_depth
 
     src = open_source(source_path)
@@ -132,7 +134,7 @@ def run(source_path, out, params: SlamParams = SlamParams(), progress=None, writ
     first = src.gt_first if src.gt_first is not None else np.eye(4)
     grid = OccupancyGrid(params.resolution, bounds=params.box(first[:3, 3]), backend=params.backend,
                          device=params.device)
-    T_prev = T_prev2 = None
+    T_prev = T_prev2 = pp = None  # pp: the disparity-points plan (Taichi / Warp stereo frames)
     field_, traj, rows, timing, path = None, [], [], [], None
     for n, (t, payload) in enumerate(src.frames):
         ms = dict.fromkeys(STAGES, 0.0)
@@ -147,14 +149,22 @@ def run(source_path, out, params: SlamParams = SlamParams(), progress=None, writ
             if left is None or right is None or left.shape != right.shape:
                 raise ValueError(f"frame {n}: unreadable pair or sizes differ ({payload[0].name})")
             lr, rr = rect.rectify(left, right)
-            disp = stereo.match(lr, rr, num_disparities=params.num_disparities,
-                                params=stereo.SGMParams(paths=params.paths), backend=params.backend,
-                                device=params.device)
+            sp = stereo.match_plan(lr, rr, num_disparities=params.num_disparities,
+                                   params=stereo.SGMParams(paths=params.paths), backend=params.backend,
+                                   device=params.device)
             ms["stereo"] = (time.perf_counter() - a) * 1e3
             b = time.perf_counter()
-            from hpec.stereo.geometry import points_from_disparity
+            if params.backend == "numpy":
+                from hpec.stereo.geometry import points_from_disparity
 
-            cam_pts, _ = points_from_disparity(disp, rect.Q, max_depth=params.max_range)
+                cam_pts, _ = points_from_disparity(stereo.disparity_from_fixed(sp.fetch(), 0), rect.Q,
+                                                   max_depth=params.max_range)
+            else:  # points from the disparity where it lies; the localiser reads the camera-frame ones
+                if pp is None or pp.shape != lr.shape:
+                    pp = points_kernel.plan(lr.shape, rect.Q, max_depth=params.max_range, backend=params.backend,
+                                            device=params.device)
+                pp.run(disp=sp.device_disparity())
+                cam_pts = finite_rows(pp.fetch())[0]
         else:
             dep = cv2.imread(str(payload[0]), cv2.IMREAD_UNCHANGED)
             if dep is None:
@@ -181,7 +191,11 @@ def run(source_path, out, params: SlamParams = SlamParams(), progress=None, writ
             ms["localise"] = (time.perf_counter() - c) * 1e3
             if status != "diverged":
                 d = time.perf_counter()
-                world = cam_pts @ T[:3, :3].T + T[:3, 3]
+                if src.kind == "stereo" and params.backend != "numpy":  # world points on the device, into the map
+                    pp.run(T[:3, :3], T[:3, 3], disp=sp.device_disparity())
+                    world = pp.points
+                else:
+                    world = cam_pts @ T[:3, :3].T + T[:3, 3]
                 grid.insert_point_cloud(world, T[:3, 3], max_range=params.max_range)
                 ms["integrate"] = (time.perf_counter() - d) * 1e3
                 e = time.perf_counter()

@@ -7,6 +7,7 @@ rounded, the DDA, free stamps), ``_mark_occ`` (the end voxels' occupied stamps) 
 import numpy as np
 
 from hpec.backends import import_taichi
+from hpec.kernels.raycast import BOUND_CHUNKS, reduce_bounds
 
 ti = import_taichi()
 
@@ -337,26 +338,35 @@ def _apply_pool(stamp: ti.types.ndarray(dtype=ti.u8, ndim=1), ids: ti.types.ndar
 
 
 @ti.kernel
-def _bounds(pts: ti.types.ndarray(dtype=ti.f32, ndim=2), b: ti.types.ndarray(dtype=ti.f32, ndim=1),
-            finite: ti.types.ndarray(dtype=ti.i32, ndim=1)):
-    # min (b[0:3]) and max (b[3:6]) of the finite points, and how many are finite
-    for i in range(pts.shape[0]):
-        if _finite32(pts[i, 0]) and _finite32(pts[i, 1]) and _finite32(pts[i, 2]):
-            ti.atomic_add(finite[i % 64], 1)
-            for a in ti.static(range(3)):
-                ti.atomic_min(b[a], pts[i, a])
-                ti.atomic_max(b[3 + a], pts[i, a])
+def _bounds(pts: ti.types.ndarray(dtype=ti.f32, ndim=2), b: ti.types.ndarray(dtype=ti.f32, ndim=2),
+            finite: ti.types.ndarray(dtype=ti.i32, ndim=1), chunk: ti.i32):
+    # per chunk c of ``chunk`` consecutive points: min (b[c, 0:3]) and max (b[c, 3:6]) of its
+    # finite points and how many are finite (no atomics: a thread a chunk; the host reduces)
+    n = pts.shape[0]
+    for c in range(b.shape[0]):
+        lo = ti.Vector([ti.math.inf, ti.math.inf, ti.math.inf], ti.f32)
+        hi = -lo
+        k = 0
+        for i in range(c * chunk, ti.min(c * chunk + chunk, n)):
+            if _finite32(pts[i, 0]) and _finite32(pts[i, 1]) and _finite32(pts[i, 2]):
+                k += 1
+                for a in ti.static(range(3)):
+                    lo[a] = ti.min(lo[a], pts[i, a])
+                    hi[a] = ti.max(hi[a], pts[i, a])
+        for a in ti.static(range(3)):
+            b[c, a] = lo[a]
+            b[c, 3 + a] = hi[a]
+        finite[c] = k
 
 
 def points_bounds(pts):
     """(min (3,), max (3,), finite count) of device points' finite rows, float32 on the host."""
-    b = ti.ndarray(ti.f32, shape=6)
-    b.from_numpy(np.array([np.inf] * 3 + [-np.inf] * 3, np.float32))
-    finite = ti.ndarray(ti.i32, shape=64)
-    finite.fill(0)
-    _bounds(pts, b, finite)
-    v = b.to_numpy()
-    return v[:3], v[3:], int(finite.to_numpy().sum())
+    n = int(pts.shape[0])
+    chunks = max(1, min(BOUND_CHUNKS, n))
+    b = ti.ndarray(ti.f32, shape=(chunks, 6))
+    finite = ti.ndarray(ti.i32, shape=chunks)
+    _bounds(pts, b, finite, -(-n // chunks) if n else 1)
+    return reduce_bounds(b.to_numpy(), finite.to_numpy())
 
 
 def upload_points(dev, pts: np.ndarray):

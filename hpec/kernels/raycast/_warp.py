@@ -15,6 +15,7 @@ spread over 64 slots each to keep atomics from queuing on one address.
 import numpy as np
 
 from hpec.backends import import_warp
+from hpec.kernels.raycast import BOUND_CHUNKS, reduce_bounds
 
 wp = import_warp()
 
@@ -601,24 +602,36 @@ class Volume:
 
 
 @wp.kernel
-def _bounds(pts: wp.array2d(dtype=wp.float32), b: wp.array(dtype=wp.float32), finite: wp.array(dtype=wp.int32)):
-    # min (b[0:3]) and max (b[3:6]) of the finite points, and how many are finite
-    i = wp.tid()
-    if wp.isfinite(pts[i, 0]) and wp.isfinite(pts[i, 1]) and wp.isfinite(pts[i, 2]):
-        wp.atomic_add(finite, i % 64, 1)
-        for a in range(3):
-            wp.atomic_min(b, a, pts[i, a])
-            wp.atomic_max(b, 3 + a, pts[i, a])
+def _bounds(pts: wp.array2d(dtype=wp.float32), b: wp.array2d(dtype=wp.float32), finite: wp.array(dtype=wp.int32),
+            chunk: int):
+    # as the Taichi kernel: per chunk of ``chunk`` consecutive points, the min and max of its
+    # finite points and their count; no atomics (the host reduces)
+    c = wp.tid()
+    n = pts.shape[0]
+    inf = wp.inf
+    lo = wp.vec3(inf, inf, inf)
+    hi = wp.vec3(-inf, -inf, -inf)
+    k = int(0)
+    for i in range(c * chunk, wp.min(c * chunk + chunk, n)):
+        p = wp.vec3(pts[i, 0], pts[i, 1], pts[i, 2])
+        if wp.isfinite(p):
+            k += 1
+            lo = wp.min(lo, p)
+            hi = wp.max(hi, p)
+    for a in range(3):
+        b[c, a] = lo[a]
+        b[c, 3 + a] = hi[a]
+    finite[c] = k
 
 
 def points_bounds(pts):
     """(min (3,), max (3,), finite count) of device points' finite rows, float32 on the host."""
-    b = wp.array(np.array([np.inf] * 3 + [-np.inf] * 3, np.float32), dtype=wp.float32, device=pts.device)
-    finite = wp.zeros(64, dtype=wp.int32, device=pts.device)
-    if pts.shape[0]:
-        wp.launch(_bounds, dim=pts.shape[0], device=pts.device, inputs=[pts, b, finite])
-    v = b.numpy()
-    return v[:3], v[3:], int(finite.numpy().sum())
+    n = int(pts.shape[0])
+    chunks = max(1, min(BOUND_CHUNKS, n))
+    b = wp.empty((chunks, 6), dtype=wp.float32, device=pts.device)
+    finite = wp.empty(chunks, dtype=wp.int32, device=pts.device)
+    wp.launch(_bounds, dim=chunks, device=pts.device, inputs=[pts, b, finite, -(-n // chunks) if n else 1])
+    return reduce_bounds(b.numpy(), finite.numpy())
 
 
 def upload_points(dev, pts: np.ndarray):
