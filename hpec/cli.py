@@ -124,6 +124,8 @@ def build_parser() -> argparse.ArgumentParser:
     sl = bsub.add_parser("slam", help="localisation against the occupancy grid's distance field vs Open3D ICP (3DMatch)")
     sl.add_argument("--pipeline", default=None, metavar="FOLDER",
                     help="also run hpec slam on FOLDER (EuRoC or 3DMatch layout) and add its per-stage ms_median rows")
+    sl.add_argument("--pipeline-bounds", default=None, metavar="auto",
+                    help="the pipeline's map: 'auto' (a dense box around the first camera) or unbounded (default)")
     sl.add_argument("--no-icp", action="store_true",
                     help="leave out the Open3D ICP anchor (a machine without Open3D, e.g. the GPU machine)")
     _add_bench_options(sl, size=False)
@@ -327,13 +329,15 @@ def _cmd_bench(args) -> int:
     elif args.kernel == "slam":
         from hpec.slam import bench as slam_bench
 
+        if args.pipeline_bounds not in (None, "auto"):
+            raise ValueError(f"--pipeline-bounds must be 'auto' (or left out: unbounded), got {args.pipeline_bounds!r}")
         field_backend = "numpy" if args.backend == "all" else args.backend
         all_cases = slam_bench.cases(field_backend, device, icp=not args.no_icp)
         groups = [[c for c in all_cases if c.impl.endswith("_1")], [c for c in all_cases if c.impl.endswith("_2")]]
         shown = ["ms_median", "translation_error_m", "rotation_error_deg"]
         if args.pipeline:
             extra_rows = slam_bench.pipeline_rows(args.pipeline, field_backend if field_backend != "numpy" else "taichi",
-                                                  device)
+                                                  device, bounds=args.pipeline_bounds)
     elif args.kernel == "fiducial":
         from fiducial_nav import bench as fiducial_bench
 

@@ -62,6 +62,7 @@ def test_bench_csv_and_parquet(tmp_path):
     (["bench", "stream", "--device", "tpu"], "device must be 'cpu', 'cuda' or 'cuda:N', got 'tpu'"),
     (["bench", "stream", "--backend", "numpy", "--size", "10", "--json", "/proc/hpec-nope/x.json"], "cannot write results to"),
     (["bench", "stream", "--backend", "numpy", "--size", "10", "--csv", "/"], "is a directory"),
+    (["bench", "slam", "--pipeline-bounds", "box"], "--pipeline-bounds must be 'auto'"),
 ])
 def test_errors_are_one_line_with_nonzero_exit(args, match):
     r = hpec(*args)
