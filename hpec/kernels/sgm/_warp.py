@@ -1,7 +1,10 @@
 """Warp SGM stages (CPU: one thread; CUDA). Same integer arithmetic as _numpy.py.
 
 Parallelism: census, cost, selection and median per pixel; aggregation per path line (each
-line walked serially, its previous costs in a scratch row).
+line walked serially, its previous costs in a scratch row). On CUDA the default is the lanes
+layout: every path's lines in one launch, a 32-lane block per line, each path's costs kept
+apart, then sum, winner and right-view winner in one pass with a 32-lane block per pixel
+(``_lane_aggregate``, ``_lane_select``; see SGMPlan), the frame replayed as a CUDA graph.
 """
 # No "from __future__ import annotations": the JIT reads kernel annotations as objects.
 
