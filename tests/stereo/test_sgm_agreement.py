@@ -99,6 +99,14 @@ def test_warp_tile_aggregation(warp_target, rng, shape, min_d, num_d, params, ag
         assert plan.ltype.__name__ == ("uint8" if top <= 255 else "uint16")
     for stage in [st for st in ("selected", "right", "checked", "disparity16", "summed") if st in ref]:  # summed last
         np.testing.assert_array_equal(plan.fetch_stage(stage), ref[stage], err_msg=stage)
+    # a second pair through the same plan: on CUDA this run replays the captured graph
+    left2 = rng.integers(0, 256, shape).astype(np.uint8)
+    right2 = np.roll(left2, -2, axis=1)
+    plan.upload(left2, right2)
+    plan.run()
+    ref2 = _run(shape, min_d, num_d, params, left2, right2, "numpy", "cpu")
+    np.testing.assert_array_equal(plan.fetch(), ref2["disparity16"])
+    np.testing.assert_array_equal(plan.fetch_stage("summed"), ref2["summed"])
 
 
 def test_warp_lanes_on_a_real_pair(warp_target):

@@ -601,9 +601,10 @@ class SGMPlan:
         return self._last.numpy()
 
     def fetch_stage(self, name: str) -> np.ndarray:
-        if name == "summed" and self.s is None:  # the lanes layout: sum the paths' L now
+        if name == "summed" and self.aggregation == "lanes":  # S is never stored: sum the paths' L now
             h, w = self.shape
-            self.s = wp.zeros((h, w, self.num_d), dtype=wp.int32, device=self.dev)
+            if self.s is None:
+                self.s = wp.zeros((h, w, self.num_d), dtype=wp.int32, device=self.dev)
             wp.launch(_sum_paths, dim=(h, w, self.num_d), inputs=[self.lbuf, self.s], device=self.dev)
         table = {"census_left": self.cl, "census_right": self.cr, "cost": self.cost, "summed": self.s,
                  "selected": self.sel, "right": self.dr, "checked": self.chk if self.params.lr_check else self.sel,
