@@ -32,12 +32,14 @@ def main(backend, path, device="cuda"):
     if backend == "warp" and rt.is_cuda:  # the earlier block-per-line layout, for an A/B in the same run
         configs += [("sgm", SGMParams(paths=8), "tile"), ("sgm", SGMParams(paths=4), "tile"),
                     ("sgm", SGMParams(paths=8), "nograph")]
-    cases, agree = [], {}
+    cases, agree, refs = [], {}, {}
     for method, params, aggregation in configs:
-        ref = make_plan(method, left.shape, 0, ND, params)
-        ref.upload(left, right)
-        ref.run()
-        want = ref.fetch()
+        if (method, params) not in refs:  # the numpy reference once per configuration
+            ref = make_plan(method, left.shape, 0, ND, params)
+            ref.upload(left, right)
+            ref.run()
+            refs[method, params] = ref.fetch()
+        want = refs[method, params]
         impl = (f"hpec_sgm{params.paths}" if method == "sgm" else "hpec_bm") + (f"_{aggregation}" if aggregation else "")
 
         def prepare(method=method, params=params, aggregation=aggregation):
