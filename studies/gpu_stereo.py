@@ -29,9 +29,9 @@ def main(backend, path, device="cuda"):
     rt = backends.get_runtime(backend, device)
     left, right = euroc_640x480()
     configs = [("sgm", SGMParams(paths=8), None), ("sgm", SGMParams(paths=4), None), ("bm", BMParams(block_size=9), None)]
-    if backend == "warp" and rt.is_cuda:  # the earlier block-per-line layout, for an A/B in the same run
-        configs += [("sgm", SGMParams(paths=8), "tile"), ("sgm", SGMParams(paths=4), "tile"),
-                    ("sgm", SGMParams(paths=8), "nograph")]
+    if backend == "warp" and rt.is_cuda:  # the other layouts, for an A/B in the same run (the graph made no difference, 2026-12-15)
+        configs += [("sgm", SGMParams(paths=8), "shfl"), ("sgm", SGMParams(paths=4), "shfl"),
+                    ("sgm", SGMParams(paths=8), "tile"), ("sgm", SGMParams(paths=4), "tile")]
     cases, agree, refs = [], {}, {}
     for method, params, aggregation in configs:
         if (method, params) not in refs:  # the numpy reference once per configuration
@@ -46,10 +46,7 @@ def main(backend, path, device="cuda"):
             if aggregation:
                 from hpec.kernels.sgm import _warp
 
-                if aggregation == "nograph":  # the default layout launched kernel by kernel
-                    plan = _warp.SGMPlan(rt, left.shape, 0, ND, params, graph=False)
-                else:
-                    plan = _warp.SGMPlan(rt, left.shape, 0, ND, params, aggregation=aggregation)
+                plan = _warp.SGMPlan(rt, left.shape, 0, ND, params, aggregation=aggregation)
             else:
                 plan = make_plan(method, left.shape, 0, ND, params, backend=backend, device=device)
             plan.upload(left, right)

@@ -72,7 +72,7 @@ def test_real_pairs(accel_target, scene):
     _assert_stages_equal(ref, _run(left.shape, 0, 64, SGMParams(), left, right, accel_target.backend, accel_target.device))
 
 
-@pytest.mark.parametrize("aggregation", ["tile", "lanes"])
+@pytest.mark.parametrize("aggregation", ["tile", "lanes", "shfl"])
 @pytest.mark.parametrize(
     "shape, min_d, num_d, params",
     [((37, 53), 0, 11, SGMParams()), ((29, 61), 3, 40, SGMParams(adaptive_p2=True)), ((20, 25), -2, 33, SGMParams(paths=4)),
@@ -80,13 +80,17 @@ def test_real_pairs(accel_target, scene):
      ((15, 44), 0, 20, SGMParams(lr_check=False, subpixel=False, median=False))],
 )
 def test_warp_tile_aggregation(warp_target, rng, shape, min_d, num_d, params, aggregation):
-    """Warp's block-per-line aggregations equal numpy: "tile" (a lane per disparity) and
-    "lanes" (the CUDA default: every path in one launch, 32 lanes a line, several disparities a
+    """Warp's block-per-line aggregations equal numpy: "tile" (a lane per disparity), "shfl"
+    (CUDA only: the lanes layout by warp intrinsics) and "lanes" (the CUDA default: every path in one launch, 32 lanes a line, several disparities a
     lane, each path's costs in uint8 or, for the intensity cost and a large P2, uint16; then the
     sum, winner and right-view winner in one pass, 32 lanes a pixel). On the CPU they run with
     Warp's CPU blocks, so they are checked here without a GPU."""
     from hpec.kernels.sgm import _warp
 
+    if aggregation == "shfl" and not warp_target.is_cuda:  # warp intrinsics: CUDA only
+        with pytest.raises(ValueError, match="shfl aggregation needs CUDA"):
+            _warp.SGMPlan(warp_target, shape, min_d, num_d, params, aggregation=aggregation)
+        return
     left = rng.integers(0, 256, shape).astype(np.uint8)
     right = np.roll(left, -3, axis=1)
     ref = _run(shape, min_d, num_d, params, left, right, "numpy", "cpu")
@@ -94,7 +98,7 @@ def test_warp_tile_aggregation(warp_target, rng, shape, min_d, num_d, params, ag
     plan.upload(left, right)
     plan.run()
     assert plan.aggregation == aggregation
-    if aggregation == "lanes":
+    if aggregation in ("lanes", "shfl"):
         top = (params.census_bits if params.cost == "census" else 255) + params.p2
         assert plan.ltype.__name__ == ("uint8" if top <= 255 else "uint16")
     for stage in [st for st in ("selected", "right", "checked", "disparity16", "summed") if st in ref]:  # summed last

@@ -315,6 +315,131 @@ def _sum_paths(lbuf: wp.array4d(dtype=Any), s: wp.array3d(dtype=wp.int32)):
     s[y, x, k] = acc
 
 
+_FULL = "0xffffffffu"
+
+
+def _native(cuda: str):
+    # CUDA warp intrinsics; the CPU build gets an identity so the module still compiles there,
+    # and SGMPlan refuses the shuffle layout on the CPU
+    return f"#if defined(__CUDA_ARCH__)\n{cuda}\n#else\nreturn v;\n#endif\n"
+
+
+@wp.func_native(_native(f"return __shfl_up_sync({_FULL}, v, 1);"))
+def _shfl_up(v: int) -> int: ...
+
+
+@wp.func_native(_native(f"return __shfl_down_sync({_FULL}, v, 1);"))
+def _shfl_down(v: int) -> int: ...
+
+
+@wp.func_native(_native(f"return __shfl_sync({_FULL}, v, src);"))
+def _shfl_from(v: int, src: int) -> int: ...
+
+
+@wp.func_native(_native(f"return __reduce_min_sync({_FULL}, v);"))
+def _warp_min(v: int) -> int: ...
+
+
+_SHFL: dict = {}
+
+
+def _shfl_aggregate(ch: int, ltype):
+    """``_lane_aggregate`` with the step's minimum and neighbours by warp intrinsics instead of
+    a tile: a plain launch of 32 threads a line (block_dim 32, so a line is one warp), no
+    barriers or shared memory. CUDA only (sm_80+ for ``__reduce_min_sync``); same arithmetic,
+    same results."""
+    key = (ch, ltype)
+    if key in _SHFL:
+        return _SHFL[key]
+    vec = wp.types.vector(length=ch, dtype=wp.int32)
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def agg(cost: wp.array3d(dtype=wp.uint8), img: wp.array2d(dtype=wp.int32), lbuf: wp.array4d(dtype=ltype),
+            ys: wp.array(dtype=wp.int32), xs: wp.array(dtype=wp.int32), dys: wp.array(dtype=wp.int32),
+            dxs: wp.array(dtype=wp.int32), pis: wp.array(dtype=wp.int32), p1: int, p2: int, adaptive: int):
+        t = wp.tid()
+        i = t // WARP
+        lane = t - i * WARP
+        h = cost.shape[0]
+        w = cost.shape[1]
+        nd = cost.shape[2]
+        y = ys[i]
+        x = xs[i]
+        dy = dys[i]
+        dx = dxs[i]
+        pi = pis[i]
+        v = vec()
+        for j in range(ch):  # the path starts here: L = C
+            k = j * WARP + lane
+            c = int(BIG)
+            if k < nd:
+                c = int(cost[y, x, k])
+                lbuf[pi, y, x, k] = ltype(c)
+            v[j] = c
+        py = y
+        px = x
+        y = y + dy
+        x = x + dx
+        inside = y >= 0 and y < h and x >= 0 and x < w
+        nxt = vec()
+        if inside:
+            for j in range(ch):
+                k = j * WARP + lane
+                if k < nd:
+                    nxt[j] = int(cost[y, x, k])
+        up = vec()
+        dn = vec()
+        last = vec()
+        first = vec()
+        while inside:  # the same steps in every lane of the warp: the intrinsics see all 32
+            cur = nxt
+            ny = y + dy
+            nx = x + dx
+            ahead = ny >= 0 and ny < h and nx >= 0 and nx < w
+            if ahead:
+                for j in range(ch):
+                    k = j * WARP + lane
+                    if k < nd:
+                        nxt[j] = int(cost[ny, nx, k])
+            m = v[0]
+            for j in range(ch):
+                m = wp.min(m, v[j])
+                up[j] = _shfl_up(v[j])  # lane - 1's
+                dn[j] = _shfl_down(v[j])  # lane + 1's
+                last[j] = _shfl_from(v[j], WARP - 1)  # lane 31's: lane 0's k - 1 one register up
+                first[j] = _shfl_from(v[j], 0)  # lane 0's: lane 31's k + 1 one register down
+            minp = _warp_min(m)
+            p2e = p2
+            if adaptive != 0:
+                p2e = wp.max(p1, p2 // wp.max(wp.abs(img[y, x] - img[py, px]), 1))
+            for j in range(ch):
+                k = j * WARP + lane
+                if k < nd:
+                    lm = int(BIG)
+                    if lane > 0:
+                        lm = up[j]
+                    elif j > 0:
+                        lm = last[wp.max(j - 1, 0)]
+                    ln = int(BIG)
+                    if k + 1 < nd:
+                        if lane < WARP - 1:
+                            ln = dn[j]
+                        else:
+                            ln = first[wp.min(j + 1, ch - 1)]
+                    cand = wp.min(wp.min(v[j], lm + p1), wp.min(ln + p1, minp + p2e))
+                    e = cur[j] + cand - minp
+                    v[j] = e
+                    lbuf[pi, y, x, k] = ltype(e)
+            py = y
+            px = x
+            y = ny
+            x = nx
+            inside = ahead
+
+    _SHFL[key] = agg
+    return agg
+
+
 KBITS = wp.constant(10)  # a disparity index below 1024 packed under a summed cost: S * 1024 + k
 _LSEL: dict = {}
 
@@ -483,7 +608,9 @@ class SGMPlan:
     ``aggregation``: ``"line"`` (one thread walks each path line), ``"tile"`` (one block per
     line, a lane per disparity, at most 1024 disparities), ``"lanes"`` (every path in one
     launch, a 32-lane block per line, each path's costs in its own uint8/uint16 buffer, summed
-    after; at most 1024 disparities) or ``"auto"``: lanes on CUDA, line on
+    after; at most 1024 disparities), ``"shfl"`` (the lanes layout with the step's minimum and
+    neighbours by warp intrinsics instead of a tile; CUDA only, not yet measured) or ``"auto"``:
+    lanes on CUDA, line on
     the CPU (where Warp runs one thread and blocks only add overhead).
     """
 
@@ -501,8 +628,10 @@ class SGMPlan:
         top = (params.census_bits if params.cost == "census" else 255) + params.p2
         if aggregation == "auto":
             aggregation = "lanes" if rt.is_cuda and num_d <= MAX_TILE_LANES else "line"
-        if aggregation not in ("line", "tile", "lanes"):
-            raise ValueError(f"aggregation must be 'auto', 'line', 'tile' or 'lanes', got {aggregation!r}")
+        if aggregation not in ("line", "tile", "lanes", "shfl"):
+            raise ValueError(f"aggregation must be 'auto', 'line', 'tile', 'lanes' or 'shfl', got {aggregation!r}")
+        if aggregation == "shfl" and not rt.is_cuda:
+            raise ValueError("shfl aggregation needs CUDA (warp intrinsics); on the CPU use 'lanes' for the same layout")
         if aggregation != "line" and num_d > MAX_TILE_LANES:
             raise ValueError(f"{aggregation} aggregation takes at most {MAX_TILE_LANES} disparities, got {num_d}")
         self.aggregation = aggregation
@@ -514,11 +643,12 @@ class SGMPlan:
         self.cl, self.cr = z((h, w), wp.uint64), z((h, w), wp.uint64)
         self.cost = z((h, w, num_d), wp.uint8)
         # summed costs: the lanes layout never stores them (fetch_stage("summed") sums on demand)
-        self.s = z((h, w, num_d), wp.int32) if aggregation != "lanes" else None
+        self.s = z((h, w, num_d), wp.int32) if aggregation not in ("lanes", "shfl") else None
         self.k, self.dr = z((h, w), wp.int32), z((h, w), wp.int32)
         self.sel, self.chk, self.out = z((h, w), wp.int16), z((h, w), wp.int16), z((h, w), wp.int16)
         self.lines = []
-        if aggregation == "lanes":  # every path's lines in one launch, each path's L in lbuf[path]
+        self.lanes_layout = aggregation in ("lanes", "shfl")
+        if self.lanes_layout:  # every path's lines in one launch, each path's L in lbuf[path]
             starts = [(path_starts(h, w, dy, dx), dy, dx) for dy, dx in PATHS[params.paths]]
             cols = [np.concatenate(c).astype(np.int32) for c in zip(*[
                 (ys, xs, np.full_like(ys, dy), np.full_like(ys, dx), np.full_like(ys, n))
@@ -528,7 +658,7 @@ class SGMPlan:
             self.lbuf = z((len(starts), h, w, num_d), self.ltype)
             self.chunks = -(-num_d // WARP)
             self.rpack = z((h, w), wp.int32)  # the right-view winner, packed S * 1024 + k
-        for dy, dx in PATHS[params.paths] if aggregation != "lanes" else ():
+        for dy, dx in PATHS[params.paths] if not self.lanes_layout else ():
             ys, xs = path_starts(h, w, dy, dx)
             buf = z((ys.shape[0], num_d), wp.int32) if aggregation == "line" else None  # the line kernel's scratch
             self.lines.append((dy, dx, wp.array(ys, dtype=wp.int32, device=dev), wp.array(xs, dtype=wp.int32, device=dev),
@@ -561,10 +691,13 @@ class SGMPlan:
             wp.launch(_intensity_cost, dim=(h, w, self.num_d // self.kchunk),
                       inputs=[self.left, self.right, self.cost, self.min_d, int(p.cost == "bt"), self.kchunk], device=dev)
         uniq, lr = wp.int64(p.uniqueness_x10000), p.lr_check
-        if self.aggregation == "lanes":
-            wp.launch_tiled(_lane_aggregate(self.chunks, self.ltype), dim=[self.lane_lines[0].shape[0]], block_dim=WARP,
-                            device=dev, inputs=[self.cost, self.left, self.lbuf, *self.lane_lines, p.p1, p.p2,
-                                                int(p.adaptive_p2)])
+        if self.lanes_layout:
+            args = [self.cost, self.left, self.lbuf, *self.lane_lines, p.p1, p.p2, int(p.adaptive_p2)]
+            n = self.lane_lines[0].shape[0]
+            if self.aggregation == "shfl":
+                wp.launch(_shfl_aggregate(self.chunks, self.ltype), dim=n * WARP, block_dim=WARP, device=dev, inputs=args)
+            else:
+                wp.launch_tiled(_lane_aggregate(self.chunks, self.ltype), dim=[n], block_dim=WARP, device=dev, inputs=args)
             if lr:
                 self.rpack.fill_(NONE)
             wp.launch_tiled(_lane_select(self.chunks, self.ltype), dim=[h * w], block_dim=WARP, device=dev,
@@ -580,7 +713,7 @@ class SGMPlan:
                 wp.launch(_aggregate, dim=ys.shape[0], device=dev,
                           inputs=[self.cost, self.left, self.s, buf, ys, xs, dy, dx, p.p1, p.p2, int(p.adaptive_p2),
                                   int(n > 0)])
-        if self.aggregation != "lanes":
+        if not self.lanes_layout:
             wp.launch(_select, dim=(h, w), inputs=[self.s, self.sel, self.k, self.min_d, uniq, int(p.subpixel)], device=dev)
             if lr:
                 wp.launch(_right_winner, dim=(h, w), inputs=[self.s, self.dr, self.min_d], device=dev)
@@ -601,7 +734,7 @@ class SGMPlan:
         return self._last.numpy()
 
     def fetch_stage(self, name: str) -> np.ndarray:
-        if name == "summed" and self.aggregation == "lanes":  # S is never stored: sum the paths' L now
+        if name == "summed" and self.lanes_layout:  # S is never stored: sum the paths' L now
             h, w = self.shape
             if self.s is None:
                 self.s = wp.zeros((h, w, self.num_d), dtype=wp.int32, device=self.dev)
