@@ -130,6 +130,7 @@ def dark_mask(img: np.ndarray, params: DetectParams, backend: str = "numpy", dev
 
 
 _X, _Y, _W, _H, _A = 0, 1, 2, 3, 4  # cv2.CC_STAT_LEFT, TOP, WIDTH, HEIGHT, AREA
+WHOLE_LIGHT_PIXELS = 65536  # up to this many pixels the numpy path labels the light regions once (measured crossover ~60-100k)
 
 
 def _candidate(params, d, darea, dbox, c_dark, j, area, c_hole):
@@ -156,12 +157,19 @@ def find_candidates(mask: np.ndarray, params: DetectParams = DetectParams(), bac
     fraction of its cost; the light labels come back as an image holding each candidate hole's
     pixels (label = the hole's index + 1). On Taichi and Warp both labellings run over the whole
     image with :mod:`hpec.kernels.ccl` and a hole is a light component whose box lies strictly
-    inside the ring's (the same holes)."""
+    inside the ring's (the same holes); so does numpy on an image of at most
+    ``WHOLE_LIGHT_PIXELS`` (a tracker's window), where one labelling costs less than one a ring
+    (34k-pixel window: 1.72 vs 1.99 ms a detection, this VM)."""
     import cv2
 
     h, w = mask.shape
+    # a small image (a tracker's window): one light labelling of the whole of it costs less than
+    # one per ring crop, and finds the same holes (see the docstring)
+    whole = backend != "numpy" or h * w <= WHOLE_LIGHT_PIXELS
     if backend == "numpy":
         nd, ld, sd, cd = cv2.connectedComponentsWithStats(mask, connectivity=8)
+        if whole:
+            nl, ll, sl, cl = cv2.connectedComponentsWithStats(1 - mask, connectivity=4)
     else:
         from hpec.kernels import ccl
 
@@ -169,12 +177,12 @@ def find_candidates(mask: np.ndarray, params: DetectParams = DetectParams(), bac
         nl, ll, sl, cl = ccl.components(1 - mask, 4, backend=backend, device=device)
     out = []
     big = np.flatnonzero((sd[:, _A] >= params.min_ring_area) & (sd[:, _W] >= 3) & (sd[:, _H] >= 3))
-    if backend == "numpy":
+    if not whole:
         ll = np.zeros((h, w), np.int32)
         light = 1 - mask
     for d in big[big > 0]:
         dx0, dy0, dbw, dbh, darea = (int(v) for v in sd[d, [_X, _Y, _W, _H, _A]])
-        if backend == "numpy":
+        if not whole:
             lc_, sl_, cl_ = cv2.connectedComponentsWithStats(light[dy0 : dy0 + dbh, dx0 : dx0 + dbw], connectivity=4)[1:]
             ox, oy, bx, by = 0, 0, dbw, dbh  # crop coordinates
         else:
@@ -189,11 +197,11 @@ def find_candidates(mask: np.ndarray, params: DetectParams = DetectParams(), bac
             rows = np.flatnonzero(lc_[y0 : y0 + bh, x0] == j)
             if ld[shift[1] + y0 + rows[rows.size // 2], shift[0] + x0 - 1] != d:
                 continue  # enclosed by something else inside this ring's box
-            k = len(out) + 1 if backend == "numpy" else int(j)
+            k = len(out) + 1 if not whole else int(j)
             c = _candidate(params, d, darea, (dx0, dy0, dbw, dbh), cd[d], k, area, cl_[j] + shift)
             if c is None:
                 continue
-            if backend == "numpy":
+            if not whole:
                 ll[dy0 : dy0 + dbh, dx0 : dx0 + dbw][lc_ == j] = k
             out.append(c)
     return out, ld, ll

@@ -126,3 +126,24 @@ def test_detection_is_the_same_on_every_backend(target, goggles_cam, ccc, rng):
             assert sorted(map(key, a.candidates)) == sorted(map(key, b.candidates))
             if a.ok:
                 np.testing.assert_allclose(b.centres, a.centres, rtol=0, atol=1e-9)
+
+
+def test_whole_window_light_labelling_finds_the_same(goggles_cam, ccc, rng, monkeypatch):
+    """numpy labels the light regions of a small image (a tracker's window) once instead of one
+    crop a ring: the same candidates and centres, bit for bit, as the per-ring crops."""
+    from fiducial_nav import detect as D
+
+    R, t = view(1.0, 20)
+    img = render_target(goggles_cam, ccc, R, t, imaging=NOISY, rng=rng)
+    full = detect(img, ccc)
+    assert full.ok
+    (x0, y0), (x1, y1) = (full.centres.min(axis=0) - 60).astype(int), (full.centres.max(axis=0) + 60).astype(int)
+    roi = (x0, y0, x1, y1)
+    assert (x1 - x0) * (y1 - y0) <= D.WHOLE_LIGHT_PIXELS
+    whole = detect(img, ccc, roi=roi)
+    monkeypatch.setattr(D, "WHOLE_LIGHT_PIXELS", 0)
+    crops = detect(img, ccc, roi=roi)
+    assert whole.ok and crops.ok
+    np.testing.assert_array_equal(whole.centres, crops.centres)
+    key = lambda c: (c.centre[0], c.centre[1], c.ring_area, c.hole_area)  # noqa: E731
+    assert sorted(map(key, whole.candidates)) == sorted(map(key, crops.candidates))
