@@ -99,8 +99,7 @@ def test_warp_tile_aggregation(warp_target, rng, shape, min_d, num_d, params, ag
     plan.run()
     assert plan.aggregation == aggregation
     if aggregation in ("lanes", "shfl"):
-        top = (params.census_bits if params.cost == "census" else 255) + params.p2
-        assert plan.ltype.__name__ == ("uint8" if top <= 255 else "uint16")
+        assert plan.ltype.__name__ == ("uint8" if params.worst_cost + params.p2 <= 255 else "uint16")
     for stage in [st for st in ("selected", "right", "checked", "disparity16", "summed") if st in ref]:  # summed last
         np.testing.assert_array_equal(plan.fetch_stage(stage), ref[stage], err_msg=stage)
     # a second pair through the same plan: on CUDA this run replays the captured graph

@@ -211,110 +211,7 @@ def _tiled_aggregate(block_dim: int):
     return agg
 
 
-_LANES: dict = {}
 WARP = 32  # lanes of one CUDA warp
-
-
-def _lane_aggregate(ch: int, ltype):
-    """Aggregation of every path at once, one 32-lane block (a CUDA warp) per path line: lane l
-    holds disparities k = 32 j + l (j < ``ch``), so each step's loads and stores of a pixel's
-    costs are contiguous across lanes. One tile of the previous costs per step gives their
-    minimum and the k +- 1 neighbours (k - 1 of lane 0 is lane 31's previous register, k + 1 of
-    lane 31 lane 0's next). Each line writes its own path's L (``ltype``, uint8 where C + P2
-    fits, else uint16) to ``lbuf[path]``; ``_sum_paths`` adds them. The next pixel's costs are
-    loaded before the step's cooperative operations, so their latency overlaps them. Same
-    arithmetic as the line kernel, same results."""
-    key = (ch, ltype)
-    if key in _LANES:
-        return _LANES[key]
-    vec = wp.types.vector(length=ch, dtype=wp.int32)
-
-    @wp.kernel(module="unique", enable_backward=False)
-    def agg(cost: wp.array3d(dtype=wp.uint8), img: wp.array2d(dtype=wp.int32), lbuf: wp.array4d(dtype=ltype),
-            ys: wp.array(dtype=wp.int32), xs: wp.array(dtype=wp.int32), dys: wp.array(dtype=wp.int32),
-            dxs: wp.array(dtype=wp.int32), pis: wp.array(dtype=wp.int32), p1: int, p2: int, adaptive: int):
-        i, lane = wp.tid()
-        h = cost.shape[0]
-        w = cost.shape[1]
-        nd = cost.shape[2]
-        y = ys[i]
-        x = xs[i]
-        dy = dys[i]
-        dx = dxs[i]
-        pi = pis[i]
-        v = vec()
-        for j in range(ch):  # the path starts here: L = C
-            k = j * WARP + lane
-            c = int(BIG)
-            if k < nd:
-                c = int(cost[y, x, k])
-                lbuf[pi, y, x, k] = ltype(c)
-            v[j] = c
-        py = y
-        px = x
-        y = y + dy
-        x = x + dx
-        inside = y >= 0 and y < h and x >= 0 and x < w
-        nxt = vec()
-        if inside:
-            for j in range(ch):
-                k = j * WARP + lane
-                if k < nd:
-                    nxt[j] = int(cost[y, x, k])
-        # (y, x) is the same in every lane: every lane takes the same steps and reaches each
-        # cooperative tile operation together.
-        while inside:
-            cur = nxt
-            ny = y + dy
-            nx = x + dx
-            ahead = ny >= 0 and ny < h and nx >= 0 and nx < w
-            if ahead:  # prefetch the next pixel's costs
-                for j in range(ch):
-                    k = j * WARP + lane
-                    if k < nd:
-                        nxt[j] = int(cost[ny, nx, k])
-            t = wp.tile(v)  # shape (ch, 32): t[j, l] = L(previous pixel, 32 j + l)
-            minp = wp.tile_min(t)[0]
-            p2e = p2
-            if adaptive != 0:
-                p2e = wp.max(p1, p2 // wp.max(wp.abs(img[y, x] - img[py, px]), 1))
-            for j in range(ch):
-                k = j * WARP + lane
-                if k < nd:
-                    lm = int(BIG)
-                    if lane > 0:
-                        lm = wp.tile_extract(t, j, lane - 1)
-                    elif j > 0:
-                        lm = wp.tile_extract(t, j - 1, WARP - 1)
-                    ln = int(BIG)
-                    if k + 1 < nd:
-                        if lane < WARP - 1:
-                            ln = wp.tile_extract(t, j, lane + 1)
-                        else:
-                            ln = wp.tile_extract(t, j + 1, 0)
-                    cand = wp.min(wp.min(v[j], lm + p1), wp.min(ln + p1, minp + p2e))
-                    e = cur[j] + cand - minp
-                    v[j] = e
-                    lbuf[pi, y, x, k] = ltype(e)
-            py = y
-            px = x
-            y = ny
-            x = nx
-            inside = ahead
-
-    _LANES[key] = agg
-    return agg
-
-
-@wp.kernel(enable_backward=False)
-def _sum_paths(lbuf: wp.array4d(dtype=Any), s: wp.array3d(dtype=wp.int32)):
-    y, x, k = wp.tid()
-    acc = int(0)
-    for p in range(lbuf.shape[0]):
-        acc = acc + int(lbuf[p, y, x, k])
-    s[y, x, k] = acc
-
-
 _FULL = "0xffffffffu"
 
 
@@ -340,26 +237,31 @@ def _shfl_from(v: int, src: int) -> int: ...
 def _warp_min(v: int) -> int: ...
 
 
-_SHFL: dict = {}
+_LANES: dict = {}
 
 
-def _shfl_aggregate(ch: int, ltype):
-    """``_lane_aggregate`` with the step's minimum and neighbours by warp intrinsics instead of
-    a tile: a plain launch of 32 threads a line (block_dim 32, so a line is one warp), no
-    barriers or shared memory. CUDA only (sm_80+ for ``__reduce_min_sync``); same arithmetic,
-    same results."""
-    key = (ch, ltype)
-    if key in _SHFL:
-        return _SHFL[key]
+def _lane_aggregate(ch: int, ltype, shfl: bool = False):
+    """Aggregation of every path at once, one 32-lane block (a CUDA warp) per path line: lane l
+    holds disparities k = 32 j + l (j < ``ch``), so each step's loads and stores of a pixel's
+    costs are contiguous across lanes. Each step takes the previous costs' minimum and the
+    k +- 1 neighbours (k - 1 of lane 0 is lane 31's previous register, k + 1 of lane 31 lane 0's
+    next) from one tile, or with ``shfl`` by warp intrinsics (no barriers, no shared memory;
+    CUDA only, sm_80+ for ``__reduce_min_sync``). Each line writes its own path's L (``ltype``,
+    uint8 where C + P2 fits, else uint16) to ``lbuf[path]``. The next pixel's costs are loaded
+    before the step's cooperative operations, so their latency overlaps them. Launch with
+    ``dim = lines * 32, block_dim = 32``. Same arithmetic as the line kernel, same results."""
+    key = (ch, ltype, shfl)
+    if key in _LANES:
+        return _LANES[key]
     vec = wp.types.vector(length=ch, dtype=wp.int32)
 
     @wp.kernel(module="unique", enable_backward=False)
     def agg(cost: wp.array3d(dtype=wp.uint8), img: wp.array2d(dtype=wp.int32), lbuf: wp.array4d(dtype=ltype),
             ys: wp.array(dtype=wp.int32), xs: wp.array(dtype=wp.int32), dys: wp.array(dtype=wp.int32),
             dxs: wp.array(dtype=wp.int32), pis: wp.array(dtype=wp.int32), p1: int, p2: int, adaptive: int):
-        t = wp.tid()
-        i = t // WARP
-        lane = t - i * WARP
+        tid = wp.tid()
+        i = tid // WARP
+        lane = tid - i * WARP
         h = cost.shape[0]
         w = cost.shape[1]
         nd = cost.shape[2]
@@ -391,24 +293,30 @@ def _shfl_aggregate(ch: int, ltype):
         dn = vec()
         last = vec()
         first = vec()
-        while inside:  # the same steps in every lane of the warp: the intrinsics see all 32
+        # (y, x) is the same in every lane: every lane takes the same steps and reaches each
+        # cooperative operation (tile or intrinsic) together.
+        while inside:
             cur = nxt
             ny = y + dy
             nx = x + dx
             ahead = ny >= 0 and ny < h and nx >= 0 and nx < w
-            if ahead:
+            if ahead:  # prefetch the next pixel's costs
                 for j in range(ch):
                     k = j * WARP + lane
                     if k < nd:
                         nxt[j] = int(cost[ny, nx, k])
-            m = v[0]
-            for j in range(ch):
-                m = wp.min(m, v[j])
-                up[j] = _shfl_up(v[j])  # lane - 1's
-                dn[j] = _shfl_down(v[j])  # lane + 1's
-                last[j] = _shfl_from(v[j], WARP - 1)  # lane 31's: lane 0's k - 1 one register up
-                first[j] = _shfl_from(v[j], 0)  # lane 0's: lane 31's k + 1 one register down
-            minp = _warp_min(m)
+            if wp.static(shfl):
+                m = v[0]
+                for j in range(ch):
+                    m = wp.min(m, v[j])
+                    up[j] = _shfl_up(v[j])  # lane - 1's
+                    dn[j] = _shfl_down(v[j])  # lane + 1's
+                    last[j] = _shfl_from(v[j], WARP - 1)  # lane 31's: lane 0's k - 1 one register up
+                    first[j] = _shfl_from(v[j], 0)  # lane 0's: lane 31's k + 1 one register down
+                minp = _warp_min(m)
+            else:
+                t = wp.tile(v)  # shape (ch, 32): t[j, l] = L(previous pixel, 32 j + l)
+                minp = wp.tile_min(t)[0]
             p2e = p2
             if adaptive != 0:
                 p2e = wp.max(p1, p2 // wp.max(wp.abs(img[y, x] - img[py, px]), 1))
@@ -417,15 +325,27 @@ def _shfl_aggregate(ch: int, ltype):
                 if k < nd:
                     lm = int(BIG)
                     if lane > 0:
-                        lm = up[j]
+                        if wp.static(shfl):
+                            lm = up[j]
+                        else:
+                            lm = wp.tile_extract(t, j, lane - 1)
                     elif j > 0:
-                        lm = last[wp.max(j - 1, 0)]
+                        if wp.static(shfl):
+                            lm = last[wp.max(j - 1, 0)]
+                        else:
+                            lm = wp.tile_extract(t, j - 1, WARP - 1)
                     ln = int(BIG)
                     if k + 1 < nd:
                         if lane < WARP - 1:
-                            ln = dn[j]
+                            if wp.static(shfl):
+                                ln = dn[j]
+                            else:
+                                ln = wp.tile_extract(t, j, lane + 1)
                         else:
-                            ln = first[wp.min(j + 1, ch - 1)]
+                            if wp.static(shfl):
+                                ln = first[wp.min(j + 1, ch - 1)]
+                            else:
+                                ln = wp.tile_extract(t, j + 1, 0)
                     cand = wp.min(wp.min(v[j], lm + p1), wp.min(ln + p1, minp + p2e))
                     e = cur[j] + cand - minp
                     v[j] = e
@@ -436,8 +356,17 @@ def _shfl_aggregate(ch: int, ltype):
             x = nx
             inside = ahead
 
-    _SHFL[key] = agg
+    _LANES[key] = agg
     return agg
+
+
+@wp.kernel(enable_backward=False)
+def _sum_paths(lbuf: wp.array4d(dtype=Any), s: wp.array3d(dtype=wp.int32)):
+    y, x, k = wp.tid()
+    acc = int(0)
+    for p in range(lbuf.shape[0]):
+        acc = acc + int(lbuf[p, y, x, k])
+    s[y, x, k] = acc
 
 
 KBITS = wp.constant(10)  # a disparity index below 1024 packed under a summed cost: S * 1024 + k
@@ -624,8 +553,6 @@ class SGMPlan:
         if self.use_graph and not rt.is_cuda:
             raise ValueError("graph replay needs CUDA")
         self._graph = None
-        # the largest L a path can hold (C + P2 <= 255 + 4000 by SGMParams' bounds: uint16 always fits)
-        top = (params.census_bits if params.cost == "census" else 255) + params.p2
         if aggregation == "auto":
             aggregation = "lanes" if rt.is_cuda and num_d <= MAX_TILE_LANES else "line"
         if aggregation not in ("line", "tile", "lanes", "shfl"):
@@ -654,7 +581,7 @@ class SGMPlan:
                 (ys, xs, np.full_like(ys, dy), np.full_like(ys, dx), np.full_like(ys, n))
                 for n, ((ys, xs), dy, dx) in enumerate(starts)])]
             self.lane_lines = [wp.array(c, dtype=wp.int32, device=dev) for c in cols]
-            self.ltype = wp.uint8 if top <= 255 else wp.uint16
+            self.ltype = wp.uint8 if params.path_cost_max <= 255 else wp.uint16
             self.lbuf = z((len(starts), h, w, num_d), self.ltype)
             self.chunks = -(-num_d // WARP)
             self.rpack = z((h, w), wp.int32)  # the right-view winner, packed S * 1024 + k
@@ -694,10 +621,8 @@ class SGMPlan:
         if self.lanes_layout:
             args = [self.cost, self.left, self.lbuf, *self.lane_lines, p.p1, p.p2, int(p.adaptive_p2)]
             n = self.lane_lines[0].shape[0]
-            if self.aggregation == "shfl":
-                wp.launch(_shfl_aggregate(self.chunks, self.ltype), dim=n * WARP, block_dim=WARP, device=dev, inputs=args)
-            else:
-                wp.launch_tiled(_lane_aggregate(self.chunks, self.ltype), dim=[n], block_dim=WARP, device=dev, inputs=args)
+            wp.launch(_lane_aggregate(self.chunks, self.ltype, self.aggregation == "shfl"), dim=n * WARP,
+                      block_dim=WARP, device=dev, inputs=args)
             if lr:
                 self.rpack.fill_(NONE)
             wp.launch_tiled(_lane_select(self.chunks, self.ltype), dim=[h * w], block_dim=WARP, device=dev,

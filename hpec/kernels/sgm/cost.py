@@ -24,17 +24,20 @@ def sgm_cost(h: int, w: int, num_d: int, params: SGMParams, aggregation: str = "
                        bytes_min=2 * px * (1 + 8)),
         # per cell: xor, popcount, bounds compare; census read once per pixel, cost written
         "cost": Cost(ops={"int_xor": cells, "popcount": cells, "int_cmp": cells}, bytes_min=2 * px * 8 + cells),
+    }
+    if aggregation in ("line", "tile"):
         # per path and cell: 2 adds of P1, 3 mins for the candidate, add C, subtract the
         # previous minimum, 1 min for the next minimum, add into S; C read, S read and written
-        "aggregate": Cost(ops={"int_add": 5 * paths * cells, "int_min": 4 * paths * cells},
-                          bytes_min=paths * (cells + 8 * cells)),
-    }
-    # two passes over the cell's summed costs (winner, second best), subpixel per pixel
-    stages["select"] = Cost(ops={"int_cmp": 2 * cells, "int_add": 8 * px, "int_div": px}, bytes_min=4 * cells + 2 * px + 4 * px)
-    if params.lr_check:
-        stages["lr_check"] = Cost(ops={"int_cmp": cells + 2 * px, "int_add": cells + 2 * px}, bytes_min=4 * cells + 10 * px)
-    if aggregation == "lanes":
-        lb = 1 if (bits if params.cost == "census" else 255) + params.p2 <= 255 else 2
+        stages["aggregate"] = Cost(ops={"int_add": 5 * paths * cells, "int_min": 4 * paths * cells},
+                                   bytes_min=paths * (cells + 8 * cells))
+        # two passes over the cell's summed costs (winner, second best), subpixel per pixel
+        stages["select"] = Cost(ops={"int_cmp": 2 * cells, "int_add": 8 * px, "int_div": px},
+                                bytes_min=4 * cells + 2 * px + 4 * px)
+        if params.lr_check:
+            stages["lr_check"] = Cost(ops={"int_cmp": cells + 2 * px, "int_add": cells + 2 * px},
+                                      bytes_min=4 * cells + 10 * px)
+    elif aggregation == "lanes":
+        lb = 1 if params.path_cost_max <= 255 else 2
         # C read and L written per path
         stages["aggregate"] = Cost(ops={"int_add": 4 * paths * cells, "int_min": 4 * paths * cells},
                                    bytes_min=paths * (cells + lb * cells))
@@ -44,7 +47,7 @@ def sgm_cost(h: int, w: int, num_d: int, params: SGMParams, aggregation: str = "
                                      "int_div": px}, bytes_min=paths * lb * cells + 2 * px + 4 * px)
         if params.lr_check:
             stages["lr_check"] = Cost(ops={"atomic_min": cells, "int_cmp": 2 * px, "int_add": 2 * px}, bytes_min=18 * px)
-    elif aggregation not in ("line", "tile"):
+    else:
         raise ValueError(f"aggregation must be 'line', 'tile' or 'lanes', got {aggregation!r}")
     if params.median:
         stages["median"] = Cost(ops={"int_cmp": 162 * px}, bytes_min=4 * px)

@@ -78,6 +78,12 @@ class SGMParams:
         return self.census_bits if self.cost == "census" else 255
 
     @property
+    def path_cost_max(self) -> int:
+        """The largest aggregated cost one path can hold, L <= C + P2 (<= 255 + 4000: a uint16
+        always fits; uint8 for census 9x7 and P2 <= 193)."""
+        return self.worst_cost + self.p2
+
+    @property
     def uniqueness_x10000(self) -> int:
         """The ratio as an integer, so every backend takes the same decision."""
         return int(round(self.uniqueness * 10000))
