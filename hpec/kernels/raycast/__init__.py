@@ -28,13 +28,20 @@ __all__ = ["TREE_MAX", "COUNTS", "coord_to_key", "discretize", "key_to_coord", "
            "scan_update", "BoxMap", "BlockMap", "insertion_cost", "ray_steps", "MAX_BOX_CELLS"]
 
 MAX_BOX_CELLS = 2**31 - 1  # voxels of a box (int32 indices on the devices)
+UNKNOWN_BELOW = -1.0e29  # the devices' log-odds of an unknown voxel (-1e30) lies below this
 BOUND_CHUNKS = 1024  # device points' bounding box: a thread per chunk of consecutive points, the host reduces
+
+
+def bound_chunks(n: int) -> tuple[int, int]:
+    """(chunks, points a chunk) for the bounding box of ``n`` device points: at most
+    BOUND_CHUNKS chunks, at least one (an empty array gives one empty chunk)."""
+    chunks = max(1, min(BOUND_CHUNKS, n))
+    return chunks, -(-n // chunks) if n else 1
 
 
 def reduce_bounds(b: np.ndarray, finite: np.ndarray):
     """(min (3,), max (3,), finite count) from the per-chunk rows (chunks, 6) and counts."""
     return b[:, :3].min(axis=0), b[:, 3:].max(axis=0), int(finite.sum())
-UNKNOWN_BELOW = -1.0e29  # the devices' log-odds of an unknown voxel (-1e30) lies below this
 
 
 def _check_cells(shape, what: str) -> int:

@@ -7,7 +7,7 @@ rounded, the DDA, free stamps), ``_mark_occ`` (the end voxels' occupied stamps) 
 import numpy as np
 
 from hpec.backends import import_taichi
-from hpec.kernels.raycast import BOUND_CHUNKS, reduce_bounds
+from hpec.kernels.raycast import bound_chunks, reduce_bounds
 
 ti = import_taichi()
 
@@ -361,11 +361,10 @@ def _bounds(pts: ti.types.ndarray(dtype=ti.f32, ndim=2), b: ti.types.ndarray(dty
 
 def points_bounds(pts):
     """(min (3,), max (3,), finite count) of device points' finite rows, float32 on the host."""
-    n = int(pts.shape[0])
-    chunks = max(1, min(BOUND_CHUNKS, n))
+    chunks, chunk = bound_chunks(int(pts.shape[0]))
     b = ti.ndarray(ti.f32, shape=(chunks, 6))
     finite = ti.ndarray(ti.i32, shape=chunks)
-    _bounds(pts, b, finite, -(-n // chunks) if n else 1)
+    _bounds(pts, b, finite, chunk)
     return reduce_bounds(b.to_numpy(), finite.to_numpy())
 
 

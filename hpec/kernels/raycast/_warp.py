@@ -15,7 +15,7 @@ spread over 64 slots each to keep atomics from queuing on one address.
 import numpy as np
 
 from hpec.backends import import_warp
-from hpec.kernels.raycast import BOUND_CHUNKS, reduce_bounds
+from hpec.kernels.raycast import bound_chunks, reduce_bounds
 
 wp = import_warp()
 
@@ -626,11 +626,10 @@ def _bounds(pts: wp.array2d(dtype=wp.float32), b: wp.array2d(dtype=wp.float32), 
 
 def points_bounds(pts):
     """(min (3,), max (3,), finite count) of device points' finite rows, float32 on the host."""
-    n = int(pts.shape[0])
-    chunks = max(1, min(BOUND_CHUNKS, n))
+    chunks, chunk = bound_chunks(int(pts.shape[0]))
     b = wp.empty((chunks, 6), dtype=wp.float32, device=pts.device)
     finite = wp.empty(chunks, dtype=wp.int32, device=pts.device)
-    wp.launch(_bounds, dim=chunks, device=pts.device, inputs=[pts, b, finite, -(-n // chunks) if n else 1])
+    wp.launch(_bounds, dim=chunks, device=pts.device, inputs=[pts, b, finite, chunk])
     return reduce_bounds(b.numpy(), finite.numpy())
 
 
