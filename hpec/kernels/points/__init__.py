@@ -49,6 +49,14 @@ def plan(shape, Q, *, min_d: int = 0, max_depth: float | None = None, backend: s
     return backend_module(__name__, rt.backend).PointsPlan(rt, (h, w), q, (int(min_d) - 1) * DISP_SCALE, limit)
 
 
+def host_disparity(disp16, shape) -> np.ndarray:
+    """``disp16`` as a contiguous int16 host array of ``shape``, checked (a plan's upload)."""
+    d = np.asarray(disp16)
+    if d.dtype != np.int16 or d.shape != tuple(shape):
+        raise ValueError(f"disparity must be int16 {tuple(shape)}, got {d.dtype} {d.shape}")
+    return np.ascontiguousarray(d)
+
+
 def pose_f32(R=None, t=None) -> tuple[np.ndarray, np.ndarray]:
     """(R, t) as float32 (3, 3) and (3,), identity and zero when not given; checked."""
     Rm = np.eye(3) if R is None else _matrix("R", R, (3, 3))

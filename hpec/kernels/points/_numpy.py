@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hpec.kernels.points import pose_f32
+from hpec.kernels.points import host_disparity, pose_f32
 from hpec.kernels.sgm.params import DISP_SCALE
 
 
@@ -30,18 +30,12 @@ class PointsPlan:
         self.points = np.zeros((shape[0] * shape[1], 3), np.float32)
 
     def upload(self, disp16):
-        self.disp = _own(disp16, self.shape)
+        self.disp = host_disparity(disp16, self.shape)
 
     def run(self, R=None, t=None, disp=None):
-        src = self.disp if disp is None else _own(disp, self.shape)
+        src = self.disp if disp is None else host_disparity(disp, self.shape)
         self.points = points(src, self.q, self.inv16, self.limit, *pose_f32(R, t))
 
     def fetch(self) -> np.ndarray:
         return self.points.copy()
 
-
-def _own(disp16, shape) -> np.ndarray:
-    d = np.asarray(disp16)
-    if d.dtype != np.int16 or d.shape != shape:
-        raise ValueError(f"disparity must be int16 {shape}, got {d.dtype} {d.shape}")
-    return d

@@ -4,7 +4,7 @@
 import numpy as np
 
 from hpec.backends import import_taichi
-from hpec.kernels.points import pose_f32
+from hpec.kernels.points import host_disparity, pose_f32
 from hpec.kernels.sgm.params import DISP_SCALE
 
 ti = import_taichi()
@@ -46,10 +46,7 @@ class PointsPlan:
         self.points = ti.ndarray(ti.f32, shape=(shape[0] * shape[1], 3))
 
     def upload(self, disp16):
-        d = np.asarray(disp16)
-        if d.dtype != np.int16 or d.shape != self.shape:
-            raise ValueError(f"disparity must be int16 {self.shape}, got {d.dtype} {d.shape}")
-        self.disp.from_numpy(np.ascontiguousarray(d))
+        self.disp.from_numpy(host_disparity(disp16, self.shape))
 
     def run(self, R=None, t=None, disp=None):
         src = self.disp if disp is None else self._own(disp)

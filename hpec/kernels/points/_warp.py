@@ -4,7 +4,7 @@
 import numpy as np
 
 from hpec.backends import import_warp
-from hpec.kernels.points import pose_f32
+from hpec.kernels.points import host_disparity, pose_f32
 from hpec.kernels.sgm.params import DISP_SCALE
 
 wp = import_warp()
@@ -49,10 +49,7 @@ class PointsPlan:
         self.points = wp.zeros((shape[0] * shape[1], 3), dtype=wp.float32, device=self.dev)
 
     def upload(self, disp16):
-        d = np.asarray(disp16)
-        if d.dtype != np.int16 or d.shape != self.shape:
-            raise ValueError(f"disparity must be int16 {self.shape}, got {d.dtype} {d.shape}")
-        wp.copy(self.disp, wp.array(np.ascontiguousarray(d), dtype=wp.int16, device=self.dev))
+        wp.copy(self.disp, wp.array(host_disparity(disp16, self.shape), dtype=wp.int16, device=self.dev))
 
     def run(self, R=None, t=None, disp=None):
         src = self.disp if disp is None else self._own(disp)
