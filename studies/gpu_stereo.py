@@ -28,25 +28,28 @@ ND = int(os.environ.get("HPEC_STEREO_DISPARITIES", 128))
 def main(backend, path, device="cuda"):
     rt = backends.get_runtime(backend, device)
     left, right = euroc_640x480()
-    configs = [("sgm", SGMParams(paths=8), None), ("sgm", SGMParams(paths=4), None), ("bm", BMParams(block_size=9), None)]
-    if backend == "warp" and rt.is_cuda:  # the other layouts, for an A/B in the same run (the graph made no difference, 2026-12-15)
-        configs += [("sgm", SGMParams(paths=8), "shfl"), ("sgm", SGMParams(paths=4), "shfl"),
-                    ("sgm", SGMParams(paths=8), "tile"), ("sgm", SGMParams(paths=4), "tile")]
+    configs = [("sgm", SGMParams(paths=8), {}), ("sgm", SGMParams(paths=4), {}), ("bm", BMParams(block_size=9), {})]
+    if backend == "warp" and rt.is_cuda:  # other Warp SGMPlan options, for an A/B in the same run (the graph made no difference, 2026-12-15)
+        p8, p4 = SGMParams(paths=8), SGMParams(paths=4)
+        configs += [("sgm", p8, {"aggregation": "shfl"}), ("sgm", p4, {"aggregation": "shfl"}),
+                    ("sgm", p8, {"aggregation": "shfl", "shfl_block": 32}), ("sgm", p8, {"cost_words": False}),
+                    ("sgm", p8, {"aggregation": "tile"}), ("sgm", p4, {"aggregation": "tile"})]
     cases, agree, refs = [], {}, {}
-    for method, params, aggregation in configs:
+    for method, params, opts in configs:
         if (method, params) not in refs:  # the numpy reference once per configuration
             ref = make_plan(method, left.shape, 0, ND, params)
             ref.upload(left, right)
             ref.run()
             refs[method, params] = ref.fetch()
         want = refs[method, params]
-        impl = (f"hpec_sgm{params.paths}" if method == "sgm" else "hpec_bm") + (f"_{aggregation}" if aggregation else "")
+        impl = (f"hpec_sgm{params.paths}" if method == "sgm" else "hpec_bm") + "".join(
+            f"_{v}" if k == "aggregation" else f"_{k}{v}" for k, v in opts.items())
 
-        def prepare(method=method, params=params, aggregation=aggregation):
-            if aggregation:
+        def prepare(method=method, params=params, opts=opts):
+            if opts:
                 from hpec.kernels.sgm import _warp
 
-                plan = _warp.SGMPlan(rt, left.shape, 0, ND, params, aggregation=aggregation)
+                plan = _warp.SGMPlan(rt, left.shape, 0, ND, params, **opts)
             else:
                 plan = make_plan(method, left.shape, 0, ND, params, backend=backend, device=device)
             plan.upload(left, right)
@@ -62,7 +65,7 @@ def main(backend, path, device="cuda"):
             workload=f"euroc 640x480 D={ND}", prepare=prepare, run=lambda p: p.run(), sync=rt.synchronize,
             fetch=lambda p: p.fetch(), check=check, threads=rt.threads, versions=versions_for(backend),
             init_s=rt.init_s, label=impl,
-            params={"method": method, "num_disparities": ND, "aggregation": aggregation or "auto", **dataclasses.asdict(params),
+            params={"method": method, "num_disparities": ND, "aggregation": "auto", **opts, **dataclasses.asdict(params),
                     **rt.notes}))
     reps = int(os.environ.get("HPEC_STEREO_REPEATS", 10))
     rows = bench.measure(cases, bench.Settings(repeats=reps, min_time=float(os.environ.get("HPEC_STEREO_MIN_TIME", 1.0)), warmup=1))

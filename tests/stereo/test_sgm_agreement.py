@@ -127,6 +127,28 @@ def test_warp_lanes_on_a_real_pair(warp_target):
     _assert_stages_equal(ref, {st: plan.fetch_stage(st) for st in ref})
 
 
+@pytest.mark.parametrize("min_d", [0, 5, -3])
+def test_warp_cost_words(warp_target, rng, min_d):
+    """The census cost four disparities a thread, written as uint32 words over the uint8 volume
+    (CUDA's default where the count is a multiple of 4), equals numpy's, the border cells too."""
+    from hpec.kernels.sgm import _warp
+
+    shape, num_d = (11, 47), 24
+    left = rng.integers(0, 256, shape).astype(np.uint8)
+    right = np.roll(left, -2, axis=1)
+    ref = _run(shape, min_d, num_d, SGMParams(), left, right, "numpy", "cpu")
+    plan = _warp.SGMPlan(warp_target, shape, min_d, num_d, SGMParams(), cost_words=True)
+    assert plan.cost_words
+    plan.upload(left, right)
+    plan.run()
+    np.testing.assert_array_equal(plan.fetch_stage("cost"), ref["cost"])
+    np.testing.assert_array_equal(plan.fetch(), ref["disparity16"])
+    with pytest.raises(ValueError, match="multiple of 4"):
+        _warp.SGMPlan(warp_target, shape, 0, 22, SGMParams(), cost_words=True)
+    with pytest.raises(ValueError, match="shfl_block must be a multiple of 32"):
+        _warp.SGMPlan(warp_target, shape, 0, 24, SGMParams(), shfl_block=48)
+
+
 def test_warp_tile_aggregation_limits(warp_target):
     from hpec.kernels.sgm import _warp
 

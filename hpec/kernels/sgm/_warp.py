@@ -64,6 +64,24 @@ def _cost(cl: wp.array2d(dtype=wp.uint64), cr: wp.array2d(dtype=wp.uint64), cost
         cost[y, x, k] = wp.uint8(v)
 
 
+@wp.kernel(enable_backward=False)
+def _cost4(cl: wp.array2d(dtype=wp.uint64), cr: wp.array2d(dtype=wp.uint64), cost4: wp.array3d(dtype=wp.uint32),
+           min_d: int, bits: int):
+    # CUDA: four disparities a thread, stored as one uint32 word of the uint8 cost volume
+    # (little-endian: disparity 4 q + b in byte b), a quarter of the threads and 4-byte stores
+    y, x, q = wp.tid()
+    w = cl.shape[1]
+    c = cl[y, x]
+    word = wp.uint32(0)
+    for b in range(4):
+        xr = x - (min_d + q * 4 + b)
+        v = bits
+        if xr >= 0 and xr < w:
+            v = int(wp.bit_count(c ^ cr[y, xr]))
+        word = word | (wp.uint32(v) << wp.uint32(8 * b))
+    cost4[y, x, q] = word
+
+
 @wp.func
 def _half_min(img: wp.array2d(dtype=wp.int32), y: int, x: int):
     """Doubled min of a pixel and its half-way neighbours (BT), border replicated."""
@@ -221,14 +239,6 @@ def _native(cuda: str):
     return f"#if defined(__CUDA_ARCH__)\n{cuda}\n#else\nreturn v;\n#endif\n"
 
 
-@wp.func_native(_native(f"return __shfl_up_sync({_FULL}, v, 1);"))
-def _shfl_up(v: int) -> int: ...
-
-
-@wp.func_native(_native(f"return __shfl_down_sync({_FULL}, v, 1);"))
-def _shfl_down(v: int) -> int: ...
-
-
 @wp.func_native(_native(f"return __shfl_sync({_FULL}, v, src);"))
 def _shfl_from(v: int, src: int) -> int: ...
 
@@ -291,8 +301,6 @@ def _lane_aggregate(ch: int, ltype, shfl: bool = False):
                     nxt[j] = int(cost[y, x, k])
         up = vec()
         dn = vec()
-        last = vec()
-        first = vec()
         # (y, x) is the same in every lane: every lane takes the same steps and reaches each
         # cooperative operation (tile or intrinsic) together.
         while inside:
@@ -306,13 +314,24 @@ def _lane_aggregate(ch: int, ltype, shfl: bool = False):
                     if k < nd:
                         nxt[j] = int(cost[ny, nx, k])
             if wp.static(shfl):
+                # k - 1 and k + 1 by two rotations a register: lane l reads lane l - 1 (lane 0
+                # reads lane 31, which sends its register j - 1, i.e. k - 1 of lane 0) and lane
+                # l + 1 (lane 31 reads lane 0's register j + 1); BIG past either end
                 m = v[0]
                 for j in range(ch):
                     m = wp.min(m, v[j])
-                    up[j] = _shfl_up(v[j])  # lane - 1's
-                    dn[j] = _shfl_down(v[j])  # lane + 1's
-                    last[j] = _shfl_from(v[j], WARP - 1)  # lane 31's: lane 0's k - 1 one register up
-                    first[j] = _shfl_from(v[j], 0)  # lane 0's: lane 31's k + 1 one register down
+                    su = v[j]
+                    sd = v[j]
+                    if lane == WARP - 1:
+                        su = int(BIG)
+                        if j > 0:
+                            su = v[wp.max(j - 1, 0)]
+                    if lane == 0:
+                        sd = int(BIG)
+                        if j + 1 < ch:
+                            sd = v[wp.min(j + 1, ch - 1)]
+                    up[j] = _shfl_from(su, (lane + WARP - 1) % WARP)
+                    dn[j] = _shfl_from(sd, (lane + 1) % WARP)
                 minp = _warp_min(m)
             else:
                 t = wp.tile(v)  # shape (ch, 32): t[j, l] = L(previous pixel, 32 j + l)
@@ -324,26 +343,19 @@ def _lane_aggregate(ch: int, ltype, shfl: bool = False):
                 k = j * WARP + lane
                 if k < nd:
                     lm = int(BIG)
-                    if lane > 0:
-                        if wp.static(shfl):
-                            lm = up[j]
-                        else:
-                            lm = wp.tile_extract(t, j, lane - 1)
-                    elif j > 0:
-                        if wp.static(shfl):
-                            lm = last[wp.max(j - 1, 0)]
-                        else:
-                            lm = wp.tile_extract(t, j - 1, WARP - 1)
                     ln = int(BIG)
-                    if k + 1 < nd:
-                        if lane < WARP - 1:
-                            if wp.static(shfl):
-                                ln = dn[j]
-                            else:
+                    if wp.static(shfl):
+                        lm = up[j]
+                        if k + 1 < nd:
+                            ln = dn[j]
+                    else:
+                        if lane > 0:
+                            lm = wp.tile_extract(t, j, lane - 1)
+                        elif j > 0:
+                            lm = wp.tile_extract(t, j - 1, WARP - 1)
+                        if k + 1 < nd:
+                            if lane < WARP - 1:
                                 ln = wp.tile_extract(t, j, lane + 1)
-                        else:
-                            if wp.static(shfl):
-                                ln = first[wp.min(j + 1, ch - 1)]
                             else:
                                 ln = wp.tile_extract(t, j + 1, 0)
                     cand = wp.min(wp.min(v[j], lm + p1), wp.min(ln + p1, minp + p2e))
@@ -373,15 +385,18 @@ KBITS = wp.constant(10)  # a disparity index below 1024 packed under a summed co
 _LSEL: dict = {}
 
 
-def _lane_select(ch: int, ltype):
+def _lane_select(ch: int, ltype, shfl: bool = False):
     """Sum, winner and right-view winner in one pass for the lanes layout, a 32-lane block per
     pixel (k = 32 j + lane as in ``_lane_aggregate``): S(k) is summed from every path's L and
     never stored; the winner and its first index come from one block minimum of S * 1024 + k,
     the second best (outside k +- 1) from another, the subpixel neighbours from a tile of S.
     With ``right`` set, each cell offers S * 1024 + k to its right-view pixel x - d by an atomic
     minimum (``rpack``, filled with NONE first), which keeps the lowest k on ties as
-    ``_right_winner`` does; ``_unpack_right`` turns it into disparities."""
-    key = (ch, ltype)
+    ``_right_winner`` does; ``_unpack_right`` turns it into disparities. With ``shfl`` the two
+    minima are warp reductions and the neighbours two shuffles (no tiles, so several pixels a
+    block: launch 1-D with ``dim = pixels * 32`` and any multiple of 32 as the block); without,
+    launch tiled with ``dim = [pixels], block_dim = 32``."""
+    key = (ch, ltype, shfl)
     if key in _LSEL:
         return _LSEL[key]
     vec = wp.types.vector(length=ch, dtype=wp.int32)
@@ -389,7 +404,14 @@ def _lane_select(ch: int, ltype):
     @wp.kernel(module="unique", enable_backward=False)
     def sel(lbuf: wp.array4d(dtype=ltype), disp: wp.array2d(dtype=wp.int16), kout: wp.array2d(dtype=wp.int32),
             rpack: wp.array2d(dtype=wp.int32), min_d: int, uniq: wp.int64, subpixel: int, right: int):
-        i, lane = wp.tid()
+        i = int(0)
+        lane = int(0)
+        if wp.static(shfl):
+            tid = wp.tid()
+            i = tid // WARP
+            lane = tid - i * WARP
+        else:
+            i, lane = wp.tid()
         w = lbuf.shape[2]
         nd = lbuf.shape[3]
         y = i // w
@@ -410,7 +432,14 @@ def _lane_select(ch: int, ltype):
                     wp.atomic_min(rpack, y, xr, code)
             sv[j] = acc
             pk[j] = code
-        bp = wp.tile_min(wp.tile(pk))[0]
+        bp = int(0)
+        if wp.static(shfl):
+            m = pk[0]
+            for j in range(ch):
+                m = wp.min(m, pk[j])
+            bp = _warp_min(m)
+        else:
+            bp = wp.tile_min(wp.tile(pk))[0]
         best = bp >> KBITS
         kb = bp & ((1 << KBITS) - 1)
         ex = vec()
@@ -420,12 +449,29 @@ def _lane_select(ch: int, ltype):
             if k < nd and (k < kb - 1 or k > kb + 1):
                 e = sv[j]
             ex[j] = e
-        second = wp.tile_min(wp.tile(ex))[0]
-        ts = wp.tile(sv)
         km = wp.max(kb - 1, 0)
         kn = wp.min(kb + 1, nd - 1)
-        sp = wp.tile_extract(ts, km // WARP, km % WARP)  # every lane, the same index
-        sn = wp.tile_extract(ts, kn // WARP, kn % WARP)
+        second = int(0)
+        sp = int(0)
+        sn = int(0)
+        if wp.static(shfl):
+            m = ex[0]
+            vp = int(0)
+            vn = int(0)
+            for j in range(ch):
+                m = wp.min(m, ex[j])
+                if j == km // WARP:
+                    vp = sv[j]
+                if j == kn // WARP:
+                    vn = sv[j]
+            second = _warp_min(m)
+            sp = _shfl_from(vp, km % WARP)  # lane km % 32 holds k = km in register km // 32
+            sn = _shfl_from(vn, kn % WARP)
+        else:
+            second = wp.tile_min(wp.tile(ex))[0]
+            ts = wp.tile(sv)
+            sp = wp.tile_extract(ts, km // WARP, km % WARP)  # every lane, the same index
+            sn = wp.tile_extract(ts, kn // WARP, kn % WARP)
         if lane == 0:
             d16 = (min_d + kb) * SCALE
             if subpixel != 0 and kb > 0 and kb < nd - 1:
@@ -538,13 +584,14 @@ class SGMPlan:
     line, a lane per disparity, at most 1024 disparities), ``"lanes"`` (every path in one
     launch, a 32-lane block per line, each path's costs in its own uint8/uint16 buffer, summed
     after; at most 1024 disparities), ``"shfl"`` (the lanes layout with the step's minimum and
-    neighbours by warp intrinsics instead of a tile; CUDA only, not yet measured) or ``"auto"``:
+    neighbours by warp intrinsics instead of a tile, the selection likewise, ``shfl_block`` / 32
+    lines or pixels a block; CUDA only) or ``"auto"``:
     lanes on CUDA, line on
     the CPU (where Warp runs one thread and blocks only add overhead).
     """
 
     def __init__(self, rt, shape, min_d: int, num_d: int, params: SGMParams, aggregation: str = "auto",
-                 graph: bool | None = None):
+                 graph: bool | None = None, shfl_block: int = 128, cost_words: bool | None = None):
         h, w = shape
         dev = rt.device
         # CUDA: replay the frame's launches as one CUDA graph after the first run (default on
@@ -565,10 +612,23 @@ class SGMPlan:
         self.lanes = -(-num_d // 32) * 32
         self.dev, self.shape, self.min_d, self.num_d, self.params = dev, shape, min_d, num_d, params
         self.kchunk = 1 if rt.is_cuda else num_d  # disparities a cost thread computes (see _cost)
+        if shfl_block <= 0 or shfl_block % WARP or shfl_block > 1024:
+            raise ValueError(f"shfl_block must be a multiple of 32 up to 1024, got {shfl_block}")
+        self.shfl_block = shfl_block  # threads a block for the shfl kernels: shfl_block / 32 lines or pixels
+        # census costs four disparities a thread as uint32 words (_cost4): default on CUDA where
+        # the count is a multiple of 4
+        if cost_words is None:
+            cost_words = rt.is_cuda and num_d % 4 == 0
+        if cost_words and num_d % 4:
+            raise ValueError(f"cost_words needs num_disparities a multiple of 4, got {num_d}")
+        self.cost_words = bool(cost_words) and params.cost == "census"
         z = lambda shp, dt: wp.zeros(shp, dtype=dt, device=dev)  # noqa: E731
         self.left, self.right = z((h, w), wp.int32), z((h, w), wp.int32)
         self.cl, self.cr = z((h, w), wp.uint64), z((h, w), wp.uint64)
         self.cost = z((h, w, num_d), wp.uint8)
+        # the same memory as (h, w, num_d / 4) uint32 words for _cost4 (self.cost owns it)
+        self.cost4 = (wp.array(ptr=self.cost.ptr, dtype=wp.uint32, shape=(h, w, num_d // 4), device=dev, copy=False)
+                      if self.cost_words else None)
         # summed costs: the lanes layout never stores them (fetch_stage("summed") sums on demand)
         self.s = z((h, w, num_d), wp.int32) if aggregation not in ("lanes", "shfl") else None
         self.k, self.dr = z((h, w), wp.int32), z((h, w), wp.int32)
@@ -612,8 +672,12 @@ class SGMPlan:
         if p.cost == "census":
             wp.launch(_census, dim=(h, w), inputs=[self.left, self.cl, rx, ry], device=dev)
             wp.launch(_census, dim=(h, w), inputs=[self.right, self.cr, rx, ry], device=dev)
-            wp.launch(_cost, dim=(h, w, self.num_d // self.kchunk),
-                      inputs=[self.cl, self.cr, self.cost, self.min_d, p.census_bits, self.kchunk], device=dev)
+            if self.cost_words:
+                wp.launch(_cost4, dim=(h, w, self.num_d // 4),
+                          inputs=[self.cl, self.cr, self.cost4, self.min_d, p.census_bits], device=dev)
+            else:
+                wp.launch(_cost, dim=(h, w, self.num_d // self.kchunk),
+                          inputs=[self.cl, self.cr, self.cost, self.min_d, p.census_bits, self.kchunk], device=dev)
         else:
             wp.launch(_intensity_cost, dim=(h, w, self.num_d // self.kchunk),
                       inputs=[self.left, self.right, self.cost, self.min_d, int(p.cost == "bt"), self.kchunk], device=dev)
@@ -621,12 +685,19 @@ class SGMPlan:
         if self.lanes_layout:
             args = [self.cost, self.left, self.lbuf, *self.lane_lines, p.p1, p.p2, int(p.adaptive_p2)]
             n = self.lane_lines[0].shape[0]
-            wp.launch(_lane_aggregate(self.chunks, self.ltype, self.aggregation == "shfl"), dim=n * WARP,
-                      block_dim=WARP, device=dev, inputs=args)
+            shfl = self.aggregation == "shfl"
+            block = self.shfl_block if shfl else WARP  # the tile kernels are one warp a block
+            wp.launch(_lane_aggregate(self.chunks, self.ltype, shfl), dim=n * WARP, block_dim=block, device=dev,
+                      inputs=args)
             if lr:
                 self.rpack.fill_(NONE)
-            wp.launch_tiled(_lane_select(self.chunks, self.ltype), dim=[h * w], block_dim=WARP, device=dev,
-                            inputs=[self.lbuf, self.sel, self.k, self.rpack, self.min_d, uniq, int(p.subpixel), int(lr)])
+            sel_args = [self.lbuf, self.sel, self.k, self.rpack, self.min_d, uniq, int(p.subpixel), int(lr)]
+            if shfl:
+                wp.launch(_lane_select(self.chunks, self.ltype, True), dim=h * w * WARP, block_dim=block, device=dev,
+                          inputs=sel_args)
+            else:
+                wp.launch_tiled(_lane_select(self.chunks, self.ltype), dim=[h * w], block_dim=WARP, device=dev,
+                                inputs=sel_args)
             if lr:
                 wp.launch(_unpack_right, dim=(h, w), inputs=[self.rpack, self.dr, self.min_d], device=dev)
         for n, (dy, dx, ys, xs, buf) in enumerate(self.lines):  # the first path writes S, the others add
