@@ -74,6 +74,31 @@ def test_calibration_leaves_the_row_out():
     assert rows[4]["calibrated_ms"] is None  # no other workload on that backend
 
 
+def test_energy_table_from_nvml_rows():
+    """NVML rows (as studies/gpu_energy.py writes them) become measured energy per frame beside the
+    model (power x the run's mean time), and replace the model in the comparison row of the same
+    case and commit only."""
+    from hpec.profiles.study import NVML_BASIS, energy_table, use_measured_energy
+
+    base = {"device_name": "GPU X", "backend": "warp", "commit": "abc", "kernel": "stereo", "impl": "hpec_sgm8",
+            "workload": "euroc 640x480 D=128", "basis": NVML_BASIS}
+    rows = [{**base, "metric": m, "value": v} for m, v in
+            (("energy_per_frame", 0.5), ("ms_mean", 2.0), ("average_power", 250.0), ("frames", 1500))]
+    rows.append({"device_name": "GPU X", "backend": "warp", "commit": "abc", "kernel": "gpu", "impl": "idle",
+                 "workload": "sleep 3 s", "metric": "idle_power", "value": 70.0})
+    rows.append({**base, "impl": "threshold_ccl", "kernel": "fiducial", "metric": "ms_mean", "value": 1.0})  # no energy row
+    tab = energy_table(rows, {"GPU X": Machine("GPU X", 1.0, 1.0, 1.0, 700.0, "test", False)})
+    assert len(tab) == 1
+    e = tab[0]
+    assert e["workload"] == "stereo_sgm8" and e["energy_mj_per_frame"] == 0.5 and e["idle_power_w"] == 70.0
+    assert e["modelled_mj_per_frame"] == 1400.0 and e["modelled_over_measured"] == 2800.0  # 700 W x 2 ms
+    comp = [{"machine": "GPU X", "backend": "warp", "workload": "stereo_sgm8", "impl": "hpec_sgm8", "commit": c,
+             "energy_mj_per_frame": 1400.0, "energy_basis": "modelled"} for c in ("abc", "def")]
+    use_measured_energy(comp, tab)
+    assert comp[0]["energy_mj_per_frame"] == 0.5 and comp[0]["energy_basis"] == NVML_BASIS
+    assert comp[1]["energy_mj_per_frame"] == 1400.0 and comp[1]["energy_basis"] == "modelled"
+
+
 def test_study_end_to_end(tmp_path, capsys):
     assert main(["study", "--quick", "--kernels", "stream,fiducial", "--backends", "numpy", "--merge",
                  "-o", str(tmp_path)]) == 0

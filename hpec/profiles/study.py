@@ -231,13 +231,13 @@ def catalogue_machine(p: Processor) -> Machine:
 
 # --------------------------------------------------------------------------- tables
 
-def _measured_workload(r) -> str | None:
-    if r["metric"] != "ms_median":
+def _measured_workload(r, metric: str = "ms_median") -> str | None:
+    if r["metric"] != metric:
         return None
     if r["kernel"] == "stereo" and r["workload"] == "euroc 640x480 D=128":
         return {"hpec_sgm8": "stereo_sgm8", "hpec_sgm4": "stereo_sgm4", "hpec_bm": "stereo_bm"}.get(r["impl"])
     if r["kernel"] == "ogrid_insert" and str(r["workload"]).startswith("synthetic"):
-        params = r["params"] if isinstance(r["params"], dict) else json.loads(r["params"] or "{}")
+        params = r.get("params") if isinstance(r.get("params"), dict) else json.loads(r.get("params") or "{}")
         if params.get("max_range") == 5.6 and params.get("resolution") == 0.05:
             if r["impl"] == "hpec_dense_resident" or (r["impl"] == "hpec_dense" and r["device"] == "cpu"):
                 return "ogrid_insert"
@@ -301,6 +301,46 @@ def comparison_table(rows, costs, machines: dict[str, Machine]) -> list[dict]:
                     "repeats": r["repeats"], "commit": r["commit"]})
     calibrate(out)
     return out
+
+
+NVML_BASIS = "measured (NVML total energy)"
+
+
+def energy_table(rows, machines: dict[str, Machine]) -> list[dict]:
+    """Energy per frame measured by NVML's total-energy counter (``studies/gpu_energy.py``: delta
+    mJ over a run of seconds / frames) beside the model the other tables use (the power figure
+    x the same run's mean frame time), with the device's idle power from the same file."""
+    idle = {(r["device_name"], r["commit"]): r["value"] for r in rows if r["metric"] == "idle_power"}
+    by = {}
+    for r in rows:
+        if r.get("basis") == NVML_BASIS:
+            by.setdefault((r["device_name"], r["backend"], r["kernel"], r["impl"], r["workload"], r["commit"]), {})[
+                r["metric"]] = r
+    out = []
+    for (dev, backend, kernel, impl, workload, commit), m in sorted(by.items()):
+        e, ms, w = (m[k]["value"] if k in m else None for k in ("energy_per_frame", "ms_mean", "average_power"))
+        if e is None:
+            continue
+        wl = _measured_workload({**m["energy_per_frame"], "metric": "ms_median"}) or f"{kernel} {impl}"
+        power = machines[dev].power_w if dev in machines else None
+        modelled = power * ms if power and ms else None
+        out.append({"workload": wl, "machine": dev, "backend": backend, "impl": impl,
+                    "energy_mj_per_frame": e, "energy_basis": NVML_BASIS, "average_power_w": w, "ms_mean": ms,
+                    "frames": m["frames"]["value"] if "frames" in m else None,
+                    "idle_power_w": idle.get((dev, commit)), "modelled_mj_per_frame": modelled,
+                    "modelled_basis": "power figure x measured time" if modelled else "unknown (no power figure)",
+                    "modelled_over_measured": modelled / e if modelled else None, "commit": commit})
+    return out
+
+
+def use_measured_energy(comp: list[dict], energy: list[dict]) -> None:
+    """Puts NVML's energy into the comparison rows measured by the same case at the same commit
+    on the same machine and backend (the model's figure otherwise stays, labelled modelled)."""
+    key = lambda r: (r["machine"], r["backend"], r["workload"], r["impl"], r["commit"])  # noqa: E731
+    got = {key(e): e["energy_mj_per_frame"] for e in energy}
+    for r in comp:
+        if key(r) in got:
+            r["energy_mj_per_frame"], r["energy_basis"] = got[key(r)], NVML_BASIS
 
 
 def calibrate(comp: list[dict]) -> None:
@@ -426,6 +466,8 @@ def run(opts: StudyOptions, out_root="results", progress=None) -> tuple[Path, st
     pred = prediction_table(costs, {p.key: catalogue_machine(p) for p in cat}, "catalogue")
     machines = measured_machines(rows, catalogue_all, opts.cpu_power_w)
     comp = comparison_table(rows, costs, machines)
+    energy = energy_table(rows, machines)
+    use_measured_energy(comp, energy)
     tables = {
         "processors": (ptab, ["processor", "class", "group", "year", "peak_fp32_gflops", "peak_basis", "power_w",
                               "power_basis", "gflops_per_w", "bandwidth_gbs", "bandwidth_basis", "radiation"]),
@@ -434,6 +476,9 @@ def run(opts: StudyOptions, out_root="results", progress=None) -> tuple[Path, st
         "measured_vs_predicted": (comp, ["workload", "machine", "backend", "measured_ms", "predicted_ms", "error_pct",
                                          "measured_over_predicted", "calibrated_ms", "calibrated_error_pct", "bound", "roofline_basis", "energy_mj_per_frame",
                                          "energy_basis", "repeats", "commit"]),
+        "energy": (energy, ["workload", "machine", "backend", "impl", "energy_mj_per_frame", "energy_basis",
+                            "average_power_w", "idle_power_w", "ms_mean", "frames", "modelled_mj_per_frame",
+                            "modelled_basis", "modelled_over_measured", "commit"]),
     }
     import pandas as pd
 
@@ -471,9 +516,12 @@ def run(opts: StudyOptions, out_root="results", progress=None) -> tuple[Path, st
               "measured/predicted ratio on that machine over the other workloads (leave one out): a test of whether an "
               "implementation's efficiency transfers between kernels, the way predictions for unmeasured processors "
               "would use it.",
-              "- Energy per frame: modelled everywhere (power figure x time); no NVML or RAPL energy was "
-              "measured in this study (studies/gpu_energy.py measures NVML energy on a GPU). This VM has no RAPL (no /sys/class/powercap). NVML's energy counter on "
-              "H100-class parts is sampled (Yang et al., SC24): runs of at least a second are needed when it is used.",
+              "- Energy per frame: modelled (power figure x time, labelled so in every table) except where "
+              + (f"NVML measured it ({len(energy)} GPU rows in energy.md, merged from studies/gpu_energy.py runs: delta "
+                 "of the total-energy counter over runs of seconds / frames, idle power beside, not subtracted; the "
+                 "model's figure beside each for comparison)" if energy else "NVML measured it (none merged in this run)")
+              + ". This VM has no RAPL (no /sys/class/powercap). NVML's energy counter on "
+              "H100-class parts is updated from sampled power (Yang et al., SC24): hence runs of seconds.",
               "- Cache behaviour (cache.md, when studies/results/cache_*.json exist): cachegrind, run by "
               "`python studies/cache_profile.py` (about 10 minutes, so not part of this run); its rows carry their "
               "commit. " + CACHE_CAVEATS, "",
