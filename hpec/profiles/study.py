@@ -41,7 +41,8 @@ WORKLOADS = {
     "ogrid_insert": "640x480 depth frame (307,200 points) into a 5 cm grid, 5.6 m range",
     "fiducial_frame": "CCC target: detect + pose + MEKF on one 640x480 frame",
 }
-DEFAULT_MERGE = ("studies/results/gpu_h200_2026-12-14/*.json", "studies/results/ceilings_h100.json",
+DEFAULT_MERGE = ("studies/results/gpu_h200_2026-12-14/*.json", "studies/results/gpu_h100_2026-12-15/*.json",
+                 "studies/results/ceilings_h100.json",
                  "studies/results/gpu_stream_variants_h200.json")
 # measured device names -> the catalogue entry that describes the same part
 DEVICE_TO_CATALOGUE = {"NVIDIA H200": "h200", "NVIDIA H100 80GB HBM3": "h100_sxm"}
@@ -184,8 +185,8 @@ def merged_rows(patterns) -> list[dict]:
         if not files:
             raise ValueError(f"--merge {pat}: no such results file")
         for f in files:
-            if f.name.endswith("_info.json") or f.name == "gpu_info.json":
-                continue
+            if f.name.endswith(("_info.json", "_kernels.json")) or f.name == "gpu_info.json":
+                continue  # machine descriptions and per-kernel breakdowns, not rows
             rows += bench.read_rows(f)
     return rows
 
