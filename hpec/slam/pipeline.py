@@ -28,7 +28,7 @@ from hpec import backends
 from hpec.slam.localise import DistanceField, register
 from hpec.slam.plan import FREE, OCCUPIED, UNKNOWN, astar, cost_grid
 
-STAGES = ("stereo", "points", "localise", "integrate", "field", "plan")
+STAGES = ("read", "stereo", "points", "localise", "integrate", "field", "plan")
 
 
 @dataclass
@@ -47,6 +47,9 @@ class SlamParams:
     # None: the unbounded map (block-sparse on Taichi / Warp, host-merged keys on numpy); "auto": a dense box on the backend's
     # device, the first camera +- (max_range + 2 m); or (x0, y0, z0, x1, y1, z1) metres
     bounds: tuple | str | None = None
+    # frames decoded ahead by background threads (a camera driver's buffer); "read" times the
+    # loop's wait for the next frame. 0: each frame read in the loop
+    prefetch: int = 2
 
     def __post_init__(self):
         if not (self.resolution > 0 and self.max_range > 0):
@@ -54,6 +57,8 @@ class SlamParams:
         if not (isinstance(self.stride, int) and self.stride >= 1 and isinstance(self.plan_every, int)
                 and self.plan_every >= 1):
             raise ValueError("stride and plan_every must be positive integers")
+        if not (isinstance(self.prefetch, int) and 0 <= self.prefetch <= 64):
+            raise ValueError(f"prefetch must be an integer from 0 to 64 frames, got {self.prefetch!r}")
         if self.paths not in (4, 8):
             raise ValueError(f"paths must be 4 or 8, got {self.paths!r}")
         if self.bounds is not None and self.bounds != "auto":
@@ -113,6 +118,53 @@ def open_source(path) -> FrameSource:
     raise ValueError(f"{p}: neither a EuRoC folder (mav0/cam0/data.csv) nor an RGB-D folder (camera-intrinsics.txt)")
 
 
+def _read(kind: str, n: int, payload):
+    """One frame's images: (left, right) grey for stereo, (depth,) for RGB-D."""
+    import cv2
+
+    if kind == "stereo":
+        left = cv2.imread(str(payload[0]), cv2.IMREAD_GRAYSCALE)
+        right = cv2.imread(str(payload[1]), cv2.IMREAD_GRAYSCALE)
+        if left is None or right is None or left.shape != right.shape:
+            raise ValueError(f"frame {n}: unreadable pair or sizes differ ({payload[0].name})")
+        return left, right
+    dep = cv2.imread(str(payload[0]), cv2.IMREAD_UNCHANGED)
+    if dep is None:
+        raise ValueError(f"frame {n}: unreadable depth {payload[0]}")
+    return (dep,)
+
+
+def decoded_frames(src: FrameSource, prefetch: int):
+    """Yields (n, t, images) in order, ``prefetch`` frames decoded ahead by as many threads
+    (OpenCV's decoders release the GIL); an unreadable frame raises when its turn comes."""
+    if prefetch == 0:
+        for n, (t, payload) in enumerate(src.frames):
+            yield n, t, _read(src.kind, n, payload)
+        return
+    from collections import deque
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(max_workers=prefetch, thread_name_prefix="hpec-read") as pool:
+        todo = iter(enumerate(src.frames))
+        ahead = deque()
+        for n, (t, payload) in todo:
+            ahead.append((n, t, pool.submit(_read, src.kind, n, payload)))
+            if len(ahead) > prefetch:
+                break
+        while ahead:
+            n, t, fut = ahead.popleft()
+            nxt = next(todo, None)
+            if nxt is not None:
+                ahead.append((nxt[0], nxt[1][0], pool.submit(_read, src.kind, nxt[0], nxt[1][1])))
+            try:
+                images = fut.result()
+            except BaseException:
+                for _, _, f in ahead:
+                    f.cancel()
+                raise
+            yield n, t, images
+
+
 def _quat(R):
     from scipy.spatial.transform import Rotation
 
@@ -122,7 +174,6 @@ def _quat(R):
 def run(source_path, out, params: SlamParams = SlamParams(), progress=None, write: bool = True) -> dict:
     """The loop over ``source_path``'s frames; the outputs under ``out`` unless ``write`` is
     false (a benchmark wants only the returned timings)."""
-    import cv2
 
     from hpec.kernels import points as points_kernel
     from hpec.kernels._checks import finite_rows
@@ -136,19 +187,22 @@ def run(source_path, out, params: SlamParams = SlamParams(), progress=None, writ
                          device=params.device)
     T_prev = T_prev2 = pp = None  # pp: the disparity-points plan (Taichi / Warp stereo frames)
     field_, traj, rows, timing, path = None, [], [], [], None
-    for n, (t, payload) in enumerate(src.frames):
+    frames = decoded_frames(src, params.prefetch)
+    while True:
+        r0 = time.perf_counter()
+        nxt = next(frames, None)
+        if nxt is None:
+            break
+        n, t, images = nxt
         ms = dict.fromkeys(STAGES, 0.0)
+        ms["read"] = (time.perf_counter() - r0) * 1e3
         planned = None  # the plan made at this frame, if any (``path`` keeps the last one)
         a = time.perf_counter()
         if src.kind == "stereo":
             from hpec import stereo
 
             rect = src.meta["rectifier"]
-            left = cv2.imread(str(payload[0]), cv2.IMREAD_GRAYSCALE)
-            right = cv2.imread(str(payload[1]), cv2.IMREAD_GRAYSCALE)
-            if left is None or right is None or left.shape != right.shape:
-                raise ValueError(f"frame {n}: unreadable pair or sizes differ ({payload[0].name})")
-            lr, rr = rect.rectify(left, right)
+            lr, rr = rect.rectify(*images)
             sp = stereo.match_plan(lr, rr, num_disparities=params.num_disparities,
                                    params=stereo.SGMParams(paths=params.paths), backend=params.backend,
                                    device=params.device)
@@ -166,9 +220,7 @@ def run(source_path, out, params: SlamParams = SlamParams(), progress=None, writ
                 pp.run(disp=sp.device_disparity())
                 cam_pts = finite_rows(pp.fetch())[0]
         else:
-            dep = cv2.imread(str(payload[0]), cv2.IMREAD_UNCHANGED)
-            if dep is None:
-                raise ValueError(f"frame {n}: unreadable depth {payload[0]}")
+            dep = images[0]
             b = time.perf_counter()
             cam_pts, _ = points_from_depth(dep, src.meta["K"], None)
             cam_pts = cam_pts[np.linalg.norm(cam_pts, axis=1) < params.max_range]

@@ -130,3 +130,26 @@ def test_slam_params_checked():
         SlamParams(plan_every=0)
     with pytest.raises(ValueError, match="bounds"):
         SlamParams(bounds=(0, 0, 0, 1, -1, 1))
+    with pytest.raises(ValueError, match="prefetch must be an integer"):
+        SlamParams(prefetch=-1)
+
+
+def test_prefetched_frames_in_order(tmp_path, shared_data):
+    """Frames decoded ahead by threads come in order, equal to frames read in the loop; an
+    unreadable frame raises when its turn comes, after the frames before it."""
+    from hpec.slam.pipeline import decoded_frames, open_source
+
+    root = tmp_path / "e"
+    left = _euroc_copy(shared_data("euroc_v1_01"), root, frames=5)
+    src = open_source(root)
+    plain = list(decoded_frames(src, 0))
+    for k in (1, 2, 8):
+        got = list(decoded_frames(src, k))
+        assert [g[:2] for g in got] == [p[:2] for p in plain]
+        assert all(np.array_equal(a, b) for g, p in zip(got, plain) for a, b in zip(g[2], p[2]))
+    (root / "mav0" / "cam1" / "data" / left[3].name).write_bytes(b"not a png")
+    seen = []
+    with pytest.raises(ValueError, match="frame 3: unreadable pair"):
+        for n, _, _ in decoded_frames(src, 2):
+            seen.append(n)
+    assert seen == [0, 1, 2]
