@@ -176,7 +176,6 @@ def run(source_path, out, params: SlamParams = SlamParams(), progress=None, writ
     false (a benchmark wants only the returned timings)."""
 
     from hpec.kernels import points as points_kernel
-    from hpec.kernels._checks import finite_rows
     from hpec.ogrid import OccupancyGrid, points_from_depth
 
     src = open_source(source_path)
@@ -218,16 +217,22 @@ def run(source_path, out, params: SlamParams = SlamParams(), progress=None, writ
                     pp = points_kernel.plan(lr.shape, rect.Q, max_depth=params.max_range, backend=params.backend,
                                             device=params.device)
                 pp.run(disp=sp.device_disparity())
-                cam_pts = finite_rows(pp.fetch())[0]
+                allp = pp.fetch()
+                # the kernel writes a pixel without a point as a whole NaN row: one column's test
+                # finds them, and only the localiser's every stride-th point is gathered (testing
+                # and gathering every row took 5-8 ms of a 752x480 frame on the dev VM, this 0.8)
+                ok = np.flatnonzero(~np.isnan(allp[:, 2]))
+                npts, sub = ok.size, allp[ok[:: params.stride]]
         else:
             dep = images[0]
             b = time.perf_counter()
             cam_pts, _ = points_from_depth(dep, src.meta["K"], None)
             cam_pts = cam_pts[np.linalg.norm(cam_pts, axis=1) < params.max_range]
+        if src.kind != "stereo" or params.backend == "numpy":
+            npts, sub = cam_pts.shape[0], cam_pts[:: params.stride]
         ms["points"] = (time.perf_counter() - b) * 1e3
         status = "no points"
-        if cam_pts.shape[0] >= 50:
-            sub = cam_pts[:: params.stride]
+        if npts >= 50:
             c = time.perf_counter()
             if field_ is None:
                 T = src.gt_first if src.gt_first is not None else np.eye(4)
@@ -260,7 +265,7 @@ def run(source_path, out, params: SlamParams = SlamParams(), progress=None, writ
                     path = planned = _plan(grid, field_, T, params, traj[0][1])
                     ms["plan"] = (time.perf_counter() - f) * 1e3
         ms["total"] = sum(ms[s] for s in STAGES)
-        rows.append({"frame": n, "t": t, "status": status, "points": int(cam_pts.shape[0]),
+        rows.append({"frame": n, "t": t, "status": status, "points": int(npts),
                      "plan": planned["status"] if planned else ""})
         timing.append({"frame": n, **{k: round(v, 3) for k, v in ms.items()}})
         if progress:
