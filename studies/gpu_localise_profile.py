@@ -1,0 +1,91 @@
+"""Where a localisation's time goes on one device: the 3DMatch frame 000001 against the map of
+000000 (as ``hpec bench slam``), one ``register`` timed whole, then its inner evaluation split
+into the kernel launch + synchronisation, the read-back of the per-chunk rows and the host sum,
+and the LM loop's count of evaluations. Medians of ``N`` runs (default 50), synchronised.
+
+Usage: python3 studies/gpu_localise_profile.py BACKEND DEVICE OUT.json
+"""
+
+import json
+import statistics
+import sys
+import time
+
+import numpy as np
+
+
+def main(backend, device, path, n=50):
+    from hpec import backends, system
+    from hpec.kernels import register as rk
+    from hpec.ogrid import OccupancyGrid, points_from_depth
+    from hpec.slam import bench as sb
+    from hpec.slam.localise import DistanceField, register
+
+    rt = backends.get_runtime(backend, device)
+    K, fr = sb.frames()
+    d0, T0 = fr[0]
+    grid = OccupancyGrid(sb.RES)
+    grid.insert_depth_image(d0, K, T0, max_range=sb.MAX_RANGE)
+    field = DistanceField.from_points(grid.occupied_voxels(), sb.RES, backend=backend, device=device)
+    pc, _ = points_from_depth(fr[1][0], K, None, stride=sb.STRIDE)
+    pc = pc[pc[:, 2] < sb.MAX_RANGE]
+    calls = {"n": 0}
+    mod = type(rk.plan(pc, field.buffer(backend, device), field.shape, field.origin, field.resolution, 0.1, 0.3,
+                       backend=backend, device=device))
+    orig = mod.normal_equations
+
+    def counted(self, T):
+        calls["n"] += 1
+        return orig(self, T)
+
+    mod.normal_equations = counted
+    whole = []
+    for _ in range(n):
+        calls["n"] = 0
+        rt.synchronize()
+        t = time.perf_counter()
+        register(pc, field, T0, backend=backend, device=device)
+        rt.synchronize()
+        whole.append((time.perf_counter() - t) * 1e3)
+    evals = calls["n"]
+    mod.normal_equations = orig
+    kp = rk.plan(pc, field.buffer(backend, device), field.shape, field.origin, field.resolution,
+                 2 * field.resolution, 6 * field.resolution, backend=backend, device=device)
+    split = {"evaluation": [], "launch_sync": [], "read_back": [], "host_sum": [], "plan": []}
+    for _ in range(n):
+        t0 = time.perf_counter()
+        kp.normal_equations(T0)
+        t1 = time.perf_counter()
+        split["evaluation"].append((t1 - t0) * 1e3)
+        if backend == "warp":
+            import warp as wp
+
+            Tm = wp.mat44d(*np.asarray(T0, np.float64).ravel())
+            from hpec.kernels.register import _warp as rw
+
+            a = time.perf_counter()
+            wp.launch(rw._accumulate, dim=kp.nchunks, inputs=[kp.p, Tm, kp.packed, *kp.args, kp.out], device=kp.dev)
+            rt.synchronize()
+            b = time.perf_counter()
+            rows = kp.out.numpy()
+            c = time.perf_counter()
+            rows.sum(axis=0)
+            d = time.perf_counter()
+            split["launch_sync"].append((b - a) * 1e3)
+            split["read_back"].append((c - b) * 1e3)
+            split["host_sum"].append((d - c) * 1e3)
+        a = time.perf_counter()
+        rk.plan(pc, field.buffer(backend, device), field.shape, field.origin, field.resolution, 0.1, 0.3,
+                backend=backend, device=device)
+        rt.synchronize()
+        split["plan"].append((time.perf_counter() - a) * 1e3)
+    res = {"device": rt.device_name, "backend": backend, "commit": system.commit(), "points": int(pc.shape[0]),
+           "runs": n, "register_ms_median": statistics.median(whole), "evaluations_per_register": evals,
+           **{f"{k}_ms_median": statistics.median(v) for k, v in split.items() if v}}
+    print(json.dumps(res, indent=1))
+    with open(path, "w") as f:
+        json.dump(res, f, indent=1)
+
+
+if __name__ == "__main__":
+    main(*sys.argv[1:4])
