@@ -1,7 +1,8 @@
 """Where a localisation's time goes on one device: the 3DMatch frame 000001 against the map of
 000000 (as ``hpec bench slam``), one ``register`` timed whole, then its inner evaluation split
 into the kernel launch + synchronisation, the read-back of the per-chunk rows and the host sum,
-and the LM loop's count of evaluations. Medians of ``N`` runs (default 50), synchronised.
+the LM loop's count of evaluations, and (Warp) one evaluation with 16 / 4 / 1 points a thread
+and the rows summed on the host or the device. Medians of ``N`` runs (default 50), synchronised.
 
 Usage: python3 studies/gpu_localise_profile.py BACKEND DEVICE OUT.json
 """
@@ -64,7 +65,8 @@ def main(backend, device, path, n=50):
             from hpec.kernels.register import _warp as rw
 
             a = time.perf_counter()
-            wp.launch(rw._accumulate, dim=kp.nchunks, inputs=[kp.p, Tm, kp.packed, *kp.args, kp.out], device=kp.dev)
+            wp.launch(rw._accumulate, dim=kp.nchunks, inputs=[kp.p, Tm, kp.packed, *kp.args, kp.out, kp.chunk],
+                      device=kp.dev)
             rt.synchronize()
             b = time.perf_counter()
             rows = kp.out.numpy()
@@ -79,9 +81,24 @@ def main(backend, device, path, n=50):
                 backend=backend, device=device)
         rt.synchronize()
         split["plan"].append((time.perf_counter() - a) * 1e3)
+    variants = {}
+    if backend == "warp":  # points a thread x where the rows are summed, one evaluation each
+        from hpec.kernels.register import _warp as rw
+
+        for chunk, dsum in ((16, False), (16, True), (4, False), (4, True), (1, True)):
+            vp = rw.RegisterPlan(rt, np.ascontiguousarray(pc, np.float64), field.buffer(backend, device), field.shape,
+                                 field.origin, field.resolution, 2 * field.resolution, 6 * field.resolution,
+                                 chunk=chunk, device_sum=dsum)
+            vp.normal_equations(T0)
+            ts = []
+            for _ in range(n):
+                a = time.perf_counter()
+                vp.normal_equations(T0)
+                ts.append((time.perf_counter() - a) * 1e3)
+            variants[f"chunk{chunk}_{'device' if dsum else 'host'}_sum_ms_median"] = statistics.median(ts)
     res = {"device": rt.device_name, "backend": backend, "commit": system.commit(), "points": int(pc.shape[0]),
            "runs": n, "register_ms_median": statistics.median(whole), "evaluations_per_register": evals,
-           **{f"{k}_ms_median": statistics.median(v) for k, v in split.items() if v}}
+           **{f"{k}_ms_median": statistics.median(v) for k, v in split.items() if v}, **variants}
     print(json.dumps(res, indent=1))
     with open(path, "w") as f:
         json.dump(res, f, indent=1)

@@ -130,6 +130,30 @@ def test_normal_equations_agree_across_backends(target, scene, rng):
     assert got[2] == pytest.approx(want[2], rel=1e-12) and got[3] == want[3] and got[4] == pytest.approx(want[4], rel=1e-12)
 
 
+@pytest.mark.parametrize("chunk, device_sum", [(1, True), (3, True), (16, True), (4, False)])
+def test_warp_normal_equations_chunks_and_device_sum(warp_target, scene, chunk, device_sum):
+    """Warp's points a thread and the two-pass device sum (CUDA's defaults: 4 and on) give numpy's
+    sums to rounding, and a second evaluation repeats the first bit for bit."""
+    from hpec.kernels import register as rk
+    from hpec.kernels.register import _warp as rw
+
+    K, fr, field = scene
+    from hpec.ogrid import points_from_depth
+
+    pc, _ = points_from_depth(fr[1][0], K, None, stride=16)
+    args = (field.shape, field.origin, field.resolution, 0.04, 0.12)
+    T = fr[0][1]
+    want = rk.plan(pc, field.buffer(), *args).normal_equations(T)
+    kp = rw.RegisterPlan(warp_target, np.ascontiguousarray(pc, np.float64), field.buffer("warp", warp_target.device),
+                         *args, chunk=chunk, device_sum=device_sum)
+    got = kp.normal_equations(T)
+    np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9 * np.abs(want).max())
+    assert np.array_equal(kp.normal_equations(T), got)
+    with pytest.raises(ValueError, match="chunk must be a positive"):
+        rw.RegisterPlan(warp_target, np.ascontiguousarray(pc, np.float64), field.buffer("warp", warp_target.device),
+                        *args, chunk=0)
+
+
 def test_field_from_a_bounded_map_is_built_on_the_device_and_equals_from_points(accel_target, rng):
     from hpec.ogrid import OccupancyGrid
     from hpec.slam.localise import DistanceField

@@ -9,14 +9,13 @@ from hpec.kernels.register import CHUNK, NTERMS
 
 wp = import_warp()
 
-_chunk = wp.constant(CHUNK)
 _vec30d = wp.types.vector(length=NTERMS, dtype=wp.float64)
 
 
 @wp.kernel
 def _accumulate(p: wp.array2d(dtype=wp.float64), T: wp.mat44d, packed: wp.array2d(dtype=wp.float64),
                 sx: int, sy: int, sz: int, o: wp.vec3d, res: wp.float64, delta: wp.float64,
-                cutoff: wp.float64, out: wp.array2d(dtype=wp.float64)):
+                cutoff: wp.float64, out: wp.array2d(dtype=wp.float64), chunk: int):
     c = wp.tid()
     one = wp.float64(1.0)
     zero = wp.float64(0.0)
@@ -25,8 +24,8 @@ def _accumulate(p: wp.array2d(dtype=wp.float64), T: wp.mat44d, packed: wp.array2
     h1 = wp.float64(sy) - wp.float64(1.000001)
     h2 = wp.float64(sz) - wp.float64(1.000001)
     acc = _vec30d()
-    for j in range(_chunk):
-        n = c * _chunk + j
+    for j in range(chunk):
+        n = c * chunk + j
         if n < p.shape[0]:
             x0 = T[0, 0] * p[n, 0] + T[0, 1] * p[n, 1] + T[0, 2] * p[n, 2] + T[0, 3]
             x1 = T[1, 0] * p[n, 0] + T[1, 1] * p[n, 1] + T[1, 2] * p[n, 2] + T[1, 3]
@@ -95,21 +94,60 @@ def _accumulate(p: wp.array2d(dtype=wp.float64), T: wp.mat44d, packed: wp.array2
         out[c, k] = acc[k]
 
 
+PARTS = wp.constant(128)  # first-level partial sums of the device reduction
+
+
+@wp.kernel
+def _sum_rows(rows: wp.array2d(dtype=wp.float64), part: wp.array2d(dtype=wp.float64)):
+    # part[s, k] = rows[s, k] + rows[s + PARTS, k] + ... (a fixed order: a run repeats bit for bit)
+    k, s = wp.tid()
+    acc = wp.float64(0.0)
+    for r in range(s, rows.shape[0], PARTS):
+        acc += rows[r, k]
+    part[s, k] = acc
+
+
+@wp.kernel
+def _sum_parts(part: wp.array2d(dtype=wp.float64), total: wp.array(dtype=wp.float64)):
+    k = wp.tid()
+    acc = wp.float64(0.0)
+    for s in range(part.shape[0]):
+        acc += part[s, k]
+    total[k] = acc
+
+
 def upload_field(rt, packed):
     return wp.array(packed, dtype=wp.float64, device=rt.device)
 
 
 class RegisterPlan:
-    def __init__(self, rt, p, packed, shape, origin, res, delta, cutoff):
+    """``chunk``: points a thread (default: ``CHUNK`` on the CPU, 4 on CUDA, where 2,000-3,000
+    threads of 16 points each left the GPU idle); ``device_sum``: the rows summed on the device
+    in two fixed-order passes and 30 numbers read back (default on CUDA) instead of every row
+    read back and summed by numpy."""
+
+    def __init__(self, rt, p, packed, shape, origin, res, delta, cutoff, chunk=None, device_sum=None):
         dev = self.dev = rt.device
+        self.chunk = int(chunk) if chunk is not None else (4 if rt.is_cuda else CHUNK)
+        if self.chunk < 1:
+            raise ValueError(f"chunk must be a positive number of points, got {chunk}")
+        self.device_sum = rt.is_cuda if device_sum is None else bool(device_sum)
         self.p = wp.array(p, dtype=wp.float64, device=dev)
         self.packed = packed
-        self.nchunks = -(-p.shape[0] // CHUNK)
+        self.nchunks = -(-p.shape[0] // self.chunk)
         self.out = wp.zeros((self.nchunks, NTERMS), dtype=wp.float64, device=dev)
+        if self.device_sum:
+            self.part = wp.zeros((PARTS, NTERMS), dtype=wp.float64, device=dev)
+            self.total = wp.zeros(NTERMS, dtype=wp.float64, device=dev)
         self.args = (shape[0], shape[1], shape[2], wp.vec3d(*origin), wp.float64(res), wp.float64(delta),
                      wp.float64(cutoff))
 
     def normal_equations(self, T):
         Tm = wp.mat44d(*np.asarray(T, np.float64).ravel())
-        wp.launch(_accumulate, dim=self.nchunks, inputs=[self.p, Tm, self.packed, *self.args, self.out], device=self.dev)
-        return self.out.numpy().sum(axis=0)
+        wp.launch(_accumulate, dim=self.nchunks, inputs=[self.p, Tm, self.packed, *self.args, self.out, self.chunk],
+                  device=self.dev)
+        if not self.device_sum:
+            return self.out.numpy().sum(axis=0)
+        wp.launch(_sum_rows, dim=(NTERMS, PARTS), inputs=[self.out, self.part], device=self.dev)
+        wp.launch(_sum_parts, dim=NTERMS, inputs=[self.part, self.total], device=self.dev)
+        return self.total.numpy()
