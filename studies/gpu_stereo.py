@@ -9,6 +9,7 @@ Usage (project root):  python3 studies/gpu_stereo.py BACKEND OUT.json [DEVICE]
 Without OpenCV there:   python3 studies/gpu_stereo.py --save-pair PAIR.npz   (here), then
                         HPEC_STEREO_PAIR=PAIR.npz python3 studies/gpu_stereo.py BACKEND OUT.json
 A dry run on a CPU:     HPEC_STEREO_DISPARITIES=16 python3 studies/gpu_stereo.py taichi /tmp/x.json cpu
+Some cases only:        HPEC_STEREO_ONLY=hpec_sgm8,hpec_sgm8_shfl (impl names as in the output)
 """
 
 import dataclasses
@@ -34,6 +35,7 @@ def main(backend, path, device="cuda"):
         configs += [("sgm", p8, {"aggregation": "shfl"}), ("sgm", p4, {"aggregation": "shfl"}),
                     ("sgm", p8, {"aggregation": "shfl", "shfl_block": 32}), ("sgm", p8, {"cost_words": False}),
                     ("sgm", p8, {"aggregation": "tile"}), ("sgm", p4, {"aggregation": "tile"})]
+    only = [v for v in os.environ.get("HPEC_STEREO_ONLY", "").split(",") if v]  # impl names to keep (all if unset)
     cases, agree, refs = [], {}, {}
     for method, params, opts in configs:
         if (method, params) not in refs:  # the numpy reference once per configuration
@@ -44,6 +46,8 @@ def main(backend, path, device="cuda"):
         want = refs[method, params]
         impl = (f"hpec_sgm{params.paths}" if method == "sgm" else "hpec_bm") + "".join(
             f"_{v}" if k == "aggregation" else f"_{k}{v}" for k, v in opts.items())
+        if only and impl not in only:
+            continue
 
         def prepare(method=method, params=params, opts=opts):
             if opts:
