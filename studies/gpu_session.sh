@@ -6,7 +6,7 @@
 # set HPEC_DATA to it.
 # slam needs the EuRoC and 3DMatch folders of ../shared/data under HPEC_DATA (the GPU machine has
 # no Open3D: the ICP anchor is timed on the CPU, `hpec bench slam` there).
-#   usage: bash studies/gpu_session.sh OUT [stereo] [ogrid] [fiducial] [energy] [slam]
+#   usage: bash studies/gpu_session.sh OUT [stereo] [ogrid] [fiducial] [energy] [memory] [localise] [slam]
 # HPEC_GPU_BACKENDS (default "warp taichi") picks the backends, HPEC_GPU_DEVICE (default cuda) the
 # device (cpu for a dry run here).
 set -uo pipefail
@@ -28,6 +28,14 @@ for w in $what; do
       for be in ${HPEC_GPU_BACKENDS:-warp taichi}; do
         python3 -m hpec.cli bench fiducial --backend $be --device ${HPEC_GPU_DEVICE:-cuda} --repeats 10 --min-time 1 \
           --json "$out/fiducial_$be.json" || status=1
+      done ;;
+    memory)
+      for be in ${HPEC_GPU_BACKENDS:-warp taichi}; do
+        python3 studies/gpu_memory.py $be "$out/memory_$be.json" ${HPEC_GPU_DEVICE:-cuda} || status=1
+      done ;;
+    localise)
+      for be in ${HPEC_GPU_BACKENDS:-warp taichi}; do
+        python3 studies/gpu_localise_profile.py $be ${HPEC_GPU_DEVICE:-cuda} "$out/localise_profile_$be.json" || status=1
       done ;;
     energy)
       for be in ${HPEC_GPU_BACKENDS:-warp taichi}; do
