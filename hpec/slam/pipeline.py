@@ -174,7 +174,6 @@ def _quat(R):
 def run(source_path, out, params: SlamParams = SlamParams(), progress=None, write: bool = True) -> dict:
     """The loop over ``source_path``'s frames; the outputs under ``out`` unless ``write`` is
     false (a benchmark wants only the returned timings)."""
-
     from hpec.kernels import points as points_kernel
     from hpec.ogrid import OccupancyGrid, points_from_depth
 
