@@ -13,13 +13,12 @@ import time
 
 
 def main(backend, path, device="cuda"):
+    from fiducial_nav import bench as fb
     from hpec import backends, system
-    from hpec.kernels import ccl, threshold
     from hpec.ogrid import OccupancyGrid
     from hpec.ogrid.scenes import synthetic_room
     from hpec.profiles.memory import plan_bytes
-    from hpec.stereo import BMParams, SGMParams, make_plan
-    from hpec.stereo.data import euroc_640x480
+    from hpec.profiles.study import _stereo_cases
 
     rt = backends.get_runtime(backend, device)
     if rt.is_cuda:
@@ -30,7 +29,6 @@ def main(backend, path, device="cuda"):
         nvml_used = lambda: pynvml.nvmlDeviceGetMemoryInfo(h).used  # noqa: E731
     else:  # a dry run on the CPU
         nvml_used = lambda: 0  # noqa: E731
-    left, right = euroc_640x480()
     pts, origin = synthetic_room()
     if backend == "warp" and rt.is_cuda:
         import warp as wp
@@ -41,12 +39,11 @@ def main(backend, path, device="cuda"):
         def pool():
             return None, None
 
-    def stereo(method, params):
+    def from_case(c):  # the study's / benchmark's case: prepared and run once
         def make():
-            p = make_plan(method, left.shape, 0, 128, params, backend=backend, device=device)
-            p.upload(left, right)
-            p.run()
-            return p, plan_bytes(p)["device"]
+            st = c.prepare()
+            c.run(st)
+            return st, plan_bytes(st)["device"]
         return make
 
     def grid(bounds):
@@ -56,19 +53,10 @@ def main(backend, path, device="cuda"):
             return g, g.memory_bytes()
         return make
 
-    def fid():
-        t = threshold.plan(left.shape, backend=backend, device=device)
-        c = ccl.plan(left.shape, 8, backend=backend, device=device)
-        t.upload(left)
-        t.run()
-        c.mask = t.out
-        c.run()
-        return (t, c), plan_bytes(t)["device"] + plan_bytes(c)["device"]
-
     box = [origin - 5.8, origin + 5.8]
-    cases = [("stereo_sgm8", stereo("sgm", SGMParams(paths=8))), ("stereo_sgm4", stereo("sgm", SGMParams(paths=4))),
-             ("stereo_bm", stereo("bm", BMParams(block_size=9))), ("ogrid_dense_5cm", grid(box)),
-             ("ogrid_sparse_5cm", grid(None)), ("fiducial_threshold_ccl", fid)]
+    cases = [(f"stereo_{c.impl[5:]}", from_case(c)) for c in _stereo_cases(backend, device)]
+    cases += [("ogrid_dense_5cm", grid(box)), ("ogrid_sparse_5cm", grid(None))]
+    cases += [(f"fiducial_{c.impl}", from_case(c)) for c in fb.kernel_cases(backend, device)]
     out = []
     keep = []
     for name, make in cases:
