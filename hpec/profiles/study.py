@@ -322,7 +322,7 @@ def energy_table(rows, machines: dict[str, Machine]) -> list[dict]:
         e, ms, w = (m[k]["value"] if k in m else None for k in ("energy_per_frame", "ms_mean", "average_power"))
         if e is None:
             continue
-        wl = _measured_workload({**m["energy_per_frame"], "metric": "ms_median"}) or f"{kernel} {impl}"
+        wl = _measured_workload(m["energy_per_frame"], "energy_per_frame") or f"{kernel} {impl}"
         power = machines[dev].power_w if dev in machines else None
         modelled = power * ms if power and ms else None
         out.append({"workload": wl, "machine": dev, "backend": backend, "impl": impl,
