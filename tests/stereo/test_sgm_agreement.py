@@ -145,6 +145,8 @@ def test_warp_cost_words(warp_target, rng, min_d):
     np.testing.assert_array_equal(plan.fetch(), ref["disparity16"])
     with pytest.raises(ValueError, match="multiple of 4"):
         _warp.SGMPlan(warp_target, shape, 0, 22, SGMParams(), cost_words=True)
+    with pytest.raises(ValueError, match="census cost's kernel"):
+        _warp.SGMPlan(warp_target, shape, 0, 24, SGMParams(cost="ad"), cost_words=True)
     with pytest.raises(ValueError, match="shfl_block must be a multiple of 32"):
         _warp.SGMPlan(warp_target, shape, 0, 24, SGMParams(), shfl_block=48)
 

@@ -618,10 +618,12 @@ class SGMPlan:
         # census costs four disparities a thread as uint32 words (_cost4): default on CUDA where
         # the count is a multiple of 4
         if cost_words is None:
-            cost_words = rt.is_cuda and num_d % 4 == 0
+            cost_words = rt.is_cuda and num_d % 4 == 0 and params.cost == "census"
         if cost_words and num_d % 4:
             raise ValueError(f"cost_words needs num_disparities a multiple of 4, got {num_d}")
-        self.cost_words = bool(cost_words) and params.cost == "census"
+        if cost_words and params.cost != "census":
+            raise ValueError(f"cost_words is the census cost's kernel, not {params.cost!r}'s")
+        self.cost_words = bool(cost_words)
         z = lambda shp, dt: wp.zeros(shp, dtype=dt, device=dev)  # noqa: E731
         self.left, self.right = z((h, w), wp.int32), z((h, w), wp.int32)
         self.cl, self.cr = z((h, w), wp.uint64), z((h, w), wp.uint64)
@@ -691,13 +693,12 @@ class SGMPlan:
                       inputs=args)
             if lr:
                 self.rpack.fill_(NONE)
+            sel = _lane_select(self.chunks, self.ltype, shfl)
             sel_args = [self.lbuf, self.sel, self.k, self.rpack, self.min_d, uniq, int(p.subpixel), int(lr)]
             if shfl:
-                wp.launch(_lane_select(self.chunks, self.ltype, True), dim=h * w * WARP, block_dim=block, device=dev,
-                          inputs=sel_args)
+                wp.launch(sel, dim=h * w * WARP, block_dim=block, device=dev, inputs=sel_args)
             else:
-                wp.launch_tiled(_lane_select(self.chunks, self.ltype), dim=[h * w], block_dim=WARP, device=dev,
-                                inputs=sel_args)
+                wp.launch_tiled(sel, dim=[h * w], block_dim=WARP, device=dev, inputs=sel_args)
             if lr:
                 wp.launch(_unpack_right, dim=(h, w), inputs=[self.rpack, self.dr, self.min_d], device=dev)
         for n, (dy, dx, ys, xs, buf) in enumerate(self.lines):  # the first path writes S, the others add
