@@ -9,6 +9,7 @@ Run: python studies/ogrid_walk_experiment.py   (Taichi CPU, every hardware threa
 """
 import time, numpy as np, taichi as ti
 ti.init(arch=ti.cpu, log_level=ti.WARN)
+from hpec.kernels.raycast._taichi import _pick_axis  # noqa: E402
 from hpec.ogrid.scenes import synthetic_room
 pts, o = synthetic_room()
 res = 0.05
@@ -43,12 +44,7 @@ def branchy(U: ti.types.ndarray(), LL: ti.types.ndarray(), stamp: ti.types.ndarr
         length = LL[i]
         n = 0
         while True:
-            dim = 2
-            if t0 < t1:
-                if t0 < t2:
-                    dim = 0
-            elif t1 < t2:
-                dim = 1
+            dim = _pick_axis(t0, t1, t2)  # the kernel's own rule
             if dim == 0:
                 j += j0; t0 += d0
             elif dim == 1:
