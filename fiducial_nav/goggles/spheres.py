@@ -166,32 +166,73 @@ class _SockEnd:
 
 
 class _FdEnd:
+    """A pty end. Its descriptor is released only once no thread is inside ``send`` or
+    ``recv``: a reader still waiting when another thread closes the end would otherwise wake
+    on the hang-up and read from whatever the number was reused for next (a fresh socket),
+    stealing its bytes."""
+
     def __init__(self, fd):
         self.fd = fd
         self.closed = False
+        self._lock = threading.Lock()
+        self._users = 0
+        self._wake_r, self._wake_w = os.pipe()
+
+    def _enter(self):
+        with self._lock:
+            if self.closed:
+                return False
+            self._users += 1
+            return True
+
+    def _leave(self):
+        with self._lock:
+            self._users -= 1
+            if self.closed and self._users == 0:
+                self._release()
+
+    def _release(self):
+        for fd in (self.fd, self._wake_r, self._wake_w):
+            os.close(fd)
 
     def send(self, data):
-        mv = memoryview(data)
-        while mv:
-            k = os.write(self.fd, mv)
-            mv = mv[k:]
+        if not self._enter():
+            raise OSError("the link is closed")
+        try:
+            mv = memoryview(data)
+            while mv:
+                k = os.write(self.fd, mv)
+                mv = mv[k:]
+        finally:
+            self._leave()
 
     def recv(self, n):
         import select
 
-        while not self.closed:
-            r, _, _ = select.select([self.fd], [], [], 0.1)
-            if r:
-                try:
-                    return os.read(self.fd, n)
-                except OSError:
-                    return b""
-        return b""
+        if not self._enter():
+            return b""
+        try:
+            while not self.closed:
+                r, _, _ = select.select([self.fd, self._wake_r], [], [], 0.5)
+                if self.closed:
+                    break
+                if self.fd in r:
+                    try:
+                        return os.read(self.fd, n)
+                    except OSError:
+                        return b""
+            return b""
+        finally:
+            self._leave()
 
     def close(self):
-        if not self.closed:
+        with self._lock:
+            if self.closed:
+                return
             self.closed = True
-            os.close(self.fd)
+            os.write(self._wake_w, b"x")  # wakes a reader waiting in select
+            if self._users == 0:
+                self._release()
 
 
 def _qmul(a, b):

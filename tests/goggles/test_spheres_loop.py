@@ -1,5 +1,7 @@
 """SPHERES link (protocol, corrupt input, simulated satellite), Optics schedule, the user loop."""
 
+import socket
+import threading
 import time
 import tracemalloc
 from pathlib import Path
@@ -67,8 +69,35 @@ def test_corrupted_message_on_the_link_is_counted_and_the_link_keeps_working():
         b.close()
 
 
+def test_a_closed_pty_end_never_reads_the_descriptor_reused_after_it():
+    """A reader still waiting on a pty end when the end is closed must not wake on the other
+    end's hang-up and read the fresh socket that got the same descriptor number (CI hung on
+    this once: the next test's bytes were stolen and its recv waited for ever)."""
+    for _ in range(20):
+        m, s = link_pair("pty")
+        number = m.fd
+        got = []
+        t = threading.Thread(target=lambda: got.append(m.recv(4096)), daemon=True)
+        t.start()
+        time.sleep(0.02)  # the reader waits in select
+        m.close()
+        a, b = socket.socketpair()  # lowest free numbers: the pty's, if it was released
+        if a.fileno() == number:  # bytes for the socket that may hold the pty's old number
+            a, b = b, a
+        a.sendall(b"hello")
+        s.close()  # hang-up on the pty: a stale reader would wake now and read `b`
+        t.join(2)
+        b.settimeout(2)
+        try:
+            assert not t.is_alive() and got == [b""] and b.recv(100) == b"hello"
+        finally:
+            a.close()
+            b.close()
+
+
 def test_send_ctrl_validates():
     a, b = link_pair("socket")
+    b.s.settimeout(5)
     sp = Spheres(a)
     with pytest.raises(ValueError, match="mode must be"):
         sp.send_ctrl("warp_drive", [0, 0, 0])
