@@ -27,6 +27,7 @@ centre) and the pose re-estimated from there.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -42,11 +43,20 @@ def absolute_orientation(P, Q) -> tuple[np.ndarray, np.ndarray]:
         raise ValueError(f"P and Q must both be (N, 3) with N >= 3, got {P.shape} and {Q.shape}")
     if not (np.isfinite(P).all() and np.isfinite(Q).all()):
         raise ValueError("P and Q must be finite")
+    return _absolute_orientation(P, Q)
+
+
+def _absolute_orientation(P, Q):
+    """:func:`absolute_orientation` on checked float64 arrays (the iteration's inner call)."""
     pc, qc = P.mean(axis=0), Q.mean(axis=0)
     U, _, Vt = np.linalg.svd((Q - qc).T @ (P - pc))
-    S = np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt)) or 1.0])
-    R = U @ S @ Vt
+    R = U @ Vt
+    if np.linalg.det(R) < 0:  # Umeyama's reflection fix: flip the least singular direction
+        R = U @ (Vt * _FLIP_LAST)
     return R, qc - R @ pc
+
+
+_FLIP_LAST = np.array([[1.0], [1.0], [-1.0]])
 
 
 @dataclass
@@ -98,7 +108,7 @@ def haralick(rays, points, R0=None, t0=None, *, max_iterations: int = 50, tol: f
         d = np.full(P.shape[0], np.linalg.norm(P[i] - P[j], axis=1).sum() / max(ang.sum(), 1e-12))
     prev, R, t = np.inf, np.eye(3), np.zeros(3)
     for k in range(1, max_iterations + 1):
-        R, t = absolute_orientation(P, v * d[:, None])
+        R, t = _absolute_orientation(P, v * d[:, None])
         d = np.maximum(np.sum((P @ R.T + t) * v, axis=1), 1e-9)
         err = _object_error(v, P, R, t)
         if err < 1e-30 or (k > 1 and prev - err <= tol * prev):
@@ -130,25 +140,33 @@ def homography_pose(rays, points) -> tuple[np.ndarray, np.ndarray]:
 
 def refine(n, P, R, t, iterations: int = 5):
     """Gauss-Newton on sum |pi(R P_i + t) - n_i|² (n: (N, 2) normalised image points),
-    rotation updated on the left by exp of a rotation vector. Returns (R, t, steps)."""
+    rotation updated on the left by exp of a rotation vector. Returns (R, t, steps).
+
+    The Jacobian's rows are ``[RP_i x a, a]`` for the two rows ``a`` of the projection's
+    derivative (d/dw of ``a . (exp(w) RP_i)`` is ``RP_i x a``); each step solves the 6x6 normal
+    equations (a least-squares solver gave the same steps to ~1e-15 at four times the cost)."""
+    N = P.shape[0]
+    J = np.empty((2 * N, 6))
     for k in range(1, iterations + 1):
-        X = P @ R.T + t
-        if np.any(X[:, 2] <= 1e-9):
-            return R, t, k - 1
+        RP = P @ R.T
+        X = RP + t
         z = X[:, 2]
-        r = (X[:, :2] / z[:, None] - n).ravel()
-        J = np.zeros((2 * P.shape[0], 6))
-        dx = np.zeros((P.shape[0], 2, 3))
-        dx[:, 0, 0] = dx[:, 1, 1] = 1 / z
-        dx[:, 0, 2] = -X[:, 0] / z**2
-        dx[:, 1, 2] = -X[:, 1] / z**2
-        RP = X - t
-        S = np.zeros((P.shape[0], 3, 3))  # [RP_i]x, batched
-        S[:, 0, 1], S[:, 0, 2], S[:, 1, 2] = -RP[:, 2], RP[:, 1], -RP[:, 0]
-        S[:, 1, 0], S[:, 2, 0], S[:, 2, 1] = RP[:, 2], -RP[:, 1], RP[:, 0]
-        J[:, :3] = -np.einsum("nij,njk->nik", dx, S).reshape(-1, 3)
-        J[:, 3:] = dx.reshape(-1, 3)
-        step = np.linalg.lstsq(J, -r, rcond=None)[0]
+        if np.any(z <= 1e-9):
+            return R, t, k - 1
+        iz = 1 / z
+        u, v = X[:, 0] * iz, X[:, 1] * iz
+        r = np.empty(2 * N)
+        r[0::2], r[1::2] = u - n[:, 0], v - n[:, 1]
+        a, b, c = RP[:, 0], RP[:, 1], RP[:, 2]
+        # rows for u: a_u = (1, 0, -u) / z;  for v: a_v = (0, 1, -v) / z
+        J[0::2, 0], J[0::2, 1], J[0::2, 2] = -b * u * iz, (c + a * u) * iz, -b * iz
+        J[1::2, 0], J[1::2, 1], J[1::2, 2] = -(c + b * v) * iz, a * v * iz, a * iz
+        J[0::2, 3], J[0::2, 4], J[0::2, 5] = iz, 0.0, -u * iz
+        J[1::2, 3], J[1::2, 4], J[1::2, 5] = 0.0, iz, -v * iz
+        try:
+            step = np.linalg.solve(J.T @ J, -(J.T @ r))
+        except np.linalg.LinAlgError:  # degenerate geometry: the least-squares step
+            step = np.linalg.lstsq(J, -r, rcond=None)[0]
         R, t = exp_so3(step[:3]) @ R, t + step[3:]
         if np.abs(step).max() < 1e-12:
             return R, t, k
@@ -182,18 +200,26 @@ def _polygon_moments(p):
     return A, c
 
 
-def outline_centroids(camera: Camera, target, R, t, samples: int = 64) -> np.ndarray:
-    """(4, 2) pixel area centroids of the markers' rings (annuli) as imaged: each circle's
-    outline traced through the full camera model as a polygon of ``samples`` vertices, the
-    ring's centroid ``(A_o c_o - A_i c_i) / (A_o - A_i)`` from the outer and inner outlines'
-    moments. This is what :func:`fiducial_nav.detect.refine_centre` measures."""
+@functools.lru_cache(maxsize=16)
+def _outlines(target, samples: int) -> np.ndarray:
+    """The markers' outer and inner circles as (4 * 2 * samples, 3) target-frame points (read-only,
+    cached: a tracker asks for the same target every frame)."""
     a = np.linspace(0, 2 * np.pi, samples, endpoint=False)
     m = target.markers
     cx = np.array([[mk.x, mk.x] for mk in m])[..., None]  # (4, 2 circles, 1)
     cy = np.array([[mk.y, mk.y] for mk in m])[..., None]
     r = np.array([[mk.outer_radius, mk.inner_radius] for mk in m])[..., None]
-    pts = np.stack([cx + r * np.cos(a), cy + r * np.sin(a), np.zeros((4, 2, samples))], axis=-1)
-    px = camera.project(pts.reshape(-1, 3), R, t).reshape(4, 2, samples, 2)
+    pts = np.stack([cx + r * np.cos(a), cy + r * np.sin(a), np.zeros((4, 2, samples))], axis=-1).reshape(-1, 3)
+    pts.flags.writeable = False
+    return pts
+
+
+def outline_centroids(camera: Camera, target, R, t, samples: int = 64) -> np.ndarray:
+    """(4, 2) pixel area centroids of the markers' rings (annuli) as imaged: each circle's
+    outline traced through the full camera model as a polygon of ``samples`` vertices, the
+    ring's centroid ``(A_o c_o - A_i c_i) / (A_o - A_i)`` from the outer and inner outlines'
+    moments. This is what :func:`fiducial_nav.detect.refine_centre` measures."""
+    px = camera.project(_outlines(target, samples), R, t).reshape(4, 2, samples, 2)
     A, c = _polygon_moments(px)
     return (A[:, 0, None] * c[:, 0] - A[:, 1, None] * c[:, 1]) / (A[:, 0] - A[:, 1])[:, None]
 
