@@ -20,6 +20,7 @@ import numpy as np
 
 from hpec import backends, bench
 from hpec.kernels._bench import versions_for
+from hpec.profiles import study
 from hpec.stereo import BMParams, SGMParams, make_plan
 from hpec.stereo.data import euroc_640x480
 
@@ -49,7 +50,10 @@ def main(backend, path, device="cuda"):
         if only and impl not in only:
             continue
 
-        def prepare(method=method, params=params, opts=opts):
+        case_params = {"method": method, "num_disparities": ND, "aggregation": "auto", **opts,
+                       **dataclasses.asdict(params), **rt.notes}
+
+        def prepare(method=method, params=params, opts=opts, case_params=case_params):
             if opts:
                 from hpec.kernels.sgm import _warp
 
@@ -57,6 +61,7 @@ def main(backend, path, device="cuda"):
             else:
                 plan = make_plan(method, left.shape, 0, ND, params, backend=backend, device=device)
             plan.upload(left, right)
+            study.record_layout(case_params, plan)  # the layout "auto" resolved to, for the study's cost model
             return plan
 
         def check(got, want=want, impl=impl):
@@ -69,8 +74,7 @@ def main(backend, path, device="cuda"):
             workload=f"euroc 640x480 D={ND}", prepare=prepare, run=lambda p: p.run(), sync=rt.synchronize,
             fetch=lambda p: p.fetch(), check=check, threads=rt.threads, versions=versions_for(backend),
             init_s=rt.init_s, label=impl,
-            params={"method": method, "num_disparities": ND, "aggregation": "auto", **opts, **dataclasses.asdict(params),
-                    **rt.notes}))
+            params=case_params))
     reps = int(os.environ.get("HPEC_STEREO_REPEATS", 10))
     rows = bench.measure(cases, bench.Settings(repeats=reps, min_time=float(os.environ.get("HPEC_STEREO_MIN_TIME", 1.0)), warmup=1))
     bench.write_rows(rows, path)

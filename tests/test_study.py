@@ -1,6 +1,7 @@
 """The trade study: catalogue validation, roofline arithmetic, and `hpec study` end to end."""
 
 import csv
+import json
 import math
 
 import pytest
@@ -97,6 +98,34 @@ def test_energy_table_from_nvml_rows():
     use_measured_energy(comp, tab)
     assert comp[0]["energy_mj_per_frame"] == 0.5 and comp[0]["energy_basis"] == NVML_BASIS
     assert comp[1]["energy_mj_per_frame"] == 1400.0 and comp[1]["energy_basis"] == "modelled"
+
+
+def test_sgm_rows_are_modelled_in_the_layout_they_ran():
+    """An SGM row is predicted from the cost model of its recorded layout (lanes: each path's
+    costs apart, a third of the line layout's bytes); a row without one gets the line model and
+    says so; catalogued GPUs are predicted in the lanes layout when asked."""
+    from hpec.profiles.study import comparison_table, prediction_table, sgm_workload_cost, workload_costs
+
+    costs = workload_costs()
+    line, lanes = sgm_workload_cost("stereo_sgm8"), sgm_workload_cost("stereo_sgm8", "lanes")
+    assert lanes.bytes_min < 0.4 * line.bytes_min and costs["stereo_sgm8"].bytes_min == line.bytes_min
+    m = Machine("GPU X", 60000.0, 30000.0, 3000.0, 700.0, "test", False)
+    base = {"device_name": "GPU X", "backend": "warp", "commit": "abc", "kernel": "stereo", "impl": "hpec_sgm8",
+            "workload": "euroc 640x480 D=128", "metric": "ms_median", "value": 2.0, "repeats": 10}
+    rows = [{**base, "params": json.dumps({"aggregation": "auto", "layout": "lanes"})},
+            {**base, "params": json.dumps({"aggregation": "shfl"})},
+            {**base, "backend": "taichi", "params": json.dumps({"aggregation": "auto", "layout": "tile"})},
+            {**base, "backend": "taichi", "params": json.dumps({"aggregation": "auto"})}]
+    comp = comparison_table(rows, costs, {"GPU X": m})
+    assert [r["cost_model"] for r in comp] == ["lanes", "lanes", "line", "line (layout not recorded)"]
+    assert [r["bytes_min"] for r in comp] == [lanes.bytes_min] * 2 + [line.bytes_min] * 2
+    assert comp[0]["predicted_ms"] < comp[2]["predicted_ms"]
+    pred = prediction_table({"stereo_sgm8": line, "stereo_bm": costs["stereo_bm"]}, {"gpu": m, "cpu": m}, "catalogue",
+                            {"gpu": "lanes"})
+    by = {(r["workload"], r["key"]): r for r in pred}
+    assert by["stereo_sgm8", "gpu"]["bytes_min"] == lanes.bytes_min and by["stereo_sgm8", "gpu"]["cost_model"] == "lanes"
+    assert by["stereo_sgm8", "cpu"]["bytes_min"] == line.bytes_min and by["stereo_sgm8", "cpu"]["cost_model"] == "line"
+    assert by["stereo_bm", "gpu"]["cost_model"] == ""
 
 
 def test_study_end_to_end(tmp_path, capsys):

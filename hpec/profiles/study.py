@@ -77,19 +77,61 @@ CACHE_CAVEATS = ("cachegrind's limits: two levels only (first and last level, no
 
 # --------------------------------------------------------------------------- costs
 
+SGM_WORKLOADS = {"stereo_sgm8": 8, "stereo_sgm4": 4}  # workload -> paths (640x480, D = 128, census 9x7)
+SGM_LAYOUTS = ("line", "tile", "lanes", "shfl")  # the SGM plans' aggregation layouts
+
+
+def sgm_workload_cost(workload: str, layout: str = "line"):
+    """Cost of an SGM workload in one aggregation layout: "line"/"tile" add each path into S
+    (how the CPU plans and Taichi run), "lanes"/"shfl" keep each path's costs apart and sum them
+    once (Warp's CUDA default): 3.2 against 1.0 GB a frame at 8 paths."""
+    from hpec.kernels.sgm.cost import sgm_cost, total
+    from hpec.stereo import SGMParams
+
+    return total(sgm_cost(480, 640, 128, SGMParams(paths=SGM_WORKLOADS[workload]), layout))
+
+
+def sgm_layout(r) -> str | None:
+    """The aggregation layout an SGM row ran: its params' ``layout`` (the plan's, recorded by the
+    stereo cases) or an explicitly asked ``aggregation``; None where only "auto" was recorded."""
+    params = _params(r)
+    for k in ("layout", "aggregation"):
+        if params.get(k) in SGM_LAYOUTS:
+            return params[k]
+    return None
+
+
+def record_layout(params: dict, plan) -> None:
+    """Write the layout a stereo plan resolved (its ``aggregation``: "auto" picks one per device)
+    into a case's ``params``, which become the row's: prepare calls it, before rows are made."""
+    layout = getattr(plan, "aggregation", None)
+    if layout is not None:
+        params["layout"] = layout
+
+
+def _row_cost(r, workload: str, costs):
+    """(cost, cost model) of a measured row's workload: an SGM row is modelled in the layout it
+    ran (the line model where the layout was not recorded, and the row says so)."""
+    if workload in SGM_WORKLOADS:
+        layout = sgm_layout(r)
+        if layout in ("lanes", "shfl"):
+            return sgm_workload_cost(workload, "lanes"), "lanes"
+        return costs.get(workload), "line" if layout else "line (layout not recorded)"
+    return costs.get(workload), ""
+
+
 def workload_costs() -> dict:
     """Cost (ops by type, minimum bytes) of each predicted workload, from the kernels' models."""
     from hpec.kernels.bm.cost import bm_cost
     from hpec.kernels.raycast import _numpy as rc
     from hpec.kernels.raycast.cost import insertion_cost, ray_steps
-    from hpec.kernels.sgm.cost import sgm_cost, total
+    from hpec.kernels.sgm.cost import total
     from hpec.ogrid.bench import scan_bounds
     from hpec.ogrid.scenes import synthetic_room
-    from hpec.stereo import BMParams, SGMParams
+    from hpec.stereo import BMParams
 
-    out = {"stereo_sgm8": total(sgm_cost(480, 640, 128, SGMParams(paths=8))),
-           "stereo_sgm4": total(sgm_cost(480, 640, 128, SGMParams(paths=4))),
-           "stereo_bm": total(bm_cost(480, 640, 128, BMParams(block_size=9)))}
+    out = {w: sgm_workload_cost(w) for w in SGM_WORKLOADS}
+    out["stereo_bm"] = total(bm_cost(480, 640, 128, BMParams(block_size=9)))
     pts, o = synthetic_room()
     res, rng = 0.05, 5.6
     d = np.linalg.norm(pts - o, axis=1, keepdims=True)
@@ -124,15 +166,18 @@ def _stereo_cases(backend: str, device: str):
     out = []
     for impl, method, params in (("hpec_sgm8", "sgm", SGMParams(paths=8)), ("hpec_sgm4", "sgm", SGMParams(paths=4)),
                                  ("hpec_bm", "bm", BMParams(block_size=9))):
-        def prepare(method=method, params=params):
+        case_params = {"method": method, "num_disparities": 128, **rt.notes}
+
+        def prepare(method=method, params=params, case_params=case_params):
             plan = make_plan(method, left.shape, 0, 128, params, backend=backend, device=device)
             plan.upload(left, right)
+            record_layout(case_params, plan)
             return plan
 
         out.append(bench.Case(kernel="stereo", impl=impl, backend=backend, device=rt.device, device_name=rt.device_name,
                               workload="euroc 640x480 D=128", prepare=prepare, run=lambda p: p.run(), sync=rt.synchronize,
                               fetch=lambda p: p.fetch(), threads=rt.threads, versions=versions_for(backend),
-                              init_s=rt.init_s, label=impl, params={"method": method, "num_disparities": 128, **rt.notes}))
+                              init_s=rt.init_s, label=impl, params=case_params))
     return out
 
 
@@ -232,13 +277,18 @@ def catalogue_machine(p: Processor) -> Machine:
 
 # --------------------------------------------------------------------------- tables
 
+def _params(r) -> dict:
+    p = r.get("params")
+    return p if isinstance(p, dict) else json.loads(p or "{}")
+
+
 def _measured_workload(r, metric: str = "ms_median") -> str | None:
     if r["metric"] != metric:
         return None
     if r["kernel"] == "stereo" and r["workload"] == "euroc 640x480 D=128":
         return {"hpec_sgm8": "stereo_sgm8", "hpec_sgm4": "stereo_sgm4", "hpec_bm": "stereo_bm"}.get(r["impl"])
     if r["kernel"] == "ogrid_insert" and str(r["workload"]).startswith("synthetic"):
-        params = r.get("params") if isinstance(r.get("params"), dict) else json.loads(r.get("params") or "{}")
+        params = _params(r)
         if params.get("max_range") == 5.6 and params.get("resolution") == 0.05:
             if r["impl"] == "hpec_dense_resident" or (r["impl"] == "hpec_dense" and r["device"] == "cpu"):
                 return "ogrid_insert"
@@ -260,16 +310,22 @@ def processor_table(cat: list[Processor]) -> list[dict]:
     return out
 
 
-def prediction_table(costs, machines: dict[str, Machine], kind: str) -> list[dict]:
+def prediction_table(costs, machines: dict[str, Machine], kind: str, sgm_layouts: dict[str, str] | None = None) -> list[dict]:
+    """Every workload predicted on every machine. ``sgm_layouts`` (machine key -> "lanes" or
+    "line") picks the SGM cost model per machine: the layout this project runs there (GPUs
+    lanes, the rest line); machines not named get the line model."""
     out = []
-    for w, c in costs.items():
+    sgm_layouts = sgm_layouts or {}
+    for w, c0 in costs.items():
         for key, m in machines.items():
+            model = sgm_layouts.get(key, "line") if w in SGM_WORKLOADS else ""
+            c = sgm_workload_cost(w, model) if model == "lanes" else c0
             pr = predict(c, m)
             ms = pr.seconds * 1e3 if pr.seconds is not None else None
             fps = 1e3 / ms if ms else None
             energy = m.power_w * pr.seconds * 1e3 if (m.power_w and pr.seconds) else None
             out.append({"workload": w, "machine": m.name, "key": key, "kind": kind, "predicted_ms": ms,
-                        "predicted_fps": fps, "bound": pr.bound, "int_peak_assumed": pr.int_assumed,
+                        "predicted_fps": fps, "bound": pr.bound, "cost_model": model, "int_peak_assumed": pr.int_assumed,
                         "energy_mj_per_frame": energy, "energy_basis": "modelled (power x predicted time)" if energy else "",
                         "fps_per_w": fps / m.power_w if (fps and m.power_w) else None,
                         "ops": c.flops + c.int_ops, "bytes_min": c.bytes_min})
@@ -288,7 +344,8 @@ def comparison_table(rows, costs, machines: dict[str, Machine]) -> list[dict]:
         if w is None or r["device_name"] not in machines:
             continue
         m = machines[r["device_name"]]
-        pr = predict(costs[w], m) if w in costs else None
+        cost, model = _row_cost(r, w, costs)
+        pr = predict(cost, m) if cost is not None else None
         ms_pred = pr.seconds * 1e3 if pr is not None and pr.seconds is not None else None
         measured = r["value"]
         energy = m.power_w * measured if m.power_w else None
@@ -296,7 +353,9 @@ def comparison_table(rows, costs, machines: dict[str, Machine]) -> list[dict]:
                     "measured_ms": measured, "predicted_ms": ms_pred,
                     "error_pct": 100 * (ms_pred - measured) / measured if ms_pred else None,
                     "measured_over_predicted": measured / ms_pred if ms_pred else None,
-                    "bound": pr.bound if pr else "no cost model", "roofline_basis": m.basis,
+                    "bound": pr.bound if pr else "no cost model", "cost_model": model, "roofline_basis": m.basis,
+                    "ops": cost.flops + cost.int_ops + cost.ops.get("fcmp", 0) if cost else None,
+                    "bytes_min": cost.bytes_min if cost else None,
                     "energy_mj_per_frame": energy,
                     "energy_basis": "modelled (power figure x measured time)" if energy else "unknown (no power figure)",
                     "repeats": r["repeats"], "commit": r["commit"]})
@@ -380,7 +439,7 @@ def markdown(rows: list[dict], cols: list[str]) -> str:
 
 # --------------------------------------------------------------------------- figures
 
-def _figures(out: Path, ptab, pred, comp, machines, costs) -> list[str]:
+def _figures(out: Path, ptab, pred, comp, machines) -> list[str]:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -397,11 +456,10 @@ def _figures(out: Path, ptab, pred, comp, machines, costs) -> list[str]:
         ax.loglog(ai, np.minimum(m.int_rate, ai * m.bandwidth_gbs), "k--",
                   label="int32 ceiling" + (" (FP32/2, assumed)" if m.int_assumed else ""))
         for r in comp:
-            if r["machine"] != dev or r["workload"] not in costs:
+            if r["machine"] != dev or not r["ops"]:
                 continue
-            c = costs[r["workload"]]
-            ops = c.flops + c.int_ops + c.ops.get("fcmp", 0)
-            x = ops / c.bytes_min
+            ops = r["ops"]
+            x = ops / r["bytes_min"]
             ax.loglog([x], [ops / (r["measured_ms"] * 1e-3) / 1e9], "o", label=f"{r['workload']} {r['backend']}")
         ax.set_xlabel("operations per DRAM byte (minimum traffic)")
         ax.set_ylabel("G operations / s")
@@ -464,7 +522,8 @@ def run(opts: StudyOptions, out_root="results", progress=None) -> tuple[Path, st
     bench.write_rows(rows, out / "measurements.parquet")
     costs = workload_costs()
     ptab = processor_table(cat)
-    pred = prediction_table(costs, {p.key: catalogue_machine(p) for p in cat}, "catalogue")
+    pred = prediction_table(costs, {p.key: catalogue_machine(p) for p in cat}, "catalogue",
+                            {p.key: "lanes" if p.cls == "GPU" else "line" for p in cat})
     machines = measured_machines(rows, catalogue_all, opts.cpu_power_w)
     comp = comparison_table(rows, costs, machines)
     energy = energy_table(rows, machines)
@@ -472,10 +531,10 @@ def run(opts: StudyOptions, out_root="results", progress=None) -> tuple[Path, st
     tables = {
         "processors": (ptab, ["processor", "class", "group", "year", "peak_fp32_gflops", "peak_basis", "power_w",
                               "power_basis", "gflops_per_w", "bandwidth_gbs", "bandwidth_basis", "radiation"]),
-        "predictions": (pred, ["workload", "machine", "predicted_ms", "predicted_fps", "bound", "int_peak_assumed",
+        "predictions": (pred, ["workload", "machine", "predicted_ms", "predicted_fps", "bound", "cost_model", "int_peak_assumed",
                                "energy_mj_per_frame", "fps_per_w", "rank_fps_per_w"]),
         "measured_vs_predicted": (comp, ["workload", "machine", "backend", "measured_ms", "predicted_ms", "error_pct",
-                                         "measured_over_predicted", "calibrated_ms", "calibrated_error_pct", "bound", "roofline_basis", "energy_mj_per_frame",
+                                         "measured_over_predicted", "calibrated_ms", "calibrated_error_pct", "bound", "cost_model", "roofline_basis", "energy_mj_per_frame",
                                          "energy_basis", "repeats", "commit"]),
         "energy": (energy, ["workload", "machine", "backend", "impl", "energy_mj_per_frame", "energy_basis",
                             "average_power_w", "idle_power_w", "ms_mean", "frames", "modelled_mj_per_frame",
@@ -486,7 +545,7 @@ def run(opts: StudyOptions, out_root="results", progress=None) -> tuple[Path, st
     for name, (tab, cols) in tables.items():
         (out / f"{name}.md").write_text(markdown(tab, cols))
         pd.DataFrame(tab).to_csv(out / f"{name}.csv", index=False)
-    figs = _figures(out, ptab, pred, comp, machines, costs)
+    figs = _figures(out, ptab, pred, comp, machines)
     cache_rows = []
     for f in sorted((ROOT / "studies" / "results").glob("cache_*.json")):
         cache_rows += json.loads(f.read_text())
@@ -496,9 +555,9 @@ def run(opts: StudyOptions, out_root="results", progress=None) -> tuple[Path, st
         (out / "cache.md").write_text(CACHE_CAVEATS + "\n" + markdown(cache_rows, cache_cols))
         pd.DataFrame(cache_rows).to_csv(out / "cache.csv", index=False)
     head = sorted((r for r in pred if r["workload"] == "stereo_sgm8"), key=lambda r: r.get("rank_fps_per_w") or 999)
-    headline = markdown(head, ["machine", "predicted_ms", "predicted_fps", "bound", "energy_mj_per_frame", "fps_per_w",
-                               "rank_fps_per_w"])
-    comp_md = markdown(comp, tables["measured_vs_predicted"][1][:10])
+    headline = markdown(head, ["machine", "predicted_ms", "predicted_fps", "bound", "cost_model", "energy_mj_per_frame",
+                               "fps_per_w", "rank_fps_per_w"])
+    comp_md = markdown(comp, tables["measured_vs_predicted"][1][:11])
     info = system.describe()
     readme = [f"# Trade study {stamp}", "",
               f"`hpec study` at commit {system.commit()} on {info['host'].get('cpu_model')} "
@@ -513,6 +572,11 @@ def run(opts: StudyOptions, out_root="results", progress=None) -> tuple[Path, st
               "- Predicted times: the roofline of each machine (`hpec/profiles/roofline.py`) applied to each kernel's "
               "cost model; catalogued processors use their catalogue figures (basis per figure in processors.md), "
               "measured machines their measured ceilings (roofline_basis column).",
+              "- SGM's cost model follows the aggregation layout (cost_model column): \"line\" adds each path "
+              "into the summed costs in turn (CPU plans, Taichi; 3.2 GB a frame at 8 paths), \"lanes\" keeps each "
+              "path's costs apart and sums them once (Warp on CUDA; 1.0 GB). Catalogued GPUs are predicted in the "
+              "lanes layout, the other processors in the line layout; a measured row is modelled in the layout it "
+              "ran (recorded in its params; \"line (layout not recorded)\" where a row predates that).",
               "- Calibrated times (measured_vs_predicted): the roofline prediction times the same backend's median "
               "measured/predicted ratio on that machine over the other workloads (leave one out): a test of whether an "
               "implementation's efficiency transfers between kernels, the way predictions for unmeasured processors "

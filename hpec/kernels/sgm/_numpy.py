@@ -216,6 +216,8 @@ def median3(disp16: np.ndarray) -> np.ndarray:
 class SGMPlan:
     """The whole pipeline on host arrays; stages kept for agreement tests."""
 
+    aggregation = "line"  # each path added into the summed costs in turn (the study's line cost model)
+
     def __init__(self, rt, shape, min_d: int, num_d: int, params: SGMParams):
         self.shape, self.min_d, self.num_d, self.params = shape, min_d, num_d, params
         self.stages: dict[str, np.ndarray] = {}
