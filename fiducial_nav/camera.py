@@ -23,6 +23,9 @@ from pathlib import Path
 import numpy as np
 
 
+SCALAR_POINTS = 16  # undistort up to this many points on Python floats (numpy's call overhead dominates)
+
+
 def _finite_array(a, name: str, last: int) -> np.ndarray:
     x = np.asarray(a)
     if x.dtype.kind not in "iuf":
@@ -143,6 +146,11 @@ class Camera:
         px = _finite_array(pixels, "pixels", 2)
         if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
             raise ValueError(f"iterations must be a positive integer, got {iterations!r}")
+        if px.shape[0] <= SCALAR_POINTS and any(self.dist):
+            return self._undistort_scalar(px, iterations, eps)
+        return self._undistort_vector(px, iterations, eps)
+
+    def _undistort_vector(self, px, iterations, eps):
         k1, k2, p1, p2, k3 = self.dist
         xd = (px[:, 0] - self.cx) / self.fx
         yd = (px[:, 1] - self.cy) / self.fy
@@ -160,6 +168,28 @@ class Camera:
             if step < eps:
                 break
         return np.stack([x, y], axis=1)
+
+    def _undistort_scalar(self, px, iterations, eps):
+        """:meth:`_undistort_vector`'s iteration on Python floats, the same operations in the same
+        order (so the same bits): for a few points (a target's four centres) it is ~5x faster
+        than numpy's per-call overhead."""
+        k1, k2, p1, p2, k3 = self.dist
+        ideal = [((u - self.cx) / self.fx, (v - self.cy) / self.fy) for u, v in px.tolist()]
+        cur = ideal
+        for _ in range(iterations):
+            step, nxt = 0.0, []
+            for (xd, yd), (x, y) in zip(ideal, cur):
+                r2 = x * x + y * y
+                icdist = 1 / (1 + ((k3 * r2 + k2) * r2 + k1) * r2)
+                dx = 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
+                dy = p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
+                xn, yn = (xd - dx) * icdist, (yd - dy) * icdist
+                step = max(step, abs(xn - x), abs(yn - y))
+                nxt.append((xn, yn))
+            cur = nxt
+            if step < eps:
+                break
+        return np.array(cur, np.float64).reshape(-1, 2)
 
     def pixel_to_ray(self, pixels) -> np.ndarray:
         """Unit viewing rays (N, 3) in the camera frame through pixels (N, 2)."""

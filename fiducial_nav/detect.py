@@ -19,6 +19,7 @@ black or saturated frame gives ``no_target``.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from dataclasses import dataclass, field
@@ -133,17 +134,38 @@ _X, _Y, _W, _H, _A = 0, 1, 2, 3, 4  # cv2.CC_STAT_LEFT, TOP, WIDTH, HEIGHT, AREA
 WHOLE_LIGHT_PIXELS = 65536  # up to this many pixels the numpy path labels the light regions once (measured crossover ~60-100k)
 
 
-def _candidate(params, d, darea, dbox, c_dark, j, area, c_hole):
-    """The candidate a ring d and its enclosed hole j make, or None (concentricity, area ratio)."""
-    off = float(np.hypot(*(c_dark - c_hole)))
-    radius = math.sqrt((darea + area) / math.pi)
-    if off > params.centre_tolerance_px + params.centre_tolerance_rel * radius:
-        return None
+def _enclosed(params, boxes, areas, c_dark, sl, cl, shift):
+    """The (ring, hole) pairs that pass the box, concentricity and area-ratio tests, all rings at
+    once: ``boxes`` (R, 4) the rings' x, y, w, h and ``areas``/``c_dark`` their areas and
+    centroids; ``sl``/``cl`` the light components' stats and centroids, whose coordinates plus
+    ``shift`` are the rings'. Returns (ring index, light label, candidate centre) arrays in
+    ring-major, label order (a ring's enclosed holes by label)."""
+    light = np.flatnonzero(sl[:, _A] >= params.min_hole_area)
+    light = light[light > 0]
+    lx, ly = sl[light, _X], sl[light, _Y]
+    bx, by = boxes[:, 0:1] - shift[0], boxes[:, 1:2] - shift[1]  # ring boxes in the light labels' coordinates
+    # enclosed: strictly inside the ring's box
+    inside = (lx > bx) & (ly > by) & (lx + sl[light, _W] < bx + boxes[:, 2:3]) & (ly + sl[light, _H] < by + boxes[:, 3:4])
+    i, jj = np.nonzero(inside)
+    j = light[jj]
+    darea, area = areas[i].astype(np.float64), sl[j, _A].astype(np.float64)
+    c_hole = cl[j] + shift
+    d = c_dark[i] - c_hole
+    off = np.hypot(d[:, 0], d[:, 1])
+    radius = np.sqrt((darea + area) / math.pi)
     q = area / darea
-    if not params.area_ratio_range[0] < q < params.area_ratio_range[1]:
-        return None
-    centre = (c_dark * darea + c_hole * area) / (darea + area)
-    return Candidate(np.asarray(centre, np.float64), int(darea), int(area), off, dbox, (int(d), int(j)))
+    keep = ((off <= params.centre_tolerance_px + params.centre_tolerance_rel * radius)
+            & (params.area_ratio_range[0] < q) & (q < params.area_ratio_range[1]))
+    centre = (c_dark[i] * darea[:, None] + c_hole * area[:, None]) / (darea + area)[:, None]
+    return i[keep], j[keep], centre[keep], off[keep]
+
+
+def _left_of_hole_is(ring: int, j: int, sl, light_labels, dark_labels, shift) -> bool:
+    """Whether the dark pixel just left of hole ``j`` (at its leftmost column's middle pixel)
+    belongs to ``ring``: a hole inside the ring's box but enclosed by something else fails."""
+    x0, y0, bh = int(sl[j, _X]), int(sl[j, _Y]), int(sl[j, _H])
+    rows = np.flatnonzero(light_labels[y0 : y0 + bh, x0] == j)
+    return dark_labels[shift[1] + y0 + rows[rows.size // 2], shift[0] + x0 - 1] == ring
 
 
 def find_candidates(mask: np.ndarray, params: DetectParams = DetectParams(), backend: str = "numpy",
@@ -177,33 +199,30 @@ def find_candidates(mask: np.ndarray, params: DetectParams = DetectParams(), bac
         nl, ll, sl, cl = ccl.components(1 - mask, 4, backend=backend, device=device)
     out = []
     big = np.flatnonzero((sd[:, _A] >= params.min_ring_area) & (sd[:, _W] >= 3) & (sd[:, _H] >= 3))
-    if not whole:
-        ll = np.zeros((h, w), np.int32)
-        light = 1 - mask
-    for d in big[big > 0]:
-        dx0, dy0, dbw, dbh, darea = (int(v) for v in sd[d, [_X, _Y, _W, _H, _A]])
-        if not whole:
-            lc_, sl_, cl_ = cv2.connectedComponentsWithStats(light[dy0 : dy0 + dbh, dx0 : dx0 + dbw], connectivity=4)[1:]
-            ox, oy, bx, by = 0, 0, dbw, dbh  # crop coordinates
-        else:
-            lc_, sl_, cl_ = ll, sl, cl
-            ox, oy, bx, by = dx0, dy0, dx0 + dbw, dy0 + dbh  # image coordinates
-        # enclosed (strictly inside the ring's box) and big enough
-        inside = np.flatnonzero((sl_[:, _A] >= params.min_hole_area) & (sl_[:, _X] > ox) & (sl_[:, _Y] > oy)
-                                & (sl_[:, _X] + sl_[:, _W] < bx) & (sl_[:, _Y] + sl_[:, _H] < by))
-        shift = np.array([dx0 - ox, dy0 - oy])  # crop -> image
-        for j in inside[inside > 0]:
-            x0, y0, bw, bh, area = (int(v) for v in sl_[j, [_X, _Y, _W, _H, _A]])
-            rows = np.flatnonzero(lc_[y0 : y0 + bh, x0] == j)
-            if ld[shift[1] + y0 + rows[rows.size // 2], shift[0] + x0 - 1] != d:
-                continue  # enclosed by something else inside this ring's box
-            k = len(out) + 1 if not whole else int(j)
-            c = _candidate(params, d, darea, (dx0, dy0, dbw, dbh), cd[d], k, area, cl_[j] + shift)
-            if c is None:
-                continue
-            if not whole:
+    big = big[big > 0]
+
+    def candidate(d, j, centre, off, area, k):
+        return Candidate(np.asarray(centre, np.float64), int(sd[d, _A]), int(area), float(off),
+                         tuple(int(v) for v in sd[d, [_X, _Y, _W, _H]]), (int(d), int(k)))
+
+    if whole:
+        no_shift = np.zeros(2, np.int64)
+        for i, j, centre, off in zip(*_enclosed(params, sd[big, :4], sd[big, _A], cd[big], sl, cl, no_shift)):
+            d = big[i]
+            if _left_of_hole_is(d, j, sl, ll, ld, no_shift):
+                out.append(candidate(d, j, centre, off, sl[j, _A], j))
+        return out, ld, ll
+    ll = np.zeros((h, w), np.int32)
+    light = 1 - mask
+    for d in big:
+        dx0, dy0, dbw, dbh = (int(v) for v in sd[d, :4])
+        lc_, sl_, cl_ = cv2.connectedComponentsWithStats(light[dy0 : dy0 + dbh, dx0 : dx0 + dbw], connectivity=4)[1:]
+        shift = np.array([dx0, dy0])  # crop -> image
+        for _, j, centre, off in zip(*_enclosed(params, sd[[d], :4], sd[[d], _A], cd[[d]], sl_, cl_, shift)):
+            if _left_of_hole_is(d, j, sl_, lc_, ld, shift):
+                k = len(out) + 1
                 ll[dy0 : dy0 + dbh, dx0 : dx0 + dbw][lc_ == j] = k
-            out.append(c)
+                out.append(candidate(d, j, centre, off, sl_[j, _A], k))
     return out, ld, ll
 
 
@@ -236,21 +255,28 @@ def refine_centre(img: np.ndarray, cand: Candidate, dark_labels: np.ndarray, lig
     x0, y0 = max(x - reach - 1, 0), max(y - reach - 1, 0)
     x1, y1 = min(x + w + reach + 1, W), min(y + h + reach + 1, H)
     ring = dark_labels[y0:y1, x0:x1] == d
-    region = (ring | (light_labels[y0:y1, x0:x1] == j)).astype(np.uint8)
-    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * reach + 1, 2 * reach + 1))
-    grown = cv2.dilate(region, k).astype(bool)
+    inner = light_labels[y0:y1, x0:x1] == j
+    region = (ring | inner).view(np.uint8)
+    grown = cv2.dilate(region, _disc(reach)).view(bool)
     win = img[y0:y1, x0:x1]
-    band = win[grown & ~region.astype(bool)]
+    band = win[grown > region.view(bool)]  # the dilated band outside the marker
     if band.size < 4 or not ring.any():
         return cand.centre
     white = _percentile(band, 75)
     black = _percentile(win[ring], 5)
     if white - black < 8:
         return cand.centre
-    dk = np.where(grown, np.clip((white - win.astype(np.float64)) / (white - black), 0, 1), 0.0)
-    m = dk.sum()
-    cols, rows = dk.sum(axis=0), dk.sum(axis=1)
-    return np.array([(cols @ np.arange(x0, x1)) / m, (rows @ np.arange(y0, y1)) / m])
+    dk = np.clip((white - win.astype(np.float64)) * (1.0 / (white - black)), 0, 1)
+    dk[~grown] = 0.0
+    mo = cv2.moments(dk)  # m00 and the first moments, in crop pixels
+    return np.array([mo["m10"] / mo["m00"] + x0, mo["m01"] / mo["m00"] + y0])
+
+
+@functools.lru_cache(maxsize=8)
+def _disc(reach: int) -> np.ndarray:
+    import cv2
+
+    return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * reach + 1, 2 * reach + 1))
 
 
 def _signed_area(c: np.ndarray) -> float:

@@ -33,6 +33,20 @@ def test_undistort_matches_opencv_and_inverts_project(cam, rng):
     assert np.abs(cam.undistort(px, iterations=5) - five).max() * cam.fx < 1e-9  # OpenCV's default: 5 steps
 
 
+def test_undistort_of_a_few_points_is_the_vector_iteration_bit_for_bit(cam, rng):
+    """Up to SCALAR_POINTS points run the iteration on Python floats: same bits as numpy's."""
+    from fiducial_nav.camera import SCALAR_POINTS
+
+    for n in (1, 4, SCALAR_POINTS):
+        px = rng.uniform([0, 0], [640, 480], (n, 2))
+        for it, eps in ((100, 1e-15), (5, 1e-15), (3, 0.0)):
+            got = cam.undistort(px, iterations=it, eps=eps)
+            assert np.array_equal(got, cam._undistort_vector(px, it, eps)), (n, it)
+        crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-15)
+        want = cv2.undistortPoints(px.reshape(-1, 1, 2), cam.K, cam.dist_array, criteria=crit).reshape(-1, 2)
+        assert np.abs((cam.undistort(px) - want) * cam.fx).max() < 1e-9
+
+
 def test_rays_round_trip(cam, rng):
     px = rng.uniform([20, 20], [620, 460], (200, 2))
     rays = cam.pixel_to_ray(px)
