@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fiducial_nav.target import Target
+from fiducial_nav.target import Target, _signed_area, _succ
 
 
 @dataclass(frozen=True)
@@ -279,11 +279,6 @@ def _disc(reach: int) -> np.ndarray:
     return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * reach + 1, 2 * reach + 1))
 
 
-def _signed_area(c: np.ndarray) -> float:
-    x, y = c[:, 0], c[:, 1]
-    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
-
-
 def _order(key: Candidate, others) -> np.ndarray | None:
     """Centres in id order (key, then clockwise), or None if not a convex quadrilateral."""
     c = np.array([key.centre] + [o.centre for o in others])
@@ -291,10 +286,11 @@ def _order(key: Candidate, others) -> np.ndarray | None:
     ang = np.arctan2(c[:, 1] - m[1], c[:, 0] - m[0])  # y down: increasing angle runs clockwise as seen
     order = np.argsort(ang)
     k = int(np.flatnonzero(order == 0)[0])
-    order = np.roll(order, -k)
+    order = np.concatenate((order[k:], order[:k]))
     q = c[order]
-    e = np.roll(q, -1, axis=0) - q
-    cross = e[:, 0] * np.roll(e, -1, axis=0)[:, 1] - e[:, 1] * np.roll(e, -1, axis=0)[:, 0]
+    e = _succ(q) - q
+    en = _succ(e)
+    cross = e[:, 0] * en[:, 1] - e[:, 1] * en[:, 0]
     if not np.all(cross > 0) or _signed_area(q) <= 0:
         return None
     return order
@@ -355,7 +351,7 @@ def detect(image, target: Target | None = None, params: DetectParams = DetectPar
         members = [key, *trio]
         # the quadrilateral's sides must be a few marker radii long, not one marker's width
         c = np.array([members[i].centre for i in order])
-        side = np.linalg.norm(np.roll(c, -1, axis=0) - c, axis=1)
+        side = np.linalg.norm(_succ(c) - c, axis=1)
         if side.min() < 2.0 * max(radii):
             continue
         found.append((c, np.array([members[i].radius for i in order]), [members[i] for i in order]))

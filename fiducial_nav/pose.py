@@ -193,7 +193,7 @@ def _mirror_start(P, R, t):
 def _polygon_moments(p):
     """(area, centroid) of polygons ``p`` (..., S, 2), vertices in order."""
     x, y = p[..., 0], p[..., 1]
-    xn, yn = np.roll(x, -1, axis=-1), np.roll(y, -1, axis=-1)
+    xn, yn = np.concatenate((x[..., 1:], x[..., :1]), -1), np.concatenate((y[..., 1:], y[..., :1]), -1)  # np.roll(., -1)
     cr = x * yn - xn * y
     A = cr.sum(axis=-1) / 2
     c = np.stack([((x + xn) * cr).sum(axis=-1), ((y + yn) * cr).sum(axis=-1)], axis=-1) / (6 * A[..., None])

@@ -32,10 +32,16 @@ from pathlib import Path
 import numpy as np
 
 
+def _succ(a: np.ndarray) -> np.ndarray:
+    """``np.roll(a, -1, axis=0)`` (each row's successor, cyclically) at a fifth of its cost on the
+    few rows of a polygon."""
+    return np.concatenate((a[1:], a[:1]))
+
+
 def _signed_area(c: np.ndarray) -> float:
     """Shoelace area of a polygon (x right, y down): positive when it runs clockwise as seen."""
     x, y = c[:, 0], c[:, 1]
-    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+    return 0.5 * float(np.sum(x * _succ(y) - _succ(x) * y))
 
 
 @dataclass(frozen=True)
