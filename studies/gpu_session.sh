@@ -6,6 +6,7 @@
 # set HPEC_DATA to it.
 # slam needs the EuRoC and 3DMatch folders of ../shared/data under HPEC_DATA (the GPU machine has
 # no Open3D: the ICP anchor is timed on the CPU, `hpec bench slam` there).
+# studies/gpu_call.sh runs a share of these in one device call and packs its files into one .tgz.
 #   usage: bash studies/gpu_session.sh OUT [stereo] [ogrid] [fiducial] [energy] [memory] [localise] [slam]
 # HPEC_GPU_BACKENDS (default "warp taichi") picks the backends, HPEC_GPU_DEVICE (default cuda) the
 # device (cpu for a dry run here).
