@@ -131,13 +131,16 @@ def register(points, field: DistanceField, T0, *, huber: float | None = None, ma
              tol: float = 1e-6, max_rms: float | None = None, min_inliers: float = 0.6, backend: str = "numpy",
              device: str = "cpu") -> Registration:
     """See the module docstring; the sampling and normal equations run on ``backend``
-    (:mod:`hpec.kernels.register`), the 6x6 solves on the host."""
+    (:mod:`hpec.kernels.register`), the 6x6 solves on the host. ``points``: (N, 3) on the host,
+    or a float64 (N, 3) array already on ``backend``'s device (a points plan's
+    ``valid_points``, finite by construction: it is not read back to be checked)."""
     from hpec.kernels import register as rk
 
-    p = np.asarray(points, np.float64)
-    if p.ndim != 2 or p.shape[1] != 3 or p.shape[0] < 6:
-        raise ValueError(f"points must be (N, 3) with N >= 6, got {p.shape}")
-    if not np.isfinite(p).all():
+    p = points if rk.on_device(points) else np.asarray(points, np.float64)
+    shape = tuple(p.shape)
+    if len(shape) != 2 or shape[1] != 3 or shape[0] < 6:
+        raise ValueError(f"points must be (N, 3) with N >= 6, got {shape}")
+    if not rk.on_device(p) and not np.isfinite(p).all():
         raise ValueError("points must be finite")
     T = np.array(T0, np.float64)
     if T.shape != (4, 4) or not np.isfinite(T).all():
@@ -177,7 +180,7 @@ def register(points, field: DistanceField, T0, *, huber: float | None = None, ma
         if status == "converged":
             break
         T, H, b, cost, good, sd2 = Tn, Hn, bn, cn, gn, sn
-    share = good / p.shape[0]
+    share = good / shape[0]
     rms = float(np.sqrt(sd2 / good)) if good else float("inf")
     if share < min_inliers or rms > max_rms:
         status = "diverged"

@@ -216,12 +216,10 @@ def run(source_path, out, params: SlamParams = SlamParams(), progress=None, writ
                     pp = points_kernel.plan(lr.shape, rect.Q, max_depth=params.max_range, backend=params.backend,
                                             device=params.device)
                 pp.run(disp=sp.device_disparity())
-                allp = pp.fetch()
-                # the kernel writes a pixel without a point as a whole NaN row: one column's test
-                # finds them, and only the localiser's every stride-th point is gathered (testing
-                # and gathering every row took 5-8 ms of a 752x480 frame on the dev VM, this 0.8)
-                ok = np.flatnonzero(~np.isnan(allp[:, 2]))
-                npts, sub = ok.size, allp[ok[:: params.stride]]
+                # the localiser's every stride-th point gathered on the device, in pixel order
+                # (the whole (H * W, 3) array read back and compacted on the host was 4.3 MB a
+                # 752x480 frame); one number crosses
+                npts, sub = pp.valid_points(params.stride)
         else:
             dep = images[0]
             b = time.perf_counter()

@@ -97,6 +97,32 @@ def test_localises_3dmatch_frames_no_worse_than_open3d_icp(scene):
         assert et < e0 and et <= it and er < 1.0 and er <= ir + 0.05, (i, et, er, it, ir)
 
 
+def test_registration_from_device_points_equals_host_points(scene, accel_target):
+    """Points already on the backend's device (as a points plan's valid_points gives them)
+    register to the same pose, bit for bit, as the same points from the host; numpy refuses them."""
+    from hpec import backends
+    from hpec.ogrid import points_from_depth
+    from hpec.slam import bench as sb
+    from hpec.slam.localise import register
+
+    K, fr, field = scene
+    pc, _ = points_from_depth(fr[1][0], K, None, stride=sb.STRIDE)
+    pc = np.ascontiguousarray(pc[pc[:, 2] < sb.MAX_RANGE], np.float64)
+    be, dev = accel_target.backend, accel_target.device
+    if be == "warp":
+        wp = backends.import_warp()
+        on_dev = wp.array(pc, dtype=wp.float64, device=backends.get_runtime(be, dev).device)
+    else:
+        ti = backends.import_taichi()
+        on_dev = ti.ndarray(ti.f64, shape=pc.shape)
+        on_dev.from_numpy(pc)
+    a = register(pc, field, fr[0][1], backend=be, device=dev)
+    b = register(on_dev, field, fr[0][1], backend=be, device=dev)
+    assert a.status == b.status == "converged" and np.array_equal(a.T, b.T) and a.inliers == b.inliers
+    with pytest.raises(ValueError, match="need that backend"):
+        register(on_dev, field, fr[0][1])
+
+
 def test_divergence_is_reported(scene):
     from hpec.ogrid import points_from_depth
     from hpec.slam.localise import register

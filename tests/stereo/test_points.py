@@ -70,6 +70,32 @@ def test_from_a_stereo_plan_on_the_device(target, rng):
         assert rep.non_finite == left.size - finite and rep.occupied_voxels > 0
 
 
+def test_valid_points_are_the_host_compaction(target, rng):
+    """valid_points(stride) on the device: the count and every stride-th finite row in pixel
+    order, as float64, equal to compacting the fetched points on the host; a frame without a
+    point gives 0 and an empty array; the stride is checked."""
+    from hpec.kernels.points._numpy import valid_rows
+
+    d16 = _disp(rng, (37, 53))
+    d16[4] = -16  # a row without a point
+    pp = P.plan(d16.shape, Q, max_depth=4.0, backend=target.backend, device=target.device)
+    pp.upload(d16)
+    pp.run(R, T)
+    host = pp.fetch()
+    for stride in (1, 2, 7):
+        n, sub = pp.valid_points(stride)
+        got = sub if isinstance(sub, np.ndarray) else (sub.numpy() if target.backend == "warp" else sub.to_numpy())
+        want_n, want = valid_rows(host, stride)
+        assert n == want_n > 0 and got.dtype == np.float64 and np.array_equal(got, want), stride
+    pp.upload(np.full(d16.shape, -16, np.int16))
+    pp.run()
+    n, sub = pp.valid_points(3)
+    assert n == 0 and isinstance(sub, np.ndarray) and sub.shape == (0, 3)
+    for bad in (0, -1, 1.5, True):
+        with pytest.raises(ValueError, match="stride"):
+            pp.valid_points(bad)
+
+
 def test_bad_input(target):
     d16 = np.zeros((4, 5), np.int16)
     with pytest.raises(TypeError, match="int16"):

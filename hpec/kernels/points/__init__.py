@@ -35,7 +35,10 @@ def plan(shape, Q, *, min_d: int = 0, max_depth: float | None = None, backend: s
     """A plan for (H, W) disparities: ``upload(disp16)`` (host int16), ``run(R=None, t=None,
     disp=None)`` (``disp``: a device int16 (H, W) array of the same backend and device, e.g. a
     stereo plan's :meth:`device_disparity`; else the uploaded one), ``fetch()`` -> (H * W, 3)
-    float32 host points, and ``points``, the device array itself."""
+    float32 host points, ``points``, the device array itself, and ``valid_points(stride=1)`` ->
+    (count of pixels with a point, every ``stride``-th of those points in pixel order as an
+    (m, 3) float64 array on the device: what the localiser reads, without the whole (H * W, 3)
+    array crossing to the host; an empty host array when there is none)."""
     h, w = (int(v) for v in shape)
     if h < 1 or w < 1:
         raise ValueError(f"shape must be (H, W) with H, W >= 1, got {tuple(shape)}")
@@ -55,6 +58,13 @@ def host_disparity(disp16, shape) -> np.ndarray:
     if d.dtype != np.int16 or d.shape != tuple(shape):
         raise ValueError(f"disparity must be int16 {tuple(shape)}, got {d.dtype} {d.shape}")
     return np.ascontiguousarray(d)
+
+
+def check_stride(stride) -> int:
+    """``valid_points``' stride, checked: a positive integer."""
+    if isinstance(stride, bool) or not isinstance(stride, (int, np.integer)) or stride < 1:
+        raise ValueError(f"stride must be a positive integer, got {stride!r}")
+    return int(stride)
 
 
 def pose_f32(R=None, t=None) -> tuple[np.ndarray, np.ndarray]:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hpec.kernels.points import host_disparity, pose_f32
+from hpec.kernels.points import check_stride, host_disparity, pose_f32
 from hpec.kernels.sgm.params import DISP_SCALE
 
 
@@ -39,3 +39,12 @@ class PointsPlan:
     def fetch(self) -> np.ndarray:
         return self.points.copy()
 
+    def valid_points(self, stride: int = 1):
+        return valid_rows(self.points, check_stride(stride))
+
+
+def valid_rows(points: np.ndarray, stride: int):
+    """(count of rows with a point, every ``stride``-th of them in row order as (m, 3) float64):
+    the reference of the plans' ``valid_points``."""
+    ok = np.flatnonzero(~np.isnan(points[:, 2]))
+    return int(ok.size), points[ok[::stride]].astype(np.float64)

@@ -4,7 +4,7 @@
 import numpy as np
 
 from hpec.backends import import_taichi
-from hpec.kernels.points import host_disparity, pose_f32
+from hpec.kernels.points import check_stride, host_disparity, pose_f32
 from hpec.kernels.sgm.params import DISP_SCALE
 
 ti = import_taichi()
@@ -36,6 +36,42 @@ def _points(disp: ti.types.ndarray(dtype=ti.i16, ndim=2), q: ti.types.ndarray(dt
             out[i, r] = o[r]
 
 
+@ti.kernel
+def _row_offsets(points: ti.types.ndarray(dtype=ti.f32, ndim=2), w: ti.i32,
+                 offsets: ti.types.ndarray(dtype=ti.i32, ndim=1)):
+    # offsets[y + 1] = the pixels of row y with a point (a thread a row), then one serial pass
+    # turns them into the rows' exclusive prefix sum, the total last
+    h = offsets.shape[0] - 1
+    for y in range(h):
+        c = 0
+        for x in range(w):
+            if not ti.math.isnan(points[y * w + x, 2]):
+                c += 1
+        offsets[y + 1] = c
+    ti.loop_config(serialize=True)
+    for y in range(h + 1):
+        if y == 0:
+            offsets[0] = 0
+        else:
+            offsets[y] += offsets[y - 1]
+
+
+@ti.kernel
+def _gather(points: ti.types.ndarray(dtype=ti.f32, ndim=2), offsets: ti.types.ndarray(dtype=ti.i32, ndim=1),
+            w: ti.i32, stride: ti.i32, out: ti.types.ndarray(dtype=ti.f64, ndim=2)):
+    # a thread an image row: its points numbered from the row's offset, every stride-th kept
+    for y in range(offsets.shape[0] - 1):
+        idx = offsets[y]
+        for x in range(w):
+            i = y * w + x
+            if not ti.math.isnan(points[i, 2]):
+                if idx % stride == 0:
+                    j = idx // stride
+                    for r in ti.static(range(3)):
+                        out[j, r] = ti.cast(points[i, r], ti.f64)
+                idx += 1
+
+
 class PointsPlan:
     def __init__(self, rt, shape, q, inv16, limit):
         self.shape, self.inv16, self.limit = shape, int(inv16), float(limit)
@@ -44,6 +80,7 @@ class PointsPlan:
         self.rot, self.tr = ti.ndarray(ti.f32, shape=(3, 3)), ti.ndarray(ti.f32, shape=(3,))
         self.disp = ti.ndarray(ti.i16, shape=shape)
         self.points = ti.ndarray(ti.f32, shape=(shape[0] * shape[1], 3))
+        self.offsets = ti.ndarray(ti.i32, shape=shape[0] + 1)
 
     def upload(self, disp16):
         self.disp.from_numpy(host_disparity(disp16, self.shape))
@@ -64,3 +101,15 @@ class PointsPlan:
 
     def fetch(self) -> np.ndarray:
         return self.points.to_numpy()
+
+    def valid_points(self, stride: int = 1):
+        """(count, (m, 3) float64 device ndarray): as the Warp plan's (row counts, a serial
+        prefix sum over the rows, a gather); one number read back."""
+        stride, (h, w) = check_stride(stride), self.shape
+        _row_offsets(self.points, w, self.offsets)
+        n = int(self.offsets[h])
+        if n == 0:
+            return 0, np.zeros((0, 3))
+        out = ti.ndarray(ti.f64, shape=(-(-n // stride), 3))
+        _gather(self.points, self.offsets, w, stride, out)
+        return n, out

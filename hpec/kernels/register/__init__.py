@@ -31,13 +31,22 @@ def upload_field(packed, *, backend="numpy", device="cpu"):
 
 def plan(points, field_buffer, shape, origin, resolution: float, delta: float, cutoff: float, *, backend="numpy",
          device="cpu"):
-    """``field_buffer``: from :func:`upload_field` on the same backend and device; ``shape``
+    """``points``: (N, 3) float64 on the host, or already on the plan's device (Taichi / Warp:
+    a float64 (N, 3) array of that backend, as a points plan's ``valid_points`` returns);
+    ``field_buffer``: from :func:`upload_field` on the same backend and device; ``shape``
     (X, Y, Z); ``origin``: world coordinates of voxel (0, 0, 0)'s centre."""
     rt = backends.get_runtime(backend, device)
-    p = np.ascontiguousarray(points, np.float64)
+    if on_device(points) and rt.backend == "numpy":
+        raise ValueError(f"points on a {type(points).__module__.split('.')[0]} device need that backend, not numpy")
+    p = points if on_device(points) else np.ascontiguousarray(points, np.float64)
     return backend_module(__name__, rt.backend).RegisterPlan(rt, p, field_buffer, tuple(int(v) for v in shape),
                                                              np.asarray(origin, np.float64), float(resolution),
                                                              float(delta), float(cutoff))
+
+
+def on_device(points) -> bool:
+    """Whether ``points`` is a Taichi or Warp device array (not a host array)."""
+    return not isinstance(points, np.ndarray) and type(points).__module__.split(".")[0] in ("taichi", "warp")
 
 
 def unpack(out: np.ndarray):

@@ -80,8 +80,13 @@ def upload_field(rt, packed):
 
 class RegisterPlan:
     def __init__(self, rt, p, packed, shape, origin, res, delta, cutoff):
-        self.p = ti.ndarray(ti.f64, shape=p.shape)
-        self.p.from_numpy(p)
+        if isinstance(p, np.ndarray):
+            self.p = ti.ndarray(ti.f64, shape=p.shape)
+            self.p.from_numpy(p)
+        else:  # already on the device (a points plan's valid_points)
+            if p.dtype != ti.f64 or len(p.shape) != 2 or p.shape[1] != 3:
+                raise ValueError(f"device points must be a float64 (N, 3) Taichi ndarray, got {p.dtype} {p.shape}")
+            self.p = p
         self.packed = packed
         # a numpy output: Taichi writes it in place on the CPU (and copies it back from a GPU),
         # ~0.4 ms cheaper a call than an ndarray's to_numpy()

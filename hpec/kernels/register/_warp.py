@@ -132,7 +132,14 @@ class RegisterPlan:
         if self.chunk < 1:
             raise ValueError(f"chunk must be a positive number of points, got {chunk}")
         self.device_sum = rt.is_cuda if device_sum is None else bool(device_sum)
-        self.p = wp.array(p, dtype=wp.float64, device=dev)
+        if isinstance(p, wp.array):  # already on the device (a points plan's valid_points)
+            if p.dtype != wp.float64 or p.ndim != 2 or p.shape[1] != 3:
+                raise ValueError(f"device points must be a float64 (N, 3) Warp array, got {p.dtype} {p.shape}")
+            if wp.get_device(p.device) != wp.get_device(dev):
+                raise ValueError(f"points are on {p.device}, the plan on {dev}")
+            self.p = p
+        else:
+            self.p = wp.array(p, dtype=wp.float64, device=dev)
         self.packed = packed
         self.nchunks = -(-p.shape[0] // self.chunk)
         self.out = wp.zeros((self.nchunks, NTERMS), dtype=wp.float64, device=dev)
