@@ -138,8 +138,8 @@ def _enclosed(params, boxes, areas, c_dark, sl, cl, shift):
     """The (ring, hole) pairs that pass the box, concentricity and area-ratio tests, all rings at
     once: ``boxes`` (R, 4) the rings' x, y, w, h and ``areas``/``c_dark`` their areas and
     centroids; ``sl``/``cl`` the light components' stats and centroids, whose coordinates plus
-    ``shift`` are the rings'. Returns (ring index, light label, candidate centre) arrays in
-    ring-major, label order (a ring's enclosed holes by label)."""
+    ``shift`` are the rings'. Returns (ring index, light label, candidate centre, centroid
+    offset) arrays in ring-major, label order (a ring's enclosed holes by label)."""
     light = np.flatnonzero(sl[:, _A] >= params.min_hole_area)
     light = light[light > 0]
     lx, ly = sl[light, _X], sl[light, _Y]

@@ -119,8 +119,11 @@ def test_registration_from_device_points_equals_host_points(scene, accel_target)
     a = register(pc, field, fr[0][1], backend=be, device=dev)
     b = register(on_dev, field, fr[0][1], backend=be, device=dev)
     assert a.status == b.status == "converged" and np.array_equal(a.T, b.T) and a.inliers == b.inliers
-    with pytest.raises(ValueError, match="need that backend"):
+    with pytest.raises(ValueError, match="need that backend, not numpy"):
         register(on_dev, field, fr[0][1])
+    other = "taichi" if be == "warp" else "warp"
+    with pytest.raises(ValueError, match=f"need that backend, not {other}"):
+        register(on_dev, field, fr[0][1], backend=other, device="cpu")
 
 
 def test_divergence_is_reported(scene):

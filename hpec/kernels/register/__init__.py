@@ -36,17 +36,21 @@ def plan(points, field_buffer, shape, origin, resolution: float, delta: float, c
     ``field_buffer``: from :func:`upload_field` on the same backend and device; ``shape``
     (X, Y, Z); ``origin``: world coordinates of voxel (0, 0, 0)'s centre."""
     rt = backends.get_runtime(backend, device)
-    if on_device(points) and rt.backend == "numpy":
-        raise ValueError(f"points on a {type(points).__module__.split('.')[0]} device need that backend, not numpy")
+    if on_device(points) and _array_backend(points) != rt.backend:
+        raise ValueError(f"points on a {_array_backend(points)} device need that backend, not {rt.backend}")
     p = points if on_device(points) else np.ascontiguousarray(points, np.float64)
     return backend_module(__name__, rt.backend).RegisterPlan(rt, p, field_buffer, tuple(int(v) for v in shape),
                                                              np.asarray(origin, np.float64), float(resolution),
                                                              float(delta), float(cutoff))
 
 
+def _array_backend(a) -> str:
+    return "numpy" if isinstance(a, np.ndarray) else type(a).__module__.split(".")[0]
+
+
 def on_device(points) -> bool:
     """Whether ``points`` is a Taichi or Warp device array (not a host array)."""
-    return not isinstance(points, np.ndarray) and type(points).__module__.split(".")[0] in ("taichi", "warp")
+    return _array_backend(points) in ("taichi", "warp")
 
 
 def unpack(out: np.ndarray):
