@@ -8,7 +8,7 @@ rest of the insertion. Prints each walker's median of 5 runs, the steps and the 
 Run: python studies/ogrid_walk_experiment.py   (Taichi CPU, every hardware thread)
 """
 import time, numpy as np, taichi as ti
-ti.init(arch=ti.cpu, log_level=ti.WARN)
+ti.init(arch=ti.cpu, log_level=ti.WARN, default_fp=ti.f64)  # f64 literals: the walk in float64, as the kernel
 from hpec.kernels.raycast._taichi import _pick_axis  # noqa: E402
 from hpec.ogrid.scenes import synthetic_room
 pts, o = synthetic_room()
