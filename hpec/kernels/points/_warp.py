@@ -42,41 +42,24 @@ def _points(disp: wp.array2d(dtype=wp.int16), q: wp.mat44, rot: wp.mat33, tr: wp
 
 
 @wp.kernel(enable_backward=False)
-def _row_counts(points: wp.array2d(dtype=wp.float32), w: int, counts: wp.array(dtype=wp.int32)):
-    # a thread an image row: its pixels with a point (a NaN row has a NaN z)
-    y = wp.tid()
-    c = int(0)
-    for x in range(w):
-        if not wp.isnan(points[y * w + x, 2]):
-            c += 1
-    counts[y] = c
+def _flags(points: wp.array2d(dtype=wp.float32), flags: wp.array(dtype=wp.int32)):
+    # 1 where the pixel has a point (a NaN row has a NaN z)
+    i = wp.tid()
+    flags[i] = wp.where(wp.isnan(points[i, 2]), 0, 1)
 
 
 @wp.kernel(enable_backward=False)
-def _row_offsets(counts: wp.array(dtype=wp.int32), offsets: wp.array(dtype=wp.int32)):
-    # one thread: the rows' exclusive prefix sum, the total last (a few hundred rows)
-    acc = int(0)
-    for y in range(counts.shape[0]):
-        offsets[y] = acc
-        acc += counts[y]
-    offsets[counts.shape[0]] = acc
-
-
-@wp.kernel(enable_backward=False)
-def _gather(points: wp.array2d(dtype=wp.float32), offsets: wp.array(dtype=wp.int32), w: int, stride: int,
-            out: wp.array2d(dtype=wp.float64)):
-    # a thread an image row: its points numbered from the row's offset, every stride-th kept
-    y = wp.tid()
-    idx = offsets[y]
-    for x in range(w):
-        i = y * w + x
-        if not wp.isnan(points[i, 2]):
-            if idx % stride == 0:
-                j = idx // stride
-                out[j, 0] = wp.float64(points[i, 0])
-                out[j, 1] = wp.float64(points[i, 1])
-                out[j, 2] = wp.float64(points[i, 2])
-            idx += 1
+def _gather(points: wp.array2d(dtype=wp.float32), flags: wp.array(dtype=wp.int32), rank: wp.array(dtype=wp.int32),
+            stride: int, out: wp.array2d(dtype=wp.float64)):
+    # a thread a pixel: the point of rank r (the flags' inclusive prefix sum less one) kept when
+    # r is a multiple of stride
+    i = wp.tid()
+    r = rank[i] - 1
+    if flags[i] == 1 and r % stride == 0:
+        j = r // stride
+        out[j, 0] = wp.float64(points[i, 0])
+        out[j, 1] = wp.float64(points[i, 1])
+        out[j, 2] = wp.float64(points[i, 2])
 
 
 class PointsPlan:
@@ -85,8 +68,8 @@ class PointsPlan:
         self.q, self.inv16, self.limit = wp.mat44(*q.ravel().tolist()), int(inv16), float(limit)
         self.disp = wp.zeros(shape, dtype=wp.int16, device=self.dev)
         self.points = wp.zeros((shape[0] * shape[1], 3), dtype=wp.float32, device=self.dev)
-        self.counts = wp.zeros(shape[0], dtype=wp.int32, device=self.dev)
-        self.offsets = wp.zeros(shape[0] + 1, dtype=wp.int32, device=self.dev)
+        self.flags = wp.zeros(shape[0] * shape[1], dtype=wp.int32, device=self.dev)
+        self.rank = wp.zeros(shape[0] * shape[1], dtype=wp.int32, device=self.dev)
 
     def upload(self, disp16):
         wp.copy(self.disp, wp.array(host_disparity(disp16, self.shape), dtype=wp.int16, device=self.dev))
@@ -109,16 +92,16 @@ class PointsPlan:
         return self.points.numpy()
 
     def valid_points(self, stride: int = 1):
-        """(count, (m, 3) float64 device array): the rows with a point numbered in row order,
-        every ``stride``-th kept (a row's count, one thread's prefix sum over the rows, then a
-        gather: deterministic, the same rows and order as the host's ``flatnonzero``); one
-        number read back."""
-        stride, (h, w) = check_stride(stride), self.shape
-        wp.launch(_row_counts, dim=h, inputs=[self.points, w, self.counts], device=self.dev)
-        wp.launch(_row_offsets, dim=1, inputs=[self.counts, self.offsets], device=self.dev)
-        n = int(self.offsets[h : h + 1].numpy()[0])
-        if n == 0:
+        """(count, (m, 3) float64 device array): the pixels with a point ranked in pixel order by
+        a prefix sum of their flags (``wp.utils.array_scan``: CUB on CUDA), every ``stride``-th
+        gathered; deterministic, the same rows and order as the host's ``flatnonzero``; one
+        number read back (the last prefix sum, the count)."""
+        stride, n = check_stride(stride), self.flags.shape[0]
+        wp.launch(_flags, dim=n, inputs=[self.points, self.flags], device=self.dev)
+        wp.utils.array_scan(self.flags, self.rank, inclusive=True)
+        total = int(self.rank[n - 1 : n].numpy()[0])
+        if total == 0:
             return 0, np.zeros((0, 3))
-        out = wp.empty((-(-n // stride), 3), dtype=wp.float64, device=self.dev)
-        wp.launch(_gather, dim=h, inputs=[self.points, self.offsets, w, stride, out], device=self.dev)
-        return n, out
+        out = wp.empty((-(-total // stride), 3), dtype=wp.float64, device=self.dev)
+        wp.launch(_gather, dim=n, inputs=[self.points, self.flags, self.rank, stride, out], device=self.dev)
+        return total, out
