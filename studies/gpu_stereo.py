@@ -39,16 +39,16 @@ def main(backend, path, device="cuda"):
     only = [v for v in os.environ.get("HPEC_STEREO_ONLY", "").split(",") if v]  # impl names to keep (all if unset)
     cases, agree, refs = [], {}, {}
     for method, params, opts in configs:
+        impl = (f"hpec_sgm{params.paths}" if method == "sgm" else "hpec_bm") + "".join(
+            f"_{v}" if k == "aggregation" else f"_{k}{v}" for k, v in opts.items())
+        if only and impl not in only:
+            continue  # before its numpy reference: that costs seconds of a short lease
         if (method, params) not in refs:  # the numpy reference once per configuration
             ref = make_plan(method, left.shape, 0, ND, params)
             ref.upload(left, right)
             ref.run()
             refs[method, params] = ref.fetch()
         want = refs[method, params]
-        impl = (f"hpec_sgm{params.paths}" if method == "sgm" else "hpec_bm") + "".join(
-            f"_{v}" if k == "aggregation" else f"_{k}{v}" for k, v in opts.items())
-        if only and impl not in only:
-            continue
 
         case_params = {"method": method, "num_disparities": ND, "aggregation": "auto", **opts,
                        **dataclasses.asdict(params), **rt.notes}
