@@ -90,6 +90,9 @@ def build_parser() -> argparse.ArgumentParser:
     sl.add_argument("--paths", type=int, default=8, choices=(4, 8), help="SGM aggregation paths (default: 8)")
     sl.add_argument("--goal", default=None, help="x,y,z in the world frame, metres (default: 1.5 m ahead of the first camera); write --goal=-1,0,2 when x is negative")
     sl.add_argument("--unknown", default="penalised", choices=("free", "occupied", "penalised"))
+    sl.add_argument("--rectify", choices=("auto", "host", "device"), default="auto",
+                    help="stereo rectification: OpenCV on the host, or the backend's remap kernel on its device "
+                         "(Taichi / Warp; bit for bit the same); auto: the device on CUDA (default: auto)")
     sl.add_argument("--bounds", default=None,
                     help="the map as a dense box on the backend's device: 'auto' (first camera +- max range + 2 m) "
                          "or x0,y0,z0,x1,y1,z1 metres, --bounds=-5,... when x0 is negative (default: unbounded, block-sparse)")
@@ -191,7 +194,8 @@ def _cmd_slam(args) -> int:
                                  num_disparities=args.num_disparities, paths=args.paths,
                                  plan_every=args.plan_every, goal=goal,
                                  unknown=args.unknown, backend=args.backend,
-                                 device=backends.normalize_device(args.device))
+                                 device=backends.normalize_device(args.device),
+                                 device_rectify={"auto": None, "host": False, "device": True}[args.rectify])
 
     def progress(i, n, status):
         print(f"frame {i}/{n}: {status}", file=sys.stderr, flush=True)

@@ -50,6 +50,10 @@ class SlamParams:
     # frames decoded ahead by background threads (a camera driver's buffer); "read" times the
     # loop's wait for the next frame. 0: each frame read in the loop
     prefetch: int = 2
+    # stereo frames rectified on the backend's device (hpec.kernels.remap, bit for bit cv2.remap)
+    # straight into the stereo plan's inputs, instead of by OpenCV on the host and uploaded;
+    # None: on the device for Taichi / Warp on CUDA, on the host otherwise
+    device_rectify: bool | None = None
 
     def __post_init__(self):
         if not (self.resolution > 0 and self.max_range > 0):
@@ -61,6 +65,16 @@ class SlamParams:
             raise ValueError(f"prefetch must be an integer from 0 to 64 frames, got {self.prefetch!r}")
         if self.paths not in (4, 8):
             raise ValueError(f"paths must be 4 or 8, got {self.paths!r}")
+        if self.device_rectify not in (None, True, False):
+            raise ValueError(f"device_rectify must be True, False or None, got {self.device_rectify!r}")
+        if self.device_rectify and self.backend == "numpy":
+            raise ValueError("device_rectify needs the taichi or warp backend (numpy rectifies on the host)")
+
+    @property
+    def rectify_on_device(self) -> bool:
+        if self.device_rectify is not None:
+            return self.device_rectify
+        return self.backend != "numpy" and self.device.startswith("cuda")
         if self.bounds is not None and self.bounds != "auto":
             b = np.asarray(self.bounds, dtype=float).reshape(-1)
             if b.shape != (6,) or not np.isfinite(b).all() or not (b[:3] < b[3:]).all():
@@ -165,6 +179,32 @@ def decoded_frames(src: FrameSource, prefetch: int):
             yield n, t, images
 
 
+class _DeviceRectifier:
+    """The two remap plans of a calibration and the stereo plan they feed (``rectify_on_device``)."""
+
+    def __init__(self, rect, params):
+        from hpec import stereo
+        from hpec.kernels import remap
+
+        w, h = (int(v) for v in rect.calib.image_size)
+        self.rect = rect
+        self.remaps = [remap.plan((h, w), mx, my, backend=params.backend, device=params.device)
+                       for mx, my in rect.maps]
+        shape = rect.maps[0][0].shape
+        if params.num_disparities >= shape[1]:
+            raise ValueError(f"num_disparities must be < image width {shape[1]}, got {params.num_disparities}")
+        self.plan = stereo.make_plan("sgm", shape, 0, params.num_disparities, stereo.SGMParams(paths=params.paths),
+                                     backend=params.backend, device=params.device)
+
+    def match(self, left, right):
+        self.rect.check_pair(left, right)
+        for r, img, dst in zip(self.remaps, (left, right), (self.plan.left, self.plan.right)):
+            r.upload(img)
+            r.run(dst=dst)
+        self.plan.run()
+        return self.plan
+
+
 def _quat(R):
     from scipy.spatial.transform import Rotation
 
@@ -183,7 +223,7 @@ def run(source_path, out, params: SlamParams = SlamParams(), progress=None, writ
     first = src.gt_first if src.gt_first is not None else np.eye(4)
     grid = OccupancyGrid(params.resolution, bounds=params.box(first[:3, 3]), backend=params.backend,
                          device=params.device)
-    T_prev = T_prev2 = pp = None  # pp: the disparity-points plan (Taichi / Warp stereo frames)
+    T_prev = T_prev2 = pp = rp = None  # pp: the disparity-points plan, rp: the device rectifier (Taichi / Warp)
     field_, traj, rows, timing, path = None, [], [], [], None
     frames = decoded_frames(src, params.prefetch)
     while True:
@@ -200,10 +240,15 @@ def run(source_path, out, params: SlamParams = SlamParams(), progress=None, writ
             from hpec import stereo
 
             rect = src.meta["rectifier"]
-            lr, rr = rect.rectify(*images)
-            sp = stereo.match_plan(lr, rr, num_disparities=params.num_disparities,
-                                   params=stereo.SGMParams(paths=params.paths), backend=params.backend,
-                                   device=params.device)
+            if params.rectify_on_device:  # the raw pair up, rectified into the stereo plan's inputs there
+                if rp is None:
+                    rp = _DeviceRectifier(rect, params)
+                sp = rp.match(*images)
+            else:
+                lr, rr = rect.rectify(*images)
+                sp = stereo.match_plan(lr, rr, num_disparities=params.num_disparities,
+                                       params=stereo.SGMParams(paths=params.paths), backend=params.backend,
+                                       device=params.device)
             ms["stereo"] = (time.perf_counter() - a) * 1e3
             b = time.perf_counter()
             if params.backend == "numpy":
@@ -212,8 +257,9 @@ def run(source_path, out, params: SlamParams = SlamParams(), progress=None, writ
                 cam_pts, _ = points_from_disparity(stereo.disparity_from_fixed(sp.fetch(), 0), rect.Q,
                                                    max_depth=params.max_range)
             else:  # points from the disparity where it lies; the localiser reads the camera-frame ones
-                if pp is None or pp.shape != lr.shape:
-                    pp = points_kernel.plan(lr.shape, rect.Q, max_depth=params.max_range, backend=params.backend,
+                shape = rect.maps[0][0].shape
+                if pp is None or pp.shape != shape:
+                    pp = points_kernel.plan(shape, rect.Q, max_depth=params.max_range, backend=params.backend,
                                             device=params.device)
                 pp.run(disp=sp.device_disparity())
                 # the localiser's every stride-th point gathered on the device, in pixel order

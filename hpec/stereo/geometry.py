@@ -122,6 +122,11 @@ class Rectifier:
                       for K, D, R, P in ((calib.K1, calib.D1, self.R1, self.P1), (calib.K2, calib.D2, self.R2, self.P2))]
 
     @property
+    def maps(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """The left and right (map_x, map_y) float32 rectification maps (``cv2.remap``'s)."""
+        return self._maps
+
+    @property
     def focal(self) -> float:
         return float(self.P1[0, 0])
 
@@ -130,14 +135,18 @@ class Rectifier:
         """Metres between the rectified centres (from P2's -f * B term)."""
         return float(-self.P2[0, 3] / self.P2[0, 0])
 
-    def rectify(self, left: np.ndarray, right: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        import cv2
-
+    def check_pair(self, left, right) -> None:
+        """Raises ValueError unless both are images of the calibration's size."""
         w, h = self.calib.image_size
         for name, im in (("left", left), ("right", right)):
             if not isinstance(im, np.ndarray) or im.shape[:2] != (h, w):
                 got = im.shape if isinstance(im, np.ndarray) else type(im).__name__
                 raise ValueError(f"{name} must be an image of {w}x{h} (the calibration's size), got {got}")
+
+    def rectify(self, left: np.ndarray, right: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        import cv2
+
+        self.check_pair(left, right)
         return tuple(cv2.remap(im, mx, my, cv2.INTER_LINEAR) for im, (mx, my) in zip((left, right), self._maps))
 
 

@@ -153,3 +153,23 @@ def test_prefetched_frames_in_order(tmp_path, shared_data):
         for n, _, _ in decoded_frames(src, 2):
             seen.append(n)
     assert seen == [0, 1, 2]
+
+
+def test_device_rectification_gives_the_same_trajectory(tmp_path, shared_data, accel_target):
+    """Stereo frames rectified on the backend's device (bit for bit OpenCV's remap) straight into
+    the stereo plan give the same trajectory and frames as host rectification; numpy refuses it."""
+    from hpec.slam.pipeline import SlamParams, run
+
+    root = tmp_path / "e"
+    _euroc_copy(shared_data("euroc_v1_01"), root, frames=3)
+    got = {}
+    for on in (False, True):
+        p = SlamParams(backend=accel_target.backend, device=accel_target.device, device_rectify=on, paths=4)
+        r = run(root, tmp_path / f"o{on}", p, write=False)
+        got[on] = r
+    assert [row["status"] for row in got[True]["rows"]] == [row["status"] for row in got[False]["rows"]]
+    assert [row["points"] for row in got[True]["rows"]] == [row["points"] for row in got[False]["rows"]]
+    for (ta, Ta), (tb, Tb) in zip(got[True]["trajectory"], got[False]["trajectory"]):
+        assert ta == tb and np.array_equal(Ta, Tb)
+    with pytest.raises(ValueError, match="device_rectify needs"):
+        SlamParams(backend="numpy", device_rectify=True)

@@ -34,7 +34,7 @@ def test_euroc_rectification_equals_opencv(target, shared_data):
 
     mav0 = shared_data("euroc_v1_01") / "mav0"
     rect = g.Rectifier(g.load_euroc(mav0))
-    for cam, (mx, my) in zip(("cam0", "cam1"), rect._maps):
+    for cam, (mx, my) in zip(("cam0", "cam1"), rect.maps):
         img = cv2.imread(str(sorted((mav0 / cam / "data").glob("*.png"))[0]), cv2.IMREAD_GRAYSCALE)
         p = R.plan(img.shape, mx, my, backend=target.backend, device=target.device)
         p.upload(img)
