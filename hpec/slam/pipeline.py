@@ -69,16 +69,16 @@ class SlamParams:
             raise ValueError(f"device_rectify must be True, False or None, got {self.device_rectify!r}")
         if self.device_rectify and self.backend == "numpy":
             raise ValueError("device_rectify needs the taichi or warp backend (numpy rectifies on the host)")
+        if self.bounds is not None and self.bounds != "auto":
+            b = np.asarray(self.bounds, dtype=float).reshape(-1)
+            if b.shape != (6,) or not np.isfinite(b).all() or not (b[:3] < b[3:]).all():
+                raise ValueError(f"bounds must be 'auto' or x0,y0,z0,x1,y1,z1 with each min < max, got {self.bounds!r}")
 
     @property
     def rectify_on_device(self) -> bool:
         if self.device_rectify is not None:
             return self.device_rectify
         return self.backend != "numpy" and self.device.startswith("cuda")
-        if self.bounds is not None and self.bounds != "auto":
-            b = np.asarray(self.bounds, dtype=float).reshape(-1)
-            if b.shape != (6,) or not np.isfinite(b).all() or not (b[:3] < b[3:]).all():
-                raise ValueError(f"bounds must be 'auto' or x0,y0,z0,x1,y1,z1 with each min < max, got {self.bounds!r}")
 
     def box(self, first_camera) -> np.ndarray | None:
         """The map's (2, 3) bounds for a run whose first camera sits at ``first_camera``, or None."""

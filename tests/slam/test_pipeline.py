@@ -132,6 +132,11 @@ def test_slam_params_checked():
         SlamParams(bounds=(0, 0, 0, 1, -1, 1))
     with pytest.raises(ValueError, match="prefetch must be an integer"):
         SlamParams(prefetch=-1)
+    with pytest.raises(ValueError, match="device_rectify must be"):
+        SlamParams(device_rectify="yes")
+    assert SlamParams(backend="warp", device="cuda").rectify_on_device
+    assert not SlamParams(backend="warp", device="cpu").rectify_on_device
+    assert not SlamParams(backend="taichi", device="cuda", device_rectify=False).rectify_on_device
 
 
 def test_prefetched_frames_in_order(tmp_path, shared_data):
