@@ -7,6 +7,7 @@ import json
 import sys
 
 BACKEND_CHOICES = ("numpy", "taichi", "warp", "all")
+RECTIFY = {"auto": None, "host": False, "device": True}  # --rectify -> SlamParams.device_rectify
 
 
 def _checked(convert, ok, expected: str):
@@ -129,6 +130,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="also run hpec slam on FOLDER (EuRoC or 3DMatch layout) and add its per-stage ms_median rows")
     sl.add_argument("--pipeline-bounds", default=None, metavar="auto",
                     help="the pipeline's map: 'auto' (a dense box around the first camera) or unbounded (default)")
+    sl.add_argument("--pipeline-rectify", choices=("auto", "host", "device"), default="auto",
+                    help="the pipeline's stereo rectification, as hpec slam --rectify (default: auto)")
     sl.add_argument("--no-icp", action="store_true",
                     help="leave out the Open3D ICP anchor (a machine without Open3D, e.g. the GPU machine)")
     _add_bench_options(sl, size=False)
@@ -195,7 +198,7 @@ def _cmd_slam(args) -> int:
                                  plan_every=args.plan_every, goal=goal,
                                  unknown=args.unknown, backend=args.backend,
                                  device=backends.normalize_device(args.device),
-                                 device_rectify={"auto": None, "host": False, "device": True}[args.rectify])
+                                 device_rectify=RECTIFY[args.rectify])
 
     def progress(i, n, status):
         print(f"frame {i}/{n}: {status}", file=sys.stderr, flush=True)
@@ -341,7 +344,8 @@ def _cmd_bench(args) -> int:
         shown = ["ms_median", "translation_error_m", "rotation_error_deg"]
         if args.pipeline:
             extra_rows = slam_bench.pipeline_rows(args.pipeline, field_backend if field_backend != "numpy" else "taichi",
-                                                  device, bounds=args.pipeline_bounds)
+                                                  device, bounds=args.pipeline_bounds,
+                                                  device_rectify=RECTIFY[args.pipeline_rectify])
     elif args.kernel == "fiducial":
         from fiducial_nav import bench as fiducial_bench
 

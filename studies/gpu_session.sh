@@ -48,6 +48,9 @@ for w in $what; do
           --pipeline "$HPEC_DATA/euroc_v1_01" --json "$out/slam_$be.json" || status=1
         python3 -m hpec.cli bench slam --backend $be --device ${HPEC_GPU_DEVICE:-cuda} --no-icp --repeats 3 --min-time 0 \
           --pipeline "$HPEC_DATA/euroc_v1_01" --pipeline-bounds auto --json "$out/slam_box_$be.json" || status=1
+        # the A/B of the device rectification (the runs above: on the device, the CUDA default)
+        python3 -m hpec.cli bench slam --backend $be --device ${HPEC_GPU_DEVICE:-cuda} --no-icp --repeats 3 --min-time 0 \
+          --pipeline "$HPEC_DATA/euroc_v1_01" --pipeline-rectify host --json "$out/slam_hostrect_$be.json" || status=1
       done ;;
     stereo)
       for be in ${HPEC_GPU_BACKENDS:-warp taichi}; do

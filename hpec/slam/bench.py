@@ -98,10 +98,12 @@ def cases(backend: str = "numpy", device: str = "cpu", icp: bool = True) -> list
     return out
 
 
-def pipeline_rows(folder, backend: str, device: str, bounds: str | None = None) -> list[dict]:
+def pipeline_rows(folder, backend: str, device: str, bounds: str | None = None,
+                  device_rectify: bool | None = None) -> list[dict]:
     """`hpec slam` on ``folder``: one ``ms_median`` row per stage (over the frames that ran it)
     and for the whole frame, plus the frame counts and, on EuRoC, the gyro rotation check.
-    ``bounds``: the map's (None: unbounded, block-sparse; "auto": a dense box)."""
+    ``bounds``: the map's (None: unbounded, block-sparse; "auto": a dense box);
+    ``device_rectify``: as :class:`hpec.slam.pipeline.SlamParams` (None: on the device on CUDA)."""
     import json
     import tempfile
     from datetime import datetime, timezone
@@ -109,7 +111,8 @@ def pipeline_rows(folder, backend: str, device: str, bounds: str | None = None) 
     from hpec.slam import pipeline
 
     with tempfile.TemporaryDirectory() as d:
-        r = pipeline.run(folder, d, pipeline.SlamParams(backend=backend, device=device, bounds=bounds), write=False)
+        params = pipeline.SlamParams(backend=backend, device=device, bounds=bounds, device_rectify=device_rectify)
+        r = pipeline.run(folder, d, params, write=False)
     stamp = datetime.now(timezone.utc).isoformat(timespec="seconds")
     base = {"kernel": "slam_pipeline", "backend": backend, "device": device,
             "device_name": backends.get_runtime(backend, device).device_name,
@@ -119,7 +122,8 @@ def pipeline_rows(folder, backend: str, device: str, bounds: str | None = None) 
 
     def row(impl, metric, v, unit, n):
         out.append({**base, "impl": impl, "metric": metric, "value": float(v), "unit": unit, "repeats": n,
-                    "min": float(v), "max": float(v), "iqr": 0.0, "params": json.dumps({"stage": impl, "map": "unbounded" if bounds is None else bounds})})
+                    "min": float(v), "max": float(v), "iqr": 0.0, "params": json.dumps({"stage": impl, "map": "unbounded" if bounds is None else bounds,
+                                          "rectify": "device" if params.rectify_on_device else "host"})})
 
     for s in list(pipeline.STAGES) + ["total"]:
         v = [t[s] for t in r["timing"] if t[s] > 0]
