@@ -136,11 +136,12 @@ def register(points, field: DistanceField, T0, *, huber: float | None = None, ma
     ``valid_points``, finite by construction: it is not read back to be checked)."""
     from hpec.kernels import register as rk
 
-    p = points if rk.on_device(points) else np.asarray(points, np.float64)
+    on_device = rk.on_device(points)
+    p = points if on_device else np.asarray(points, np.float64)
     shape = tuple(p.shape)
     if len(shape) != 2 or shape[1] != 3 or shape[0] < 6:
         raise ValueError(f"points must be (N, 3) with N >= 6, got {shape}")
-    if not rk.on_device(p) and not np.isfinite(p).all():
+    if not on_device and not np.isfinite(p).all():
         raise ValueError("points must be finite")
     T = np.array(T0, np.float64)
     if T.shape != (4, 4) or not np.isfinite(T).all():

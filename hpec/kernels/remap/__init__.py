@@ -25,20 +25,19 @@ import numpy as np
 
 from hpec import backends
 from hpec.kernels._bench import backend_module
+from hpec.kernels._checks import check_array
 from hpec.kernels._cost import Cost
 
 
 def _maps(map_x, map_y) -> tuple[np.ndarray, np.ndarray]:
-    mx, my = np.asarray(map_x), np.asarray(map_y)
-    if mx.dtype != np.float32 or my.dtype != np.float32:
-        raise TypeError(f"maps must be float32 (cv2.CV_32FC1), got {mx.dtype} and {my.dtype}")
-    if mx.ndim != 2 or mx.shape != my.shape or mx.size == 0:
-        raise ValueError(f"maps must be two non-empty (H, W) arrays of one shape, got {mx.shape} and {my.shape}")
-    if not (np.isfinite(mx).all() and np.isfinite(my).all()):
-        raise ValueError("maps must be finite (no NaN or inf)")
+    """The two float32 (cv2.CV_32FC1) maps, checked: 2-D, non-empty, finite, one shape."""
+    mx = check_array("map_x", np.asarray(map_x), dtype=np.float32, ndim=2)
+    my = check_array("map_y", np.asarray(map_y), dtype=np.float32, ndim=2)
+    if mx.shape != my.shape:
+        raise ValueError(f"maps must be two (H, W) arrays of one shape, got {mx.shape} and {my.shape}")
     if max(np.abs(mx).max(), np.abs(my).max()) >= 2**22:
         raise ValueError("map coordinates must lie within +-2^22 pixels")
-    return np.ascontiguousarray(mx), np.ascontiguousarray(my)
+    return mx, my
 
 
 def plan(src_shape, map_x, map_y, *, backend: str = "numpy", device: str = "cpu"):
