@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hpec.kernels import raycast
-from hpec.kernels._checks import finite_rows
+from hpec.kernels._checks import check_count, finite_rows
 
 
 def logodds(p: float) -> np.float32:
@@ -520,8 +520,7 @@ def points_from_depth(depth: np.ndarray, intrinsics: np.ndarray, pose: np.ndarra
         raise ValueError(f"pose must be a finite 4x4 matrix, got shape {T.shape}")
     if not (isinstance(depth_scale, (int, float)) and depth_scale > 0):
         raise ValueError(f"depth_scale must be positive, got {depth_scale!r}")
-    if isinstance(stride, bool) or not isinstance(stride, int) or stride < 1:
-        raise ValueError(f"stride must be an integer >= 1, got {stride!r}")
+    stride = check_count("stride", stride)
     v, u = np.mgrid[0 : d.shape[0] : stride, 0 : d.shape[1] : stride]
     z = d[::stride, ::stride].astype(np.float64) / depth_scale
     ok = np.isfinite(z) & (z > 0)

@@ -98,7 +98,8 @@ def test_clamping_after_many_hits():
     (lambda: SensorModel(prob_hit=1.2), ValueError, "prob_hit must be a probability"),
     (lambda: SensorModel(prob_hit=0.4), ValueError, "prob_miss < 0.5 < prob_hit"),
     (lambda: points_from_depth(np.zeros((4, 4)), np.eye(2)), ValueError, "intrinsics must be"),
-    (lambda: points_from_depth(np.zeros((4, 4)), np.eye(3), stride=0), ValueError, "stride must be"),
+    (lambda: points_from_depth(np.zeros((4, 4)), np.eye(3), stride=0), ValueError, "stride must be >= 1"),
+    (lambda: points_from_depth(np.zeros((4, 4)), np.eye(3), stride=2.0), TypeError, "stride must be an integer"),
 ])
 def test_bad_input(call, err, match):
     with pytest.raises(err, match=match):

@@ -91,8 +91,8 @@ def test_valid_points_are_the_host_compaction(target, rng):
     pp.run()
     n, sub = pp.valid_points(3)
     assert n == 0 and isinstance(sub, np.ndarray) and sub.shape == (0, 3)
-    for bad in (0, -1, 1.5, True):
-        with pytest.raises(ValueError, match="stride"):
+    for bad, err in ((0, ValueError), (-1, ValueError), (1.5, TypeError), (True, TypeError)):
+        with pytest.raises(err, match="stride"):
             pp.valid_points(bad)
 
 

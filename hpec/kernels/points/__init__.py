@@ -20,6 +20,7 @@ import numpy as np
 
 from hpec import backends
 from hpec.kernels._bench import backend_module
+from hpec.kernels._checks import check_count
 from hpec.kernels._cost import Cost
 from hpec.kernels.sgm.params import DISP_SCALE
 
@@ -61,10 +62,8 @@ def host_disparity(disp16, shape) -> np.ndarray:
 
 
 def check_stride(stride) -> int:
-    """``valid_points``' stride, checked: a positive integer."""
-    if isinstance(stride, bool) or not isinstance(stride, (int, np.integer)) or stride < 1:
-        raise ValueError(f"stride must be a positive integer, got {stride!r}")
-    return int(stride)
+    """``valid_points``' stride, checked: an integer >= 1 (TypeError for a non-integer)."""
+    return check_count("stride", stride)
 
 
 def pose_f32(R=None, t=None) -> tuple[np.ndarray, np.ndarray]:
