@@ -191,9 +191,8 @@ class _DeviceRectifier:
         self.remaps = [remap.plan((h, w), mx, my, backend=params.backend, device=params.device)
                        for mx, my in rect.maps]
         shape = rect.maps[0][0].shape
-        if params.num_disparities >= shape[1]:
-            raise ValueError(f"num_disparities must be < image width {shape[1]}, got {params.num_disparities}")
-        self.plan = stereo.make_plan("sgm", shape, 0, params.num_disparities, stereo.SGMParams(paths=params.paths),
+        _, num_d = stereo.check_range(shape[1], 0, params.num_disparities)
+        self.plan = stereo.make_plan("sgm", shape, 0, num_d, stereo.SGMParams(paths=params.paths),
                                      backend=params.backend, device=params.device)
 
     def match(self, left, right):

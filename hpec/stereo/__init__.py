@@ -18,7 +18,7 @@ from hpec.kernels.bm import BMParams
 from hpec.kernels.bm._numpy import worst_term
 from hpec.kernels.sgm import DISP_SCALE, SGMParams
 
-__all__ = ["match", "match_plan", "to_grey", "SGMParams", "BMParams", "METHODS", "disparity_from_fixed", "make_plan"]
+__all__ = ["match", "match_plan", "to_grey", "SGMParams", "BMParams", "METHODS", "disparity_from_fixed", "make_plan", "check_range"]
 
 METHODS = ("sgm", "bm")
 _PARAMS = {"sgm": SGMParams, "bm": BMParams}
@@ -86,6 +86,18 @@ def match(
     return disparity_from_fixed(plan.fetch(), int(min_disparity))
 
 
+def check_range(width: int, min_disparity, num_disparities) -> tuple[int, int]:
+    """(min_disparity, num_disparities) checked against an image ``width`` pixels wide:
+    integers, 1 <= num_disparities < width and |min_disparity| < width."""
+    num_d = check_count("num_disparities", num_disparities, minimum=1)
+    if num_d >= width:
+        raise ValueError(f"num_disparities must be < image width {width}, got {num_d}")
+    min_d = check_count("min_disparity", min_disparity, minimum=-(2**31))
+    if abs(min_d) >= width:
+        raise ValueError(f"min_disparity must lie within (-{width}, {width}), got {min_d}")
+    return min_d, num_d
+
+
 def match_plan(
     left,
     right,
@@ -126,13 +138,7 @@ def match_plan(
         raise ValueError(f"left and right must have the same shape, got {gl.shape} and {gr.shape}")
     if gl.dtype != gr.dtype:
         raise TypeError(f"left and right must have the same dtype, got {gl.dtype} and {gr.dtype}")
-    h, w = gl.shape
-    num_d = check_count("num_disparities", num_disparities, minimum=1)
-    if num_d >= w:
-        raise ValueError(f"num_disparities must be < image width {w}, got {num_d}")
-    min_d = check_count("min_disparity", min_disparity, minimum=-(2**31))
-    if abs(min_d) >= w:
-        raise ValueError(f"min_disparity must lie within (-{w}, {w}), got {min_d}")
+    min_d, num_d = check_range(gl.shape[1], min_disparity, num_disparities)
     if method == "sgm" and params.cost != "census" and gl.dtype != np.uint8:
         raise TypeError(f"SGM cost {params.cost!r} needs uint8 images, got {gl.dtype}; use census for uint16")
     if method == "bm":

@@ -176,5 +176,9 @@ def test_device_rectification_gives_the_same_trajectory(tmp_path, shared_data, a
     assert [row["points"] for row in got[True]["rows"]] == [row["points"] for row in got[False]["rows"]]
     for (ta, Ta), (tb, Tb) in zip(got[True]["trajectory"], got[False]["trajectory"]):
         assert ta == tb and np.array_equal(Ta, Tb)
+    for on in (False, True):  # the same range check on either path
+        p = SlamParams(backend=accel_target.backend, device=accel_target.device, device_rectify=on, num_disparities=5000)
+        with pytest.raises(ValueError, match="num_disparities must be < image width"):
+            run(root, tmp_path / f"bad{on}", p, write=False)
     with pytest.raises(ValueError, match="device_rectify needs"):
         SlamParams(backend="numpy", device_rectify=True)
