@@ -24,7 +24,7 @@ out = ti.ndarray(ti.i64, shape=N)
 
 @ti.func
 def setup(ux, res):
-    t = 1e300
+    t = ti.f64(1e300)
     dd = 0.0
     s = 0
     if ux > 0:

@@ -198,3 +198,38 @@ def test_field_from_a_bounded_map_is_built_on_the_device_and_equals_from_points(
     assert a.shape == b.shape and min(a.shape) > 20
     np.testing.assert_array_equal(a.origin, b.origin)
     np.testing.assert_array_equal(a.rows(), b.rows())
+
+
+_FAR_FACE_SCRIPT = """
+import numpy as np
+from hpec.kernels import register as rk
+shape, res, origin = (143, 9, 7), 0.05, np.array([-3.625, -0.2, 0.1])
+rows = np.zeros((int(np.prod(shape)), 4)); rows[:, 0] = 1.0
+hi = origin + (np.array(shape) - 1) * res
+# beyond every far face, on it, and between it and 1e-6 voxel inside (where the clamp lands)
+pts = np.array([hi + [0.3, 0, 0], hi + [0, 0.2, 0], hi + [0, 0, 0.2], hi, hi - 0.5e-6 * res, hi - [0.01, 0.01, 0.01]])
+pts[:, 1:] = np.minimum(pts[:, 1:], hi[1:])
+pts = np.vstack([pts, origin + [[0.1, 0.1, 0.1]] * 6])
+for be in ("numpy", "taichi"):
+    plan = rk.plan(pts, rk.upload_field(rows, backend=be), shape, origin, res, 0.1, 0.3, backend=be)
+    print(be, repr(plan.normal_equations(np.eye(4))[27:].tolist()))
+"""
+
+
+def test_taichi_normal_equations_stay_inside_the_field_beyond_its_far_faces(tmp_path):
+    """Points beyond (or just inside) the field's far faces: the Taichi kernel's clamp kept every
+    trilinear read inside the field (Taichi's bounds checks on, TI_DEBUG=1) and gives numpy's
+    sums. The clamp had been computed in float32 (143 - 1.000001 -> 142.0), which read one row
+    past the field: garbage on a CPU, an illegal address on a GPU."""
+    import os
+    import subprocess
+    import sys
+
+    pytest.importorskip("taichi")
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    env = {**os.environ, "TI_DEBUG": "1", "PYTHONPATH": os.pathsep.join([root, os.environ.get("PYTHONPATH", "")])}
+    r = subprocess.run([sys.executable, "-c", _FAR_FACE_SCRIPT], capture_output=True, text=True, env=env,
+                       cwd=tmp_path, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    got = dict(line.split(" ", 1) for line in r.stdout.splitlines() if line.startswith(("numpy ", "taichi ")))
+    assert got["taichi"] == got["numpy"], got

@@ -74,8 +74,8 @@ def _pass(src: _i64_1, mask: _u8_1, dst: _i64_1, axis: ti.template(), first: ti.
             if fq < inf:
                 if found == 0:
                     v[vb] = q
-                    z[zb] = -1e30
-                    z[zb + 1] = 1e30
+                    z[zb] = ti.f64(-1e30)
+                    z[zb + 1] = ti.f64(1e30)
                     found = 1
                     k = 0
                 else:
@@ -90,13 +90,13 @@ def _pass(src: _i64_1, mask: _u8_1, dst: _i64_1, axis: ti.template(), first: ti.
                             break
                     if s <= z[zb + k]:  # k == 0 and the new parabola hides the first one everywhere
                         v[vb] = q
-                        z[zb] = -1e30
-                        z[zb + 1] = 1e30
+                        z[zb] = ti.f64(-1e30)
+                        z[zb + 1] = ti.f64(1e30)
                     else:
                         k += 1
                         v[vb + k] = q
                         z[zb + k] = s
-                        z[zb + k + 1] = 1e30
+                        z[zb + k + 1] = ti.f64(1e30)
         k = 0
         for q in range(n):
             o = _idx(axis, q, i0, i1, ny, nz)

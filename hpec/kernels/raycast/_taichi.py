@@ -221,7 +221,7 @@ def _update(stamp: ti.template(), values: ti.template(), j, vi, hit, miss, cmin,
     if st == 2:
         d = hit
     v = values[vi]
-    if v < -1.0e29:
+    if v < ti.f32(-1.0e29):
         v = 0.0
     values[vi] = ti.min(ti.max(v + d, cmin), cmax)
     stamp[j] = ti.u8(0)
@@ -434,7 +434,7 @@ def _cast(org: ti.types.ndarray(dtype=ti.f32, ndim=2), dirs: ti.types.ndarray(dt
         ends[i, 0], ends[i, 1], ends[i, 2] = _centre32(c0, res), _centre32(c1, res), _centre32(c2, res)
         hit[i] = 0
         v = _box_value(values, c0, c1, c2, lo0, lo1, lo2, n0, n1, n2)
-        known = v > -1.0e29
+        known = v > ti.f32(-1.0e29)
         walk = True
         if known and v > thr:
             hit[i] = 1
@@ -481,7 +481,7 @@ def _cast(org: ti.types.ndarray(dtype=ti.f32, ndim=2), dirs: ti.types.ndarray(dt
                             walk = False
                     if walk:
                         v = _box_value(values, c0, c1, c2, lo0, lo1, lo2, n0, n1, n2)
-                        known = v > -1.0e29
+                        known = v > ti.f32(-1.0e29)
                         if known and v > thr:
                             hit[i] = 1
                             walk = False

@@ -27,7 +27,8 @@ def _accumulate(p: _f64_2, T: _mat34, packed: _f64_2, sx: ti.i32, sy: ti.i32, sz
                 for r in ti.static(range(3)):
                     x[r] = T[r, 0] * p[n, 0] + T[r, 1] * p[n, 1] + T[r, 2] * p[n, 2] + T[r, 3]
                 u = (x - o) / res
-                hi = ti.Vector([sx - 1.000001, sy - 1.000001, sz - 1.000001], dt=ti.f64)
+                hi = ti.Vector([ti.cast(sx, ti.f64) - ti.f64(1.000001), ti.cast(sy, ti.f64) - ti.f64(1.000001),
+                                ti.cast(sz, ti.f64) - ti.f64(1.000001)], dt=ti.f64)
                 inside = 1
                 for a in ti.static(range(3)):
                     if u[a] < 0.0 or u[a] > hi[a]:
@@ -51,7 +52,7 @@ def _accumulate(p: _f64_2, T: _mat34, packed: _f64_2, sx: ti.i32, sy: ti.i32, sz
                 if inside == 1 and d <= cutoff:
                     w = ti.f64(1.0)
                     if d > delta:
-                        w = delta / ti.max(d, 1e-12)
+                        w = delta / ti.max(d, ti.f64(1e-12))
                 if w > 0.0:
                     rho = 0.5 * d * d
                     if d > delta:

@@ -17,14 +17,14 @@ def _relax(c: _f64_3, src: _f64_3, dst: _f64_3, changed: _i32_1):
     for x, y, z in ti.ndrange(nx, ny, nz):
         best = src[x, y, z]
         cv = c[x, y, z]
-        if cv < 1e300:
+        if cv < ti.f64(1e300):
             for i, j, k in ti.static(ti.ndrange((-1, 2), (-1, 2), (-1, 2))):
                 if ti.static(i != 0 or j != 0 or k != 0):
                     xx, yy, zz = x + i, y + j, z + k
                     if 0 <= xx < nx and 0 <= yy < ny and 0 <= zz < nz:
                         cu = c[xx, yy, zz]
                         du = src[xx, yy, zz]
-                        if cu < 1e300 and du < 1e300:
+                        if cu < ti.f64(1e300) and du < ti.f64(1e300):
                             ln = ti.sqrt(ti.cast(i * i + j * j + k * k, ti.f64))
                             cand = du + ln * ((cu + cv) / ti.cast(2.0, ti.f64))
                             if cand < best:
