@@ -9,7 +9,7 @@ Usage (project root):  python3 studies/gpu_stereo.py BACKEND OUT.json [DEVICE]
 Without OpenCV there:   python3 studies/gpu_stereo.py --save-pair PAIR.npz   (here), then
                         HPEC_STEREO_PAIR=PAIR.npz python3 studies/gpu_stereo.py BACKEND OUT.json
 A dry run on a CPU:     HPEC_STEREO_DISPARITIES=16 python3 studies/gpu_stereo.py taichi /tmp/x.json cpu
-Some cases only:        HPEC_STEREO_ONLY=hpec_sgm8,hpec_sgm8_shfl (impl names as in the output)
+Some cases only:        HPEC_STEREO_ONLY=hpec_sgm8,hpec_sgm8_lanes (impl names as in the output)
 """
 
 import dataclasses
@@ -33,7 +33,8 @@ def main(backend, path, device="cuda"):
     configs = [("sgm", SGMParams(paths=8), {}), ("sgm", SGMParams(paths=4), {}), ("bm", BMParams(block_size=9), {})]
     if backend == "warp" and rt.is_cuda:  # other Warp SGMPlan options, for an A/B in the same run (the graph made no difference, 2026-12-15)
         p8, p4 = SGMParams(paths=8), SGMParams(paths=4)
-        configs += [("sgm", p8, {"aggregation": "shfl"}), ("sgm", p4, {"aggregation": "shfl"}),
+        # "auto" is shfl on CUDA (since 2026-12-15): the lanes layout it replaced, beside it
+        configs += [("sgm", p8, {"aggregation": "lanes"}), ("sgm", p4, {"aggregation": "lanes"}),
                     ("sgm", p8, {"aggregation": "shfl", "shfl_block": 32}), ("sgm", p8, {"cost_words": False}),
                     ("sgm", p8, {"aggregation": "tile"}), ("sgm", p4, {"aggregation": "tile"})]
     only = [v for v in os.environ.get("HPEC_STEREO_ONLY", "").split(",") if v]  # impl names to keep (all if unset)

@@ -81,7 +81,7 @@ def test_real_pairs(accel_target, scene):
 )
 def test_warp_tile_aggregation(warp_target, rng, shape, min_d, num_d, params, aggregation):
     """Warp's block-per-line aggregations equal numpy: "tile" (a lane per disparity), "shfl"
-    (CUDA only: the lanes layout by warp intrinsics) and "lanes" (the CUDA default: every path in one launch, 32 lanes a line, several disparities a
+    (CUDA only, its default: the lanes layout by warp intrinsics) and "lanes" (every path in one launch, 32 lanes a line, several disparities a
     lane, each path's costs in uint8 or, for the intensity cost and a large P2, uint16; then the
     sum, winner and right-view winner in one pass, 32 lanes a pixel). On the CPU they run with
     Warp's CPU blocks, so they are checked here without a GPU."""
@@ -98,6 +98,8 @@ def test_warp_tile_aggregation(warp_target, rng, shape, min_d, num_d, params, ag
     plan.upload(left, right)
     plan.run()
     assert plan.aggregation == aggregation
+    auto = _warp.SGMPlan(warp_target, shape, min_d, num_d, params)
+    assert auto.aggregation == ("shfl" if warp_target.is_cuda else "line")
     if aggregation in ("lanes", "shfl"):
         assert plan.ltype.__name__ == ("uint8" if params.worst_cost + params.p2 <= 255 else "uint16")
     for stage in [st for st in ("selected", "right", "checked", "disparity16", "summed") if st in ref]:  # summed last

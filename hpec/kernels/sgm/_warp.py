@@ -585,9 +585,10 @@ class SGMPlan:
     launch, a 32-lane block per line, each path's costs in its own uint8/uint16 buffer, summed
     after; at most 1024 disparities), ``"shfl"`` (the lanes layout with the step's minimum and
     neighbours by warp intrinsics instead of a tile, the selection likewise, ``shfl_block`` / 32
-    lines or pixels a block; CUDA only) or ``"auto"``:
-    lanes on CUDA, line on
-    the CPU (where Warp runs one thread and blocks only add overhead).
+    lines or pixels a block; CUDA only) or ``"auto"``: shfl on CUDA (the fastest on the H100,
+    2026-12-15: 1.61 ms a 640x480x128 frame with 8 paths against lanes' 2.02 and tile's 4.82,
+    bit-exact with numpy), line on the CPU (where Warp runs one thread and blocks only add
+    overhead).
     """
 
     def __init__(self, rt, shape, min_d: int, num_d: int, params: SGMParams, aggregation: str = "auto",
@@ -601,7 +602,7 @@ class SGMPlan:
             raise ValueError("graph replay needs CUDA")
         self._graph = None
         if aggregation == "auto":
-            aggregation = "lanes" if rt.is_cuda and num_d <= MAX_TILE_LANES else "line"
+            aggregation = "shfl" if rt.is_cuda and num_d <= MAX_TILE_LANES else "line"
         if aggregation not in ("line", "tile", "lanes", "shfl"):
             raise ValueError(f"aggregation must be 'auto', 'line', 'tile', 'lanes' or 'shfl', got {aggregation!r}")
         if aggregation == "shfl" and not rt.is_cuda:
