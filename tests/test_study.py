@@ -154,3 +154,21 @@ def test_study_bad_options(capsys):
     assert main(["study", "--backends", "cobol"]) == 1
     assert main(["study", "--merge", "no/such/file.json", "--kernels", "stream", "--quick"]) == 1
     assert "no such results file" in capsys.readouterr().err
+
+
+def test_merge_passes_over_profiles_and_rejects_what_is_not_rows(tmp_path):
+    """A results folder's *.json: the GPU session's memory and localiser profiles are passed
+    over by name (as *_info.json); any other file that is not benchmark rows is an error naming
+    it, not a crash deep in the tables (the H100 folder of 2026-12-15 broke `hpec study`)."""
+    import json
+
+    from hpec.profiles.study import merged_rows
+
+    row = {"kernel": "stereo", "impl": "hpec_sgm8", "metric": "ms_median", "value": 1.0}
+    (tmp_path / "stereo_warp.json").write_text(json.dumps([row]))
+    (tmp_path / "memory_warp.json").write_text(json.dumps([{"case": "stereo_sgm8", "plan_bytes": 1}]))
+    (tmp_path / "localise_profile_warp.json").write_text(json.dumps({"register_ms_median": 3.5}))
+    assert merged_rows([str(tmp_path / "*.json")]) == [row]
+    (tmp_path / "other.json").write_text(json.dumps({"register_ms_median": 3.5}))
+    with pytest.raises(ValueError, match="other.json: not benchmark rows"):
+        merged_rows([str(tmp_path / "*.json")])

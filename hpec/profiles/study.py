@@ -41,7 +41,7 @@ WORKLOADS = {
     "ogrid_insert": "640x480 depth frame (307,200 points) into a 5 cm grid, 5.6 m range",
     "fiducial_frame": "CCC target: detect + pose + MEKF on one 640x480 frame",
 }
-DEFAULT_MERGE = ("studies/results/gpu_h200_2026-12-14/*.json", "studies/results/gpu_h100_2026-12-15/*.json",
+DEFAULT_MERGE = ("studies/results/gpu_h200_2026-12-14/*.json", "studies/results/gpu_h100_2026-12-15_7e3c808/*.json",
                  "studies/results/ceilings_h100.json",
                  "studies/results/gpu_stream_variants_h200.json")
 # measured device names -> the catalogue entry that describes the same part
@@ -222,6 +222,11 @@ def measure(opts: StudyOptions, progress=None) -> list[dict]:
     return rows
 
 
+# studies/gpu_session.sh's outputs that are profiles, not benchmark rows (gpu_memory.py,
+# gpu_localise_profile.py): a results folder's *.json glob passes over them
+NOT_ROWS = ("memory_", "localise_profile_")
+
+
 def merged_rows(patterns) -> list[dict]:
     rows = []
     for pat in patterns:
@@ -230,9 +235,14 @@ def merged_rows(patterns) -> list[dict]:
         if not files:
             raise ValueError(f"--merge {pat}: no such results file")
         for f in files:
-            if f.name.endswith(("_info.json", "_kernels.json")) or f.name == "gpu_info.json":
-                continue  # machine descriptions and per-kernel breakdowns, not rows
-            rows += bench.read_rows(f)
+            if f.name.endswith(("_info.json", "_kernels.json")) or f.name == "gpu_info.json" \
+                    or f.name.startswith(NOT_ROWS):
+                continue  # machine descriptions, per-kernel breakdowns and profiles, not rows
+            got = bench.read_rows(f)
+            if not isinstance(got, list) or not all(isinstance(r, dict) and {"kernel", "metric", "value"} <= r.keys()
+                                                    for r in got):
+                raise ValueError(f"--merge {f}: not benchmark rows (a list of objects with kernel, metric and value)")
+            rows += got
     return rows
 
 
