@@ -87,6 +87,8 @@ def test_energy_table_from_nvml_rows():
             (("energy_per_frame", 0.5), ("ms_mean", 2.0), ("average_power", 250.0), ("frames", 1500))]
     rows.append({"device_name": "GPU X", "backend": "warp", "commit": "abc", "kernel": "gpu", "impl": "idle",
                  "workload": "sleep 3 s", "metric": "idle_power", "value": 70.0})
+    rows.append({"device_name": "GPU X", "backend": "taichi", "commit": "abc", "kernel": "gpu", "impl": "idle",
+                 "workload": "sleep 3 s", "metric": "idle_power", "value": 130.0})  # the other backend's run
     rows.append({**base, "impl": "threshold_ccl", "kernel": "fiducial", "metric": "ms_mean", "value": 1.0})  # no energy row
     tab = energy_table(rows, {"GPU X": Machine("GPU X", 1.0, 1.0, 1.0, 700.0, "test", False)})
     assert len(tab) == 1

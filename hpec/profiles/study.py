@@ -379,8 +379,9 @@ NVML_BASIS = "measured (NVML total energy)"
 def energy_table(rows, machines: dict[str, Machine]) -> list[dict]:
     """Energy per frame measured by NVML's total-energy counter (``studies/gpu_energy.py``: delta
     mJ over a run of seconds / frames) beside the model the other tables use (the power figure
-    x the same run's mean frame time), with the device's idle power from the same file."""
-    idle = {(r["device_name"], r["commit"]): r["value"] for r in rows if r["metric"] == "idle_power"}
+    x the same run's mean frame time), with the device's idle power from the same file (one run a
+    backend, each with its own idle measurement: the card's idle draw moves between runs)."""
+    idle = {(r["device_name"], r["backend"], r["commit"]): r["value"] for r in rows if r["metric"] == "idle_power"}
     by = {}
     for r in rows:
         if r.get("basis") == NVML_BASIS:
@@ -397,7 +398,7 @@ def energy_table(rows, machines: dict[str, Machine]) -> list[dict]:
         out.append({"workload": wl, "machine": dev, "backend": backend, "impl": impl,
                     "energy_mj_per_frame": e, "energy_basis": NVML_BASIS, "average_power_w": w, "ms_mean": ms,
                     "frames": m["frames"]["value"] if "frames" in m else None,
-                    "idle_power_w": idle.get((dev, commit)), "modelled_mj_per_frame": modelled,
+                    "idle_power_w": idle.get((dev, backend, commit)), "modelled_mj_per_frame": modelled,
                     "modelled_basis": "power figure x measured time" if modelled else "unknown (no power figure)",
                     "modelled_over_measured": modelled / e if modelled else None, "commit": commit})
     return out
