@@ -54,6 +54,10 @@ class SlamParams:
     # straight into the stereo plan's inputs, instead of by OpenCV on the host and uploaded;
     # None: on the device for Taichi / Warp on CUDA, on the host otherwise
     device_rectify: bool | None = None
+    # the localiser's Levenberg-Marquardt stops when a step falls below this (radians and metres):
+    # 1e-4 is 0.1 mm against 5 cm voxels; ``register``'s own default (1e-6) took ~13 evaluations a
+    # EuRoC frame against ~7.5, for trajectories within 1.5 mm and 0.04 deg of each other
+    step_tol: float = 1e-4
 
     def __post_init__(self):
         if not (self.resolution > 0 and self.max_range > 0):
@@ -63,6 +67,8 @@ class SlamParams:
             raise ValueError("stride and plan_every must be positive integers")
         if not (isinstance(self.prefetch, int) and 0 <= self.prefetch <= 64):
             raise ValueError(f"prefetch must be an integer from 0 to 64 frames, got {self.prefetch!r}")
+        if not (isinstance(self.step_tol, (int, float)) and 0 < self.step_tol < 1e-2):
+            raise ValueError(f"step_tol must be a number in (0, 0.01) (radians and metres), got {self.step_tol!r}")
         if self.paths not in (4, 8):
             raise ValueError(f"paths must be 4 or 8, got {self.paths!r}")
         if self.device_rectify not in (None, True, False):
@@ -281,10 +287,11 @@ def run(source_path, out, params: SlamParams = SlamParams(), progress=None, writ
                 status = "first frame"
             else:
                 guess = T_prev if T_prev2 is None else T_prev @ np.linalg.inv(T_prev2) @ T_prev
-                r = register(sub, field_, guess, backend=params.backend, device=params.device)
+                r = register(sub, field_, guess, tol=params.step_tol, backend=params.backend, device=params.device)
                 T, status = r.T, r.status
                 if status == "diverged":  # try the previous pose before giving up on the frame
-                    r2 = register(sub, field_, T_prev, backend=params.backend, device=params.device)
+                    r2 = register(sub, field_, T_prev, tol=params.step_tol, backend=params.backend,
+                                  device=params.device)
                     if r2.status != "diverged":
                         T, status = r2.T, r2.status
             ms["localise"] = (time.perf_counter() - c) * 1e3

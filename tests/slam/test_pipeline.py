@@ -134,6 +134,9 @@ def test_slam_params_checked():
         SlamParams(prefetch=-1)
     with pytest.raises(ValueError, match="device_rectify must be"):
         SlamParams(device_rectify="yes")
+    for bad in (0, -1e-4, 0.5, True, "1e-4", float("nan")):
+        with pytest.raises(ValueError, match="step_tol must be"):
+            SlamParams(step_tol=bad)
     assert SlamParams(backend="warp", device="cuda").rectify_on_device
     assert not SlamParams(backend="warp", device="cpu").rectify_on_device
     assert not SlamParams(backend="taichi", device="cuda", device_rectify=False).rectify_on_device
