@@ -91,6 +91,9 @@ def build_parser() -> argparse.ArgumentParser:
     sl.add_argument("--paths", type=int, default=8, choices=(4, 8), help="SGM aggregation paths (default: 8)")
     sl.add_argument("--goal", default=None, help="x,y,z in the world frame, metres (default: 1.5 m ahead of the first camera); write --goal=-1,0,2 when x is negative")
     sl.add_argument("--unknown", default="penalised", choices=("free", "occupied", "penalised"))
+    sl.add_argument("--step-tol", type=float, default=1e-4,
+                    help="the localiser stops when a Levenberg-Marquardt step is below this, radians and metres "
+                         "(default: 1e-4)")
     sl.add_argument("--rectify", choices=("auto", "host", "device"), default="auto",
                     help="stereo rectification: OpenCV on the host, or the backend's remap kernel on its device "
                          "(Taichi / Warp; bit for bit the same); auto: the device on CUDA (default: auto)")
@@ -198,7 +201,7 @@ def _cmd_slam(args) -> int:
                                  plan_every=args.plan_every, goal=goal,
                                  unknown=args.unknown, backend=args.backend,
                                  device=backends.normalize_device(args.device),
-                                 device_rectify=RECTIFY[args.rectify])
+                                 device_rectify=RECTIFY[args.rectify], step_tol=args.step_tol)
 
     def progress(i, n, status):
         print(f"frame {i}/{n}: {status}", file=sys.stderr, flush=True)

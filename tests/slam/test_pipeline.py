@@ -57,6 +57,8 @@ def test_slam_bad_input(tmp_path, capsys):
     assert "bounds must be" in capsys.readouterr().err
     assert main(["slam", str(tmp_path), "-o", str(tmp_path / "o"), "--goal", "1,2"]) == 1
     assert "--goal must be x,y,z" in capsys.readouterr().err
+    assert main(["slam", str(tmp_path), "-o", str(tmp_path / "o"), "--step-tol", "0"]) == 1
+    assert "step_tol must be a number in (0, 0.01)" in capsys.readouterr().err
 
 
 def _euroc_copy(src, dst, frames=3):
