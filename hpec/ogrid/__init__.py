@@ -237,9 +237,14 @@ class OccupancyGrid:
         the mask's voxel (0, 0, 0), shape, occupied mask) over the occupied voxels' bounding box
         grown by ``pad`` voxels; ``kind="state"``: (key0, shape, known mask, occupied mask) over
         the known voxels' bounding box. Masks are flat uint8 ``ti.ndarray`` or 3-D uint8
-        ``wp.array``, 1 where set."""
+        ``wp.array``, 1 where set. The unbounded (block-sparse) Taichi / Warp map builds the
+        ``"occupied"`` one on its device too."""
+        if kind == "occupied" and self._blocks is not None:  # the block-sparse map: from its pool, on the device
+            got = self._blocks.occupied_mask(self.sensor.threshold, pad)
+            return None if got is None else (got[0] - raycast.TREE_MAX, got[1], got[2])
         if not self.on_device:
-            raise ValueError("device masks need a bounded map on Taichi or Warp")
+            raise ValueError("device masks need a bounded map on Taichi or Warp (the block-sparse map: "
+                             "kind 'occupied' only)")
         if kind == "occupied":
             got = self._box.occupied_mask(self.sensor.threshold, pad)
             return None if got is None else (got[0] - raycast.TREE_MAX, got[1], got[2])

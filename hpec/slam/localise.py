@@ -62,10 +62,10 @@ class DistanceField:
     @classmethod
     def from_grid(cls, grid, *, pad: int = 10) -> "DistanceField | None":
         """From an :class:`hpec.ogrid.OccupancyGrid`'s occupied voxels, on the map's backend and
-        device; None when nothing is occupied. A bounded Taichi / Warp map builds the mask (and
-        its bounding box) on the device and never copies the box to the host; any other map
-        goes through :meth:`from_points`. Both give the same field."""
-        if not grid.on_device:
+        device; None when nothing is occupied. A Taichi / Warp map (bounded or block-sparse) builds
+        the mask (and its bounding box) on the device and never copies the map to the host;
+        numpy's maps go through :meth:`from_points`. Both give the same field."""
+        if grid.backend == "numpy":
             occ = grid.occupied_voxels()
             if occ.shape[0] == 0:
                 return None

@@ -200,6 +200,33 @@ def test_field_from_a_bounded_map_is_built_on_the_device_and_equals_from_points(
     np.testing.assert_array_equal(a.rows(), b.rows())
 
 
+def test_field_from_the_block_sparse_map_is_built_on_the_device_and_equals_from_points(accel_target, rng):
+    """The unbounded Taichi / Warp map: its occupied mask comes from the block pool on the device
+    (per-block bounds, then a scatter), with negative keys and blocks that hold only free voxels,
+    and gives the field from the host's occupied voxels bit for bit."""
+    from hpec.ogrid import OccupancyGrid
+    from hpec.slam.localise import DistanceField
+
+    grid = OccupancyGrid(0.1, backend=accel_target.backend, device=accel_target.device)
+    assert DistanceField.from_grid(grid) is None  # no blocks yet
+    grid.insert_point_cloud(np.array([[0.05, 0.05, 0.35]]), [0.05, 0.05, 0.05], max_range=0.2)  # free voxels only
+    assert grid._blocks.blocks > 0 and grid.occupied_voxels().shape[0] == 0
+    assert DistanceField.from_grid(grid) is None  # blocks, none occupied
+    for _ in range(3):
+        grid.insert_point_cloud(rng.uniform([-1.7, -0.9, -0.4], [0.9, 1.3, 2.6], (900, 3)), rng.uniform(-0.3, 0.3, 3))
+    a = DistanceField.from_grid(grid)
+    occ = grid.occupied_voxels()
+    assert occ.min() < 0 < occ.max()
+    b = DistanceField.from_points(occ, grid.resolution, backend=accel_target.backend, device=accel_target.device)
+    assert a.shape == b.shape and min(a.shape) > 20
+    np.testing.assert_array_equal(a.origin, b.origin)
+    np.testing.assert_array_equal(a.rows(), b.rows())
+    key0, shape, _ = grid.device_masks("occupied", 2)
+    assert np.array_equal(key0, np.floor(occ / 0.1 + 1e-9).astype(np.int64).min(axis=0) - 2)
+    with pytest.raises(ValueError, match="kind 'occupied' only"):
+        grid.device_masks("state")
+
+
 _FAR_FACE_SCRIPT = """
 import numpy as np
 from hpec.kernels import register as rk

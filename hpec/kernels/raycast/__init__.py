@@ -333,14 +333,37 @@ class BlockMap:
             win.apply_pool(ids, slots, nb, self._pool, hit, miss, cmin, cmax)
         return win.read_counts()
 
+    def _bases(self) -> np.ndarray:
+        """(blocks, 3) int64 packed-key coordinates of each pool slot's voxel (0, 0, 0)."""
+        base = np.empty((self.blocks, 3), np.int64)
+        base[self._bslot] = unpack(self._bkeys) * self.EDGE
+        return base
+
+    def occupied_mask(self, threshold, pad: int):
+        """As :meth:`BoxMap.occupied_mask`, built on the device from the pool: each block's
+        bounds of its voxels above ``threshold`` (6 numbers a block read back), then the occupied
+        blocks' voxels scattered into a zeroed mask; the pool itself is never copied to the host."""
+        n = self.blocks
+        if not n:
+            return None
+        thr = np.float32(threshold)
+        bb = self._pool.block_bounds(n, thr)
+        slots = np.flatnonzero(bb[:, 3] >= 0)
+        if not slots.size:
+            return None
+        base = self._bases()[slots]
+        start = (base + bb[slots, :3]).min(axis=0) - pad
+        shape = (base + bb[slots, 3:]).max(axis=0) - start + pad + 1
+        _check_cells(shape, "the occupied voxels' box")
+        return start, shape, self._pool.mask(slots, base - start, shape, thr)
+
     def contents(self) -> tuple[np.ndarray, np.ndarray]:
         """(sorted packed keys, log-odds) of the known voxels."""
         n = self.blocks
         if not n:
             return np.empty(0, np.int64), np.empty(0, np.float32)
         v = self._pool.read(n).reshape(n, 512)
-        base = np.empty((n, 3), np.int64)
-        base[self._bslot] = unpack(self._bkeys) * self.EDGE
+        base = self._bases()
         known = v > np.float32(-1.0e29)
         slot, local = np.nonzero(known)
         keys = pack(base[slot] + _LOCAL[local])

@@ -520,6 +520,36 @@ def _occ_mask(values: ti.types.ndarray(dtype=ti.f32, ndim=1), n0: ti.i32, n1: ti
         mask[(ti.cast(a, ti.i64) * m1 + b) * m2 + c] = v
 
 
+@ti.kernel
+def _pool_bounds(values: ti.types.ndarray(dtype=ti.f32, ndim=1), n: ti.i32, thr: ti.f32,
+                 out: ti.types.ndarray(dtype=ti.i32, ndim=2)):
+    # per pool block s < n: min (out[s, 0:3]) and max (out[s, 3:6]) local voxel index (0..7) of
+    # its voxels above thr; max -1 when it has none
+    for s in range(n):
+        lo0, lo1, lo2, hi0, hi1, hi2 = 8, 8, 8, -1, -1, -1
+        for v in range(512):
+            if values[s * 512 + v] > thr:
+                a, b, c = v // 64, (v // 8) % 8, v % 8
+                lo0, lo1, lo2 = ti.min(lo0, a), ti.min(lo1, b), ti.min(lo2, c)
+                hi0, hi1, hi2 = ti.max(hi0, a), ti.max(hi1, b), ti.max(hi2, c)
+        out[s, 0], out[s, 1], out[s, 2] = lo0, lo1, lo2
+        out[s, 3], out[s, 4], out[s, 5] = hi0, hi1, hi2
+
+
+@ti.kernel
+def _pool_mask(values: ti.types.ndarray(dtype=ti.f32, ndim=1), slots: ti.types.ndarray(dtype=ti.i32, ndim=1),
+               offs: ti.types.ndarray(dtype=ti.i32, ndim=2), m1: ti.i32, m2: ti.i32, thr: ti.f32,
+               mask: ti.types.ndarray(dtype=ti.u8, ndim=1)):
+    # 1 in the (zeroed) mask at the voxels above thr of pool blocks slots[i], block i's voxel
+    # (0, 0, 0) at mask index offs[i]
+    for i, v in ti.ndrange(slots.shape[0], 512):
+        if values[slots[i] * 512 + v] > thr:
+            a = ti.cast(offs[i, 0] + v // 64, ti.i64)
+            b = offs[i, 1] + (v // 8) % 8
+            c = offs[i, 2] + v % 8
+            mask[(a * m1 + b) * m2 + c] = ti.u8(1)
+
+
 class Volume:
     """Stamps (uint8: 0 untouched, 1 free, 2 occupied in the scan being inserted), block flags
     (uint8 a :data:`BLOCK` voxels: some voxel stamped) and, for a map, float32 log-odds of a box
@@ -649,6 +679,25 @@ class Pool:
 
     def read(self, blocks: int) -> np.ndarray:
         return self.values.to_numpy()[: int(blocks) * 512]
+
+    def block_bounds(self, blocks: int, thr) -> np.ndarray:
+        """(blocks, 6) int64: each of the first ``blocks`` blocks' local min and max voxel index
+        above ``thr`` (max -1: none)."""
+        out = ti.ndarray(ti.i32, shape=(max(1, int(blocks)), 6))
+        _pool_bounds(self.values, int(blocks), float(thr), out)
+        return out.to_numpy()[: int(blocks)].astype(np.int64)
+
+    def mask(self, slots, offsets, shape, thr):
+        """Flat uint8 mask of ``shape``: 1 at the voxels above ``thr`` of blocks ``slots``, whose
+        voxel (0, 0, 0) lies at mask index ``offsets`` (as :meth:`Volume.occupied_mask` gives)."""
+        mask = ti.ndarray(ti.u8, shape=int(np.prod(shape)))
+        mask.fill(0)
+        s = ti.ndarray(ti.i32, shape=len(slots))
+        s.from_numpy(np.asarray(slots, np.int32))
+        o = ti.ndarray(ti.i32, shape=(len(slots), 3))
+        o.from_numpy(np.ascontiguousarray(offsets, np.int32))
+        _pool_mask(self.values, s, o, int(shape[1]), int(shape[2]), float(thr), mask)
+        return mask
 
     def write(self, values: np.ndarray) -> None:
         v = np.full(self.values.shape[0], UNKNOWN, np.float32)

@@ -500,6 +500,46 @@ def _occ_mask(values: wp.array(dtype=wp.float32), n0: int, n1: int, n2: int, s0:
     mask[a, b, c] = v
 
 
+@wp.kernel
+def _pool_bounds(values: wp.array(dtype=wp.float32), thr: wp.float32, out: wp.array2d(dtype=wp.int32)):
+    # per pool block s: min (out[s, 0:3]) and max (out[s, 3:6]) local voxel index (0..7) of its
+    # voxels above thr; max -1 when it has none
+    s = wp.tid()
+    lo0 = int(8)
+    lo1 = int(8)
+    lo2 = int(8)
+    hi0 = int(-1)
+    hi1 = int(-1)
+    hi2 = int(-1)
+    for v in range(512):
+        if values[s * 512 + v] > thr:
+            a = v // 64
+            b = (v // 8) % 8
+            c = v % 8
+            lo0 = wp.min(lo0, a)
+            lo1 = wp.min(lo1, b)
+            lo2 = wp.min(lo2, c)
+            hi0 = wp.max(hi0, a)
+            hi1 = wp.max(hi1, b)
+            hi2 = wp.max(hi2, c)
+    out[s, 0] = lo0
+    out[s, 1] = lo1
+    out[s, 2] = lo2
+    out[s, 3] = hi0
+    out[s, 4] = hi1
+    out[s, 5] = hi2
+
+
+@wp.kernel
+def _pool_mask(values: wp.array(dtype=wp.float32), slots: wp.array(dtype=wp.int32),
+               offs: wp.array2d(dtype=wp.int32), thr: wp.float32, mask: wp.array3d(dtype=wp.uint8)):
+    # 1 in the (zeroed) mask at the voxels above thr of pool blocks slots[i], block i's voxel
+    # (0, 0, 0) at mask index offs[i]
+    i, v = wp.tid()
+    if values[slots[i] * 512 + v] > thr:
+        mask[offs[i, 0] + v // 64, offs[i, 1] + (v // 8) % 8, offs[i, 2] + v % 8] = wp.uint8(1)
+
+
 class Volume:
     """Stamps (uint8: 0 untouched, 1 free, 2 occupied in the scan being inserted), block flags
     (uint8 a :data:`BLOCK` voxels: some voxel stamped) and, for a map, float32 log-odds of a box
@@ -669,6 +709,22 @@ class Pool:
 
     def read(self, blocks: int) -> np.ndarray:
         return self.values.numpy()[: int(blocks) * 512]
+
+    def block_bounds(self, blocks: int, thr) -> np.ndarray:
+        """(blocks, 6) int64: each of the first ``blocks`` blocks' local min and max voxel index
+        above ``thr`` (max -1: none)."""
+        out = wp.empty((max(1, int(blocks)), 6), dtype=wp.int32, device=self.dev)
+        wp.launch(_pool_bounds, dim=int(blocks), device=self.dev, inputs=[self.values, float(thr), out])
+        return out.numpy()[: int(blocks)].astype(np.int64)
+
+    def mask(self, slots, offsets, shape, thr):
+        """3-D uint8 mask of ``shape``: 1 at the voxels above ``thr`` of blocks ``slots``, whose
+        voxel (0, 0, 0) lies at mask index ``offsets`` (as :meth:`Volume.occupied_mask` gives)."""
+        mask = wp.zeros(tuple(int(v) for v in shape), dtype=wp.uint8, device=self.dev)
+        s = wp.array(np.asarray(slots, np.int32), dtype=wp.int32, device=self.dev)
+        o = wp.array(np.ascontiguousarray(offsets, np.int32), dtype=wp.int32, device=self.dev)
+        wp.launch(_pool_mask, dim=(len(slots), 512), device=self.dev, inputs=[self.values, s, o, float(thr), mask])
+        return mask
 
     def write(self, values: np.ndarray) -> None:
         v = np.full(self.values.shape[0], UNKNOWN, np.float32)
