@@ -111,15 +111,18 @@ def test_send_ctrl_validates():
 
 
 def test_optics_schedule_counts_late_and_dropped():
-    o = init_two_cameras(lambda t: (np.zeros((4, 4), np.uint8), np.zeros((4, 4), np.uint8)), rate_hz=50)
+    # the Goggles' 10 Hz: a stall of the test machine under a period (100 ms) drops no tick (at
+    # 50 Hz a 20 ms hiccup of a loaded CI machine did), and lateness is counted from here on
+    o = init_two_cameras(lambda t: (np.zeros((4, 4), np.uint8), np.zeros((4, 4), np.uint8)), rate_hz=10)
     with pytest.raises(RuntimeError, match="start"):
         o.capture_two_images()
     o.start()
     ticks = [o.capture_two_images().tick for _ in range(3)]
-    assert np.allclose(np.diff(ticks), 0.02)
-    time.sleep(0.07)  # miss about three ticks
+    assert np.allclose(np.diff(ticks), 0.1)
+    late = o.stats.late
+    time.sleep(0.35)  # miss two ticks, and serve the next one ~50 ms after it
     f = o.capture_two_images()
-    assert o.stats.dropped >= 2 and o.stats.late == 1 and f.index >= 5
+    assert o.stats.dropped >= 2 and o.stats.late == late + 1 and f.index >= 5
     o.close()
 
 
