@@ -34,6 +34,7 @@ import numpy as np
 
 from fiducial_nav.camera import Camera
 from fiducial_nav.so3 import exp_so3
+from fiducial_nav.target import _succ
 
 
 def absolute_orientation(P, Q) -> tuple[np.ndarray, np.ndarray]:
@@ -193,7 +194,7 @@ def _mirror_start(P, R, t):
 def _polygon_moments(p):
     """(area, centroid) of polygons ``p`` (..., S, 2), vertices in order."""
     x, y = p[..., 0], p[..., 1]
-    xn, yn = np.concatenate((x[..., 1:], x[..., :1]), -1), np.concatenate((y[..., 1:], y[..., :1]), -1)  # np.roll(., -1)
+    xn, yn = _succ(x, -1), _succ(y, -1)
     cr = x * yn - xn * y
     A = cr.sum(axis=-1) / 2
     c = np.stack([((x + xn) * cr).sum(axis=-1), ((y + yn) * cr).sum(axis=-1)], axis=-1) / (6 * A[..., None])

@@ -32,10 +32,11 @@ from pathlib import Path
 import numpy as np
 
 
-def _succ(a: np.ndarray) -> np.ndarray:
-    """``np.roll(a, -1, axis=0)`` (each row's successor, cyclically) at a fifth of its cost on the
-    few rows of a polygon."""
-    return np.concatenate((a[1:], a[:1]))
+def _succ(a: np.ndarray, axis: int = 0) -> np.ndarray:
+    """``np.roll(a, -1, axis)`` (each element's successor along ``axis``, cyclically) at a fifth
+    of its cost on the few vertices of a polygon."""
+    head = (slice(None),) * (axis % a.ndim)
+    return np.concatenate((a[head + (slice(1, None),)], a[head + (slice(None, 1),)]), axis)
 
 
 def _signed_area(c: np.ndarray) -> float:
