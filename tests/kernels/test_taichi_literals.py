@@ -14,7 +14,7 @@ import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 SOURCES = sorted(p for d in ("hpec", "studies") for p in (ROOT / d).rglob("*.py")
-                 if "ti.kernel" in p.read_text() or "ti.func" in p.read_text())
+                 if "ti.kernel" in (text := p.read_text()) or "ti.func" in text)
 TYPED = {"f64", "f32", "cast"}
 
 
