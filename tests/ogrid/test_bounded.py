@@ -6,6 +6,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from hpec.backends import to_host
 from hpec.kernels import raycast
 from hpec.ogrid import OccupancyGrid, SensorModel, points_from_depth
 from hpec.stereo.data import data_dir
@@ -180,8 +181,7 @@ def test_device_masks(accel_target, rng):
     k = raycast.unpack(keys) - raycast.TREE_MAX
 
     def host(mask, shape):
-        m = mask.numpy() if hasattr(mask, "numpy") else mask.to_numpy()
-        return m.reshape(tuple(int(v) for v in shape)) != 0
+        return to_host(mask).reshape(tuple(int(v) for v in shape)) != 0
 
     key0, shape, known, occ = g.device_masks("state")
     np.testing.assert_array_equal(key0, k.min(axis=0))

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from hpec import backends
 from hpec.kernels import points as P
 from hpec.stereo import SGMParams, disparity_from_fixed, match_plan
 from hpec.stereo.geometry import points_from_disparity
@@ -84,7 +85,7 @@ def test_valid_points_are_the_host_compaction(target, rng):
     host = pp.fetch()
     for stride in (1, 2, 7):
         n, sub = pp.valid_points(stride)
-        got = sub if isinstance(sub, np.ndarray) else (sub.numpy() if target.backend == "warp" else sub.to_numpy())
+        got = backends.to_host(sub)
         want_n, want = valid_rows(host, stride)
         assert n == want_n > 0 and got.dtype == np.float64 and np.array_equal(got, want), stride
     pp.upload(np.full(d16.shape, -16, np.int16))

@@ -3,11 +3,8 @@
 import numpy as np
 import pytest
 
+from hpec.backends import to_host
 from hpec.kernels import remap as R
-
-
-def _to_host(a, backend):
-    return a if isinstance(a, np.ndarray) else (a.numpy() if backend == "warp" else a.to_numpy())
 
 
 @pytest.mark.parametrize("shape, reach", [((37, 53), 40), ((60, 80), 2), ((5, 7), 1)])
@@ -47,7 +44,7 @@ def test_euroc_rectification_equals_opencv(target, shared_data):
             sp = stereo.make_plan("sgm", want.shape, 0, 16, stereo.SGMParams(), backend=target.backend,
                                   device=target.device)
             p.run(dst=sp.left)
-            assert np.array_equal(_to_host(sp.left, target.backend), want.astype(np.int32))
+            assert np.array_equal(to_host(sp.left), want.astype(np.int32))
 
 
 def test_bad_input(target):
