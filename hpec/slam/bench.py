@@ -55,7 +55,8 @@ def cases(backend: str = "numpy", device: str = "cpu", icp: bool = True) -> list
         tgt = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(p0)).voxel_down_sample(0.01)
         tgt.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=0.05, max_nn=30))
     cpu = system.cpu_model()
-    dev_name = backends.get_runtime(backend, device).device_name
+    rt = backends.get_runtime(backend, device)
+    dev_name = rt.device_name
     out = []
     for i in (1, 2):
         dep, Tg = fr[i]
@@ -74,8 +75,8 @@ def cases(backend: str = "numpy", device: str = "cpu", icp: bool = True) -> list
                 src, tgt, 0.05, T0, o3d.pipelines.registration.TransformationEstimationPointToPlane(),
                 o3d.pipelines.registration.ICPConvergenceCriteria(max_iteration=30)).transformation
 
-        def run_ours(st, pc=pc):
-            st["r"] = register(pc, field, T0, backend=backend, device=device)
+        def run_ours(st, pc=pc, on_device=None):
+            st["r"] = register(pc, field, T0, backend=backend, device=device, on_device=on_device)
 
         def check(r):
             if r.status == "diverged":
@@ -88,22 +89,31 @@ def cases(backend: str = "numpy", device: str = "cpu", icp: bool = True) -> list
                             label=f"open3d_icp_{i}",
                             params={"method": "point-to-plane ICP", "max_correspondence": 0.05, "target_voxel": 0.01},
                             versions=system.package_versions(("numpy", "open3d"))))
-        out.append(Case(kernel="slam_localise", impl=f"hpec_{i}", backend=backend, device=device, device_name=dev_name,
-                        workload=wl, prepare=lambda: {}, run=run_ours, fetch=lambda st: st["r"],
-                        check=check, score=lambda r, s=score: s(r.T), work=[Work("frames_per_s", 1.0, "frames/s")],
-                        threads=None, label=f"hpec_{i}",
-                        params={"method": "robust LM on the distance field", "resolution": RES,
-                                "backend": "EDT and the normal equations on this backend, 6x6 solves on the host"},
-                        versions=system.package_versions(("numpy", "taichi", "warp-lang"))))
+        # the default search (on the device on CUDA, on the host on a CPU) and, on Taichi / Warp,
+        # the other one beside it
+        default_dev = backend != "numpy" and rt.is_cuda
+        searches = [(f"hpec_{i}", None, default_dev)]
+        if backend != "numpy":
+            searches.append((f"hpec_{'host' if default_dev else 'device'}search_{i}", not default_dev, not default_dev))
+        for impl, od, on_dev in searches:
+            out.append(Case(kernel="slam_localise", impl=impl, backend=backend, device=device, device_name=dev_name,
+                            workload=wl, prepare=lambda: {}, run=lambda st, f=run_ours, od=od: f(st, on_device=od),
+                            fetch=lambda st: st["r"], check=check, score=lambda r, s=score: s(r.T),
+                            work=[Work("frames_per_s", 1.0, "frames/s")], threads=None, label=impl,
+                            params={"method": "robust LM on the distance field", "resolution": RES,
+                                    "backend": "EDT and the normal equations on this backend, the search "
+                                               + ("on the device" if on_dev else "on the host (6x6 solves)")},
+                            versions=system.package_versions(("numpy", "taichi", "warp-lang"))))
     return out
 
 
 def pipeline_rows(folder, backend: str, device: str, bounds: str | None = None,
-                  device_rectify: bool | None = None) -> list[dict]:
+                  device_rectify: bool | None = None, device_search: bool | None = None) -> list[dict]:
     """`hpec slam` on ``folder``: one ``ms_median`` row per stage (over the frames that ran it)
     and for the whole frame, plus the frame counts and, on EuRoC, the gyro rotation check.
     ``bounds``: the map's (None: unbounded, block-sparse; "auto": a dense box);
-    ``device_rectify``: as :class:`hpec.slam.pipeline.SlamParams` (None: on the device on CUDA)."""
+    ``device_rectify``, ``device_search``: as :class:`hpec.slam.pipeline.SlamParams` (None: on the
+    device on CUDA)."""
     import json
     import tempfile
     from datetime import datetime, timezone
@@ -111,7 +121,8 @@ def pipeline_rows(folder, backend: str, device: str, bounds: str | None = None,
     from hpec.slam import pipeline
 
     with tempfile.TemporaryDirectory() as d:
-        params = pipeline.SlamParams(backend=backend, device=device, bounds=bounds, device_rectify=device_rectify)
+        params = pipeline.SlamParams(backend=backend, device=device, bounds=bounds, device_rectify=device_rectify,
+                                     device_search=device_search)
         r = pipeline.run(folder, d, params, write=False)
     stamp = datetime.now(timezone.utc).isoformat(timespec="seconds")
     base = {"kernel": "slam_pipeline", "backend": backend, "device": device,
@@ -123,7 +134,8 @@ def pipeline_rows(folder, backend: str, device: str, bounds: str | None = None,
     def row(impl, metric, v, unit, n):
         out.append({**base, "impl": impl, "metric": metric, "value": float(v), "unit": unit, "repeats": n,
                     "min": float(v), "max": float(v), "iqr": 0.0, "params": json.dumps({"stage": impl, "map": "unbounded" if bounds is None else bounds,
-                                          "rectify": "device" if params.rectify_on_device else "host"})})
+                                          "rectify": "device" if params.rectify_on_device else "host",
+                                          "search": "device" if params.search_on_device else "host"})})
 
     for s in list(pipeline.STAGES) + ["total"]:
         v = [t[s] for t in r["timing"] if t[s] > 0]

@@ -116,73 +116,39 @@ class Registration:
     iterations: int
     rms: float  # RMS distance of the inliers, m
     inliers: float  # share of points inside the field and within the Huber threshold
-
-
-def _exp_se3(xi):
-    from fiducial_nav.so3 import exp_so3
-
-    T = np.eye(4)
-    T[:3, :3] = exp_so3(xi[:3])
-    T[:3, 3] = xi[3:]
-    return T
+    evaluations: int = 0  # normal equations evaluated (the first at T0 included)
 
 
 def register(points, field: DistanceField, T0, *, huber: float | None = None, max_iterations: int = 30,
              tol: float = 1e-6, max_rms: float | None = None, min_inliers: float = 0.6, backend: str = "numpy",
-             device: str = "cpu") -> Registration:
+             device: str = "cpu", on_device: bool | None = None) -> Registration:
     """See the module docstring; the sampling and normal equations run on ``backend``
-    (:mod:`hpec.kernels.register`), the 6x6 solves on the host. ``points``: (N, 3) on the host,
-    or a float64 (N, 3) array already on ``backend``'s device (a points plan's
-    ``valid_points``, finite by construction: it is not read back to be checked)."""
+    (:mod:`hpec.kernels.register`), and so does the whole search on Taichi and Warp unless
+    ``on_device`` is False (then the 6x6 solves run on the host between evaluations, as numpy's
+    always do). ``points``: (N, 3) on the host, or a float64 (N, 3) array already on
+    ``backend``'s device (a points plan's ``valid_points``, finite by construction: it is not
+    read back to be checked)."""
     from hpec.kernels import register as rk
 
-    on_device = rk.on_device(points)
-    p = points if on_device else np.asarray(points, np.float64)
+    on_dev_points = rk.on_device(points)
+    p = points if on_dev_points else np.asarray(points, np.float64)
     shape = tuple(p.shape)
     if len(shape) != 2 or shape[1] != 3 or shape[0] < 6:
         raise ValueError(f"points must be (N, 3) with N >= 6, got {shape}")
-    if not on_device and not np.isfinite(p).all():
+    if not on_dev_points and not np.isfinite(p).all():
         raise ValueError("points must be finite")
     T = np.array(T0, np.float64)
     if T.shape != (4, 4) or not np.isfinite(T).all():
         raise ValueError(f"T0 must be a finite 4x4 matrix, got shape {T.shape}")
+    rk.check_search(tol, max_iterations)
     delta = huber if huber is not None else 2 * field.resolution
     max_rms = max_rms if max_rms is not None else field.resolution
     cutoff = 3 * delta  # farther than this a point has no match in the map (ICP's correspondence distance)
     kp = rk.plan(p, field.buffer(backend, device), field.shape, field.origin, field.resolution, delta, cutoff,
                  backend=backend, device=device)
-
-    def evaluate(T):
-        return rk.unpack(kp.normal_equations(T))
-
-    # Levenberg-Marquardt with Nielsen's damping update (gain ratio of actual to predicted
-    # decrease): a step is taken only if it lowers the robust cost; the search stops when the
-    # step falls below ``tol`` (radians and metres) before it is evaluated
-    lam, nu, it, status = 1e-3, 2.0, 0, "max_iterations"
-    H, b, cost, good, sd2 = evaluate(T)
-    for it in range(1, max_iterations + 1):
-        D = np.diag(np.diag(H) + 1e-12)  # the damping's scale: fixed while the step is retried
-        while True:
-            xi = -np.linalg.solve(H + lam * D, b)
-            if np.abs(xi).max() < tol:
-                status = "converged"
-                break
-            Tn = _exp_se3(xi) @ T
-            Hn, bn, cn, gn, sn = evaluate(Tn)
-            predicted = -(b @ xi + 0.5 * xi @ H @ xi)
-            if cn < cost and predicted > 0:
-                rho = (cost - cn) / predicted
-                lam, nu = lam * max(1 / 3, 1 - (2 * rho - 1) ** 3), 2.0
-                break
-            lam, nu = lam * nu, nu * 2
-            if lam > 1e8:
-                status = "converged"  # no step lowers the cost any more
-                break
-        if status == "converged":
-            break
-        T, H, b, cost, good, sd2 = Tn, Hn, bn, cn, gn, sn
+    sol = kp.solve(T, tol, max_iterations, on_device=on_device)
+    good, sd2 = int(round(sol.sums[28])), float(sol.sums[29])
     share = good / shape[0]
     rms = float(np.sqrt(sd2 / good)) if good else float("inf")
-    if share < min_inliers or rms > max_rms:
-        status = "diverged"
-    return Registration(T, status, it, rms, share)
+    status = "diverged" if share < min_inliers or rms > max_rms else sol.status
+    return Registration(sol.T, status, sol.iterations, rms, share, sol.evaluations)

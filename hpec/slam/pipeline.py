@@ -58,6 +58,10 @@ class SlamParams:
     # 1e-4 is 0.1 mm against 5 cm voxels; ``register``'s own default (1e-6) took ~13 evaluations a
     # EuRoC frame against ~7.5, for trajectories within 1.5 mm and 0.04 deg of each other
     step_tol: float = 1e-4
+    # the localiser's whole search on the backend's device (hpec.kernels.register's solve: a
+    # read-back every 8 evaluations instead of each) or on the host between evaluations;
+    # None: on the device for Taichi / Warp on CUDA, on the host otherwise
+    device_search: bool | None = None
 
     def __post_init__(self):
         if not (self.resolution > 0 and self.max_range > 0):
@@ -75,6 +79,10 @@ class SlamParams:
             raise ValueError(f"device_rectify must be True, False or None, got {self.device_rectify!r}")
         if self.device_rectify and self.backend == "numpy":
             raise ValueError("device_rectify needs the taichi or warp backend (numpy rectifies on the host)")
+        if self.device_search not in (None, True, False):
+            raise ValueError(f"device_search must be True, False or None, got {self.device_search!r}")
+        if self.device_search and self.backend == "numpy":
+            raise ValueError("device_search needs the taichi or warp backend (numpy searches on the host)")
         if self.bounds is not None and self.bounds != "auto":
             b = np.asarray(self.bounds, dtype=float).reshape(-1)
             if b.shape != (6,) or not np.isfinite(b).all() or not (b[:3] < b[3:]).all():
@@ -84,6 +92,12 @@ class SlamParams:
     def rectify_on_device(self) -> bool:
         if self.device_rectify is not None:
             return self.device_rectify
+        return self.backend != "numpy" and self.device.startswith("cuda")
+
+    @property
+    def search_on_device(self) -> bool:
+        if self.device_search is not None:
+            return self.device_search
         return self.backend != "numpy" and self.device.startswith("cuda")
 
     def box(self, first_camera) -> np.ndarray | None:
@@ -287,11 +301,12 @@ def run(source_path, out, params: SlamParams = SlamParams(), progress=None, writ
                 status = "first frame"
             else:
                 guess = T_prev if T_prev2 is None else T_prev @ np.linalg.inv(T_prev2) @ T_prev
-                r = register(sub, field_, guess, tol=params.step_tol, backend=params.backend, device=params.device)
+                r = register(sub, field_, guess, tol=params.step_tol, backend=params.backend, device=params.device,
+                             on_device=params.search_on_device)
                 T, status = r.T, r.status
                 if status == "diverged":  # try the previous pose before giving up on the frame
                     r2 = register(sub, field_, T_prev, tol=params.step_tol, backend=params.backend,
-                                  device=params.device)
+                                  device=params.device, on_device=params.search_on_device)
                     if r2.status != "diverged":
                         T, status = r2.T, r2.status
             ms["localise"] = (time.perf_counter() - c) * 1e3

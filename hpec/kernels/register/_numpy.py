@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hpec.kernels.register import NTERMS
+from hpec.kernels.register import BATCH, NTERMS, check_search, levenberg_marquardt
 
 
 def upload_field(rt, packed):
@@ -48,3 +48,10 @@ class RegisterPlan:
         out = np.zeros(NTERMS)
         out[:21], out[21:27], out[27], out[28], out[29] = H[np.triu_indices(6)], b, cost, good.sum(), np.sum(d[good] ** 2)
         return out
+
+    def solve(self, T0, tol, max_iterations, on_device=None, batch=BATCH):
+        """The search on the host (numpy has no device to run it on: ``on_device=True`` is an error)."""
+        if on_device:
+            raise ValueError("the numpy backend runs the search on the host; on_device=True needs Taichi or Warp")
+        check_search(tol, max_iterations, batch)
+        return levenberg_marquardt(self.normal_equations, T0, tol, max_iterations)

@@ -1,22 +1,24 @@
 """Warp normal equations: a thread per chunk of points sums its points' terms in a fixed order
-and writes one row; the host sums the rows."""
+and writes one row; the rows summed on the device in two fixed-order passes (or by the host);
+the device search (package docstring) a round of four launches."""
 # No "from __future__ import annotations": the JIT reads kernel annotations as objects.
 
 import numpy as np
 
 from hpec.backends import import_warp
-from hpec.kernels.register import CHUNK, NTERMS
+from hpec.kernels.register import (BATCH, CHUNK, CONVERGED, MAX_ITERATIONS, NTERMS, RUNNING, S_A, S_EVALS, S_IT,
+                                   S_LAM, S_MAXIT, S_NU, S_PRED, S_STATUS, S_SUMS, S_T, S_TN, S_TOL, S_XI, STATE,
+                                   check_search, initial_state, levenberg_marquardt, solution_from_state)
 
 wp = import_warp()
 
 _vec30d = wp.types.vector(length=NTERMS, dtype=wp.float64)
 
 
-@wp.kernel
-def _accumulate(p: wp.array2d(dtype=wp.float64), T: wp.mat44d, packed: wp.array2d(dtype=wp.float64),
-                sx: int, sy: int, sz: int, o: wp.vec3d, res: wp.float64, delta: wp.float64,
-                cutoff: wp.float64, out: wp.array2d(dtype=wp.float64), chunk: int):
-    c = wp.tid()
+@wp.func
+def _chunk_sums(p: wp.array2d(dtype=wp.float64), c: int, chunk: int, T: wp.mat44d, packed: wp.array2d(dtype=wp.float64),
+                sx: int, sy: int, sz: int, o: wp.vec3d, res: wp.float64, delta: wp.float64, cutoff: wp.float64):
+    # the NTERMS sums of points [c * chunk, (c + 1) * chunk) under T, in point order
     one = wp.float64(1.0)
     zero = wp.float64(0.0)
     half = wp.float64(0.5)
@@ -90,6 +92,35 @@ def _accumulate(p: wp.array2d(dtype=wp.float64), T: wp.mat44d, packed: wp.array2
             if inside == 1 and d <= delta:
                 acc[28] += one
                 acc[29] += d * d
+    return acc
+
+
+@wp.kernel
+def _accumulate(p: wp.array2d(dtype=wp.float64), T: wp.mat44d, packed: wp.array2d(dtype=wp.float64),
+                sx: int, sy: int, sz: int, o: wp.vec3d, res: wp.float64, delta: wp.float64,
+                cutoff: wp.float64, out: wp.array2d(dtype=wp.float64), chunk: int):
+    c = wp.tid()
+    acc = _chunk_sums(p, c, chunk, T, packed, sx, sy, sz, o, res, delta, cutoff)
+    for k in range(NTERMS):
+        out[c, k] = acc[k]
+
+
+@wp.func
+def _pose(st: wp.array(dtype=wp.float64), at: int):
+    return wp.mat44d(st[at + 0], st[at + 1], st[at + 2], st[at + 3], st[at + 4], st[at + 5], st[at + 6], st[at + 7],
+                     st[at + 8], st[at + 9], st[at + 10], st[at + 11], st[at + 12], st[at + 13], st[at + 14],
+                     st[at + 15])
+
+
+@wp.kernel
+def _accumulate_lm(p: wp.array2d(dtype=wp.float64), st: wp.array(dtype=wp.float64),
+                   packed: wp.array2d(dtype=wp.float64), sx: int, sy: int, sz: int, o: wp.vec3d, res: wp.float64,
+                   delta: wp.float64, cutoff: wp.float64, out: wp.array2d(dtype=wp.float64), chunk: int):
+    # the device search's evaluation at its candidate pose; nothing once the search has ended
+    c = wp.tid()
+    if st[S_STATUS] != wp.float64(RUNNING):
+        return
+    acc = _chunk_sums(p, c, chunk, _pose(st, S_TN), packed, sx, sy, sz, o, res, delta, cutoff)
     for k in range(NTERMS):
         out[c, k] = acc[k]
 
@@ -98,9 +129,12 @@ PARTS = wp.constant(128)  # first-level partial sums of the device reduction
 
 
 @wp.kernel
-def _sum_rows(rows: wp.array2d(dtype=wp.float64), part: wp.array2d(dtype=wp.float64)):
-    # part[s, k] = rows[s, k] + rows[s + PARTS, k] + ... (a fixed order: a run repeats bit for bit)
+def _sum_rows(rows: wp.array2d(dtype=wp.float64), part: wp.array2d(dtype=wp.float64), st: wp.array(dtype=wp.float64)):
+    # part[s, k] = rows[s, k] + rows[s + PARTS, k] + ... (a fixed order: a run repeats bit for bit);
+    # nothing once a device search (st) has ended
     k, s = wp.tid()
+    if st[S_STATUS] != wp.float64(RUNNING):
+        return
     acc = wp.float64(0.0)
     for r in range(s, rows.shape[0], PARTS):
         acc += rows[r, k]
@@ -108,12 +142,125 @@ def _sum_rows(rows: wp.array2d(dtype=wp.float64), part: wp.array2d(dtype=wp.floa
 
 
 @wp.kernel
-def _sum_parts(part: wp.array2d(dtype=wp.float64), total: wp.array(dtype=wp.float64)):
+def _sum_parts(part: wp.array2d(dtype=wp.float64), total: wp.array(dtype=wp.float64), st: wp.array(dtype=wp.float64)):
     k = wp.tid()
+    if st[S_STATUS] != wp.float64(RUNNING):
+        return
     acc = wp.float64(0.0)
     for s in range(part.shape[0]):
         acc += part[s, k]
     total[k] = acc
+
+
+@wp.func
+def _a(r: int, c: int):
+    return S_A + r * 7 + c  # the augmented system's element (r, c) in the state
+
+
+@wp.kernel
+def _lm_update(st: wp.array(dtype=wp.float64), sums: wp.array(dtype=wp.float64)):
+    # one thread: take or refuse the evaluated candidate, then the next step (the host loop's
+    # decisions in the same order: hpec.kernels.register.levenberg_marquardt)
+    if st[S_STATUS] != wp.float64(RUNNING):
+        return
+    zero = wp.float64(0.0)
+    one = wp.float64(1.0)
+    two = wp.float64(2.0)
+    ev = st[S_EVALS]
+    st[S_EVALS] = ev + one
+    if ev == zero:  # the sums at T0
+        for k in range(NTERMS):
+            st[S_SUMS + k] = sums[k]
+    else:
+        cost = st[S_SUMS + 27]
+        cn = sums[27]
+        pred = st[S_PRED]
+        if cn < cost and pred > zero:
+            g = two * (cost - cn) / pred - one
+            st[S_LAM] = st[S_LAM] * wp.max(one / wp.float64(3.0), one - g * g * g)
+            st[S_NU] = two
+            for k in range(16):
+                st[S_T + k] = st[S_TN + k]
+            for k in range(NTERMS):
+                st[S_SUMS + k] = sums[k]
+            if st[S_IT] == st[S_MAXIT]:
+                st[S_STATUS] = wp.float64(MAX_ITERATIONS)
+                return
+            st[S_IT] = st[S_IT] + one
+        else:
+            st[S_LAM] = st[S_LAM] * st[S_NU]
+            st[S_NU] = st[S_NU] * two
+            if st[S_LAM] > wp.float64(1e8):
+                st[S_STATUS] = wp.float64(CONVERGED)  # no step lowers the cost any more
+                return
+    # (H + lam diag(diag(H) + 1e-12)) xi = -b by Gaussian elimination with partial pivoting
+    lam = st[S_LAM]
+    k = int(0)
+    for r in range(6):
+        for c in range(r, 6):
+            st[_a(r, c)] = st[S_SUMS + k]
+            st[_a(c, r)] = st[S_SUMS + k]
+            k += 1
+    for r in range(6):
+        st[_a(r, r)] = st[_a(r, r)] + lam * (st[_a(r, r)] + wp.float64(1e-12))
+        st[_a(r, 6)] = -st[S_SUMS + 21 + r]
+    for c in range(6):
+        piv = c
+        for r in range(c + 1, 6):
+            if wp.abs(st[_a(r, c)]) > wp.abs(st[_a(piv, c)]):
+                piv = r
+        if piv != c:
+            for j in range(c, 7):
+                v = st[_a(c, j)]
+                st[_a(c, j)] = st[_a(piv, j)]
+                st[_a(piv, j)] = v
+        for r in range(c + 1, 6):
+            f = st[_a(r, c)] / st[_a(c, c)]
+            for j in range(c + 1, 7):
+                st[_a(r, j)] = st[_a(r, j)] - f * st[_a(c, j)]
+    big = zero
+    for i in range(6):
+        r = 5 - i
+        x = st[_a(r, 6)]
+        for c in range(r + 1, 6):
+            x = x - st[_a(r, c)] * st[S_XI + c]
+        st[S_XI + r] = x / st[_a(r, r)]
+        big = wp.max(big, wp.abs(st[S_XI + r]))
+    if big < st[S_TOL]:
+        st[S_STATUS] = wp.float64(CONVERGED)
+        return
+    # predicted decrease -(b xi + xi H xi / 2), H from the sums' upper triangle
+    bx = zero
+    xhx = zero
+    for r in range(6):
+        bx = bx + st[S_SUMS + 21 + r] * st[S_XI + r]
+        hx = zero
+        for c in range(6):
+            lo = wp.min(r, c)
+            hi = wp.max(r, c)
+            hx = hx + st[S_SUMS + lo * 6 - lo * (lo - 1) // 2 + hi - lo] * st[S_XI + c]
+        xhx = xhx + st[S_XI + r] * hx
+    st[S_PRED] = -(bx + wp.float64(0.5) * xhx)
+    # Tn = exp(xi) T: Rodrigues as fiducial_nav.so3.exp_so3
+    w = wp.vec3d(st[S_XI + 0], st[S_XI + 1], st[S_XI + 2])
+    th = wp.sqrt(wp.dot(w, w))
+    K = wp.skew(w)
+    K2 = K * K
+    R = wp.identity(n=3, dtype=wp.float64)
+    if th < wp.float64(1e-9):
+        R = R + K + wp.float64(0.5) * K2
+    else:
+        R = R + (wp.sin(th) / th) * K + ((one - wp.cos(th)) / (th * th)) * K2
+    for r in range(3):
+        for c in range(4):
+            v = zero
+            for j in range(3):
+                v = v + R[r, j] * st[S_T + j * 4 + c]
+            if c == 3:
+                v = v + st[S_XI + 3 + r]
+            st[S_TN + r * 4 + c] = v
+    for c in range(4):
+        st[S_TN + 12 + c] = st[S_T + 12 + c]
 
 
 def upload_field(rt, packed):
@@ -143,9 +290,8 @@ class RegisterPlan:
         self.packed = packed
         self.nchunks = -(-p.shape[0] // self.chunk)
         self.out = wp.zeros((self.nchunks, NTERMS), dtype=wp.float64, device=dev)
-        if self.device_sum:
-            self.part = wp.zeros((PARTS, NTERMS), dtype=wp.float64, device=dev)
-            self.total = wp.zeros(NTERMS, dtype=wp.float64, device=dev)
+        self.part = self.total = None
+        self.idle = wp.zeros(STATE, dtype=wp.float64, device=dev)  # a state that never ends: plain sums
         self.args = (shape[0], shape[1], shape[2], wp.vec3d(*origin), wp.float64(res), wp.float64(delta),
                      wp.float64(cutoff))
 
@@ -155,6 +301,29 @@ class RegisterPlan:
                   device=self.dev)
         if not self.device_sum:
             return self.out.numpy().sum(axis=0)
-        wp.launch(_sum_rows, dim=(NTERMS, PARTS), inputs=[self.out, self.part], device=self.dev)
-        wp.launch(_sum_parts, dim=NTERMS, inputs=[self.part, self.total], device=self.dev)
+        self._sum(self.idle)
         return self.total.numpy()
+
+    def _sum(self, st):
+        if self.total is None:
+            self.part = wp.zeros((PARTS, NTERMS), dtype=wp.float64, device=self.dev)
+            self.total = wp.zeros(NTERMS, dtype=wp.float64, device=self.dev)
+        wp.launch(_sum_rows, dim=(NTERMS, PARTS), inputs=[self.out, self.part, st], device=self.dev)
+        wp.launch(_sum_parts, dim=NTERMS, inputs=[self.part, self.total, st], device=self.dev)
+
+    def solve(self, T0, tol, max_iterations, on_device=None, batch=BATCH):
+        """The search (package docstring): on the device unless ``on_device`` is False (then the
+        host loop over :meth:`normal_equations`)."""
+        check_search(tol, max_iterations, batch)
+        if on_device is False:
+            return levenberg_marquardt(self.normal_equations, T0, tol, max_iterations)
+        st = wp.array(initial_state(T0, tol, max_iterations), dtype=wp.float64, device=self.dev)
+        while True:
+            for _ in range(batch):
+                wp.launch(_accumulate_lm, dim=self.nchunks, inputs=[self.p, st, self.packed, *self.args, self.out,
+                                                                     self.chunk], device=self.dev)
+                self._sum(st)
+                wp.launch(_lm_update, dim=1, inputs=[st, self.total], device=self.dev)
+            host = st.numpy()
+            if host[S_STATUS] != RUNNING:
+                return solution_from_state(host)
