@@ -260,3 +260,43 @@ def test_taichi_normal_equations_stay_inside_the_field_beyond_its_far_faces(tmp_
     assert r.returncode == 0, r.stderr[-2000:]
     got = dict(line.split(" ", 1) for line in r.stdout.splitlines() if line.startswith(("numpy ", "taichi ")))
     assert got["taichi"] == got["numpy"], got
+
+
+@pytest.mark.parametrize("tol, max_iterations", [(1e-6, 30), (1e-4, 30), (1e-6, 2)])
+def test_device_search_makes_the_host_loops_decisions(scene, accel_target, tol, max_iterations):
+    """The whole search on the device (Taichi / Warp) takes the steps the host loop takes: the
+    same status, iterations and evaluations, the pose to rounding (the device's 6x6 elimination
+    rounds unlike LAPACK's, Taichi's fast_math unlike IEEE division); also when max_iterations stops it and on a frame that diverges;
+    a second run repeats the first bit for bit; numpy refuses on_device=True."""
+    from hpec.ogrid import points_from_depth
+    from hpec.slam.localise import register
+
+    K, fr, field = scene
+    be, dev = accel_target.backend, accel_target.device
+    far = fr[0][1].copy()
+    far[:3, 3] += [3.0, 0, 0]
+    for i, T0 in ((1, fr[0][1]), (2, fr[0][1]), (1, far)):
+        pc, _ = points_from_depth(fr[i][0], K, None, stride=8)
+        pc = pc[pc[:, 2] < 5.0]
+        host = register(pc, field, T0, tol=tol, max_iterations=max_iterations, backend=be, device=dev,
+                        on_device=False)
+        ref = register(pc, field, T0, tol=tol, max_iterations=max_iterations)
+        got = register(pc, field, T0, tol=tol, max_iterations=max_iterations, backend=be, device=dev, on_device=True)
+        again = register(pc, field, T0, tol=tol, max_iterations=max_iterations, backend=be, device=dev, on_device=True)
+        assert (got.status, got.iterations, got.evaluations) == (host.status, host.iterations, host.evaluations)
+        assert (got.status, got.iterations) == (ref.status, ref.iterations)
+        assert got.evaluations > 1 and got.inliers == host.inliers
+        # to rounding: Warp ~4e-16; Taichi (fast_math) up to ~2e-12 after 15 evaluations
+        np.testing.assert_allclose(got.T, host.T, rtol=0, atol=1e-10)
+        assert got.rms == pytest.approx(host.rms, rel=1e-9)
+        assert np.array_equal(again.T, got.T) and again.evaluations == got.evaluations
+    assert host.status == "diverged"
+    assert max_iterations != 2 or ref.status == "max_iterations" or ref.iterations <= 2
+    with pytest.raises(ValueError, match="on_device=True needs Taichi or Warp"):
+        register(pc, field, fr[0][1], on_device=True)
+    for bad in (0, -1, 2.5, True):
+        with pytest.raises(ValueError, match="max_iterations must be a positive integer"):
+            register(pc, field, fr[0][1], max_iterations=bad, backend=be, device=dev)
+    for bad in (0.0, -1e-6, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="tol must be a positive number"):
+            register(pc, field, fr[0][1], tol=bad, backend=be, device=dev)
