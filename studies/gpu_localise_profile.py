@@ -1,5 +1,7 @@
 """Where a localisation's time goes on one device: the 3DMatch frame 000001 against the map of
-000000 (as ``hpec bench slam``), one ``register`` timed whole, then its inner evaluation split
+000000 (as ``hpec bench slam``), one ``register`` timed whole with its search on the host
+(``on_device=False``) and on the device (Taichi / Warp: rounds queued 4, 8 or 16 between
+read-backs), then its inner evaluation split
 into the kernel launch + synchronisation, the read-back of the per-chunk rows and the host sum,
 the LM loop's count of evaluations, and (Warp) one evaluation with 16 / 4 / 1 points a thread
 and the rows summed on the host or the device. Medians of ``N`` runs (default 50), synchronised.
@@ -30,26 +32,28 @@ def main(backend, device, path, n=50):
     field = DistanceField.from_points(grid.occupied_voxels(), sb.RES, backend=backend, device=device)
     pc, _ = points_from_depth(fr[1][0], K, None, stride=sb.STRIDE)
     pc = pc[pc[:, 2] < sb.MAX_RANGE]
-    calls = {"n": 0}
-    mod = type(rk.plan(pc, field.buffer(backend, device), field.shape, field.origin, field.resolution, 0.1, 0.3,
-                       backend=backend, device=device))
-    orig = mod.normal_equations
+    def timed(f):
+        ts, r = [], None
+        for _ in range(n):
+            rt.synchronize()
+            t = time.perf_counter()
+            r = f()
+            rt.synchronize()
+            ts.append((time.perf_counter() - t) * 1e3)
+        return statistics.median(ts), r
 
-    def counted(self, T):
-        calls["n"] += 1
-        return orig(self, T)
-
-    mod.normal_equations = counted
-    whole = []
-    for _ in range(n):
-        calls["n"] = 0
-        rt.synchronize()
-        t = time.perf_counter()
-        register(pc, field, T0, backend=backend, device=device)
-        rt.synchronize()
-        whole.append((time.perf_counter() - t) * 1e3)
-    evals = calls["n"]
-    mod.normal_equations = orig
+    whole, r = timed(lambda: register(pc, field, T0, backend=backend, device=device, on_device=False))
+    evals = r.evaluations
+    searches = {}
+    if backend != "numpy":
+        searches["device_search_register_ms_median"], rd = timed(
+            lambda: register(pc, field, T0, backend=backend, device=device, on_device=True))
+        assert rd.evaluations == evals and rd.status == r.status, (rd, r)
+        kpd = rk.plan(pc, field.buffer(backend, device), field.shape, field.origin, field.resolution,
+                      2 * field.resolution, 6 * field.resolution, backend=backend, device=device)
+        for batch in (4, 8, 16):
+            searches[f"device_search_batch{batch}_ms_median"], _ = timed(
+                lambda b=batch: kpd.solve(T0, 1e-6, 30, on_device=True, batch=b))
     kp = rk.plan(pc, field.buffer(backend, device), field.shape, field.origin, field.resolution,
                  2 * field.resolution, 6 * field.resolution, backend=backend, device=device)
     split = {"evaluation": [], "launch_sync": [], "read_back": [], "host_sum": [], "plan": []}
@@ -97,7 +101,7 @@ def main(backend, device, path, n=50):
                 ts.append((time.perf_counter() - a) * 1e3)
             variants[f"chunk{chunk}_{'device' if dsum else 'host'}_sum_ms_median"] = statistics.median(ts)
     res = {"device": rt.device_name, "backend": backend, "commit": system.commit(), "points": int(pc.shape[0]),
-           "runs": n, "register_ms_median": statistics.median(whole), "evaluations_per_register": evals,
+           "runs": n, "register_ms_median": whole, "evaluations_per_register": evals, **searches,
            **{f"{k}_ms_median": statistics.median(v) for k, v in split.items() if v}, **variants}
     print(json.dumps(res, indent=1))
     with open(path, "w") as f:
