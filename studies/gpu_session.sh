@@ -55,6 +55,8 @@ for w in $what; do
           --json "$out/slam_box_hostsearch_$be.json" || status=1
         python3 -m hpec.cli bench slam --backend $be --device ${HPEC_GPU_DEVICE:-cuda} --no-icp --repeats 3 --min-time 0 \
           --pipeline "$HPEC_DATA/euroc_v1_01" --pipeline-bounds auto --json "$out/slam_box2_$be.json" || status=1
+        python3 studies/slam_plan_profile.py $be ${HPEC_GPU_DEVICE:-cuda} "$HPEC_DATA/euroc_v1_01" \
+          "$out/plan_profile_$be.json" || status=1
       done ;;
     stereo)
       for be in ${HPEC_GPU_BACKENDS:-warp taichi}; do

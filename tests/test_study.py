@@ -170,6 +170,7 @@ def test_merge_passes_over_profiles_and_rejects_what_is_not_rows(tmp_path):
     (tmp_path / "stereo_warp.json").write_text(json.dumps([row]))
     (tmp_path / "memory_warp.json").write_text(json.dumps([{"case": "stereo_sgm8", "plan_bytes": 1}]))
     (tmp_path / "localise_profile_warp.json").write_text(json.dumps({"register_ms_median": 3.5}))
+    (tmp_path / "plan_profile_warp.json").write_text(json.dumps({"plan_ms_median": 30.0}))
     assert merged_rows([str(tmp_path / "*.json")]) == [row]
     (tmp_path / "other.json").write_text(json.dumps({"register_ms_median": 3.5}))
     with pytest.raises(ValueError, match="other.json: not benchmark rows"):

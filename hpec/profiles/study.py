@@ -223,8 +223,8 @@ def measure(opts: StudyOptions, progress=None) -> list[dict]:
 
 
 # studies/gpu_session.sh's outputs that are profiles, not benchmark rows (gpu_memory.py,
-# gpu_localise_profile.py): a results folder's *.json glob passes over them
-NOT_ROWS = ("memory_", "localise_profile_")
+# gpu_localise_profile.py, slam_plan_profile.py): a results folder's *.json glob passes over them
+NOT_ROWS = ("memory_", "localise_profile_", "plan_profile_")
 
 
 def merged_rows(patterns) -> list[dict]:

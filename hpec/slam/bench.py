@@ -141,6 +141,12 @@ def pipeline_rows(folder, backend: str, device: str, bounds: str | None = None,
         v = [t[s] for t in r["timing"] if t[s] > 0]
         if v:
             row(s, "ms_median", np.median(v), "ms", len(v))
+    # the median frame does not plan (one in plan_every does): the mean over every frame, and the
+    # rate it gives, count the planning too
+    tot = [t["total"] for t in r["timing"]]
+    if tot:
+        row("total", "ms_mean", np.mean(tot), "ms", len(tot))
+        row("end_to_end", "frames_per_s", 1e3 * len(tot) / sum(tot), "frames/s", len(tot))
     row("frames", "localised", r["localised"], "frames", r["frames"])
     row("frames", "diverged", r["diverged"], "frames", r["frames"])
     chk = pipeline.gyro_rotation_check(r)
