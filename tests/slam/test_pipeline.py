@@ -187,3 +187,43 @@ def test_device_rectification_gives_the_same_trajectory(tmp_path, shared_data, a
             run(root, tmp_path / f"bad{on}", p, write=False)
     with pytest.raises(ValueError, match="device_rectify needs"):
         SlamParams(backend="numpy", device_rectify=True)
+
+
+def test_device_search_gives_the_trajectory_of_the_host_search(tmp_path, shared_data, accel_target):
+    """The localiser's search on the device (the CUDA default) against the host loop in the
+    pipeline: the same frames localised, poses to rounding; numpy refuses it."""
+    from hpec.slam.pipeline import SlamParams, run
+
+    root = tmp_path / "e"
+    _euroc_copy(shared_data("euroc_v1_01"), root, frames=4)
+    got = {}
+    for on in (False, True):
+        p = SlamParams(backend=accel_target.backend, device=accel_target.device, device_search=on, paths=4)
+        assert p.search_on_device is on
+        got[on] = run(root, tmp_path / f"o{on}", p, write=False)
+    assert [row["status"] for row in got[True]["rows"]] == [row["status"] for row in got[False]["rows"]]
+    assert got[True]["localised"] == got[False]["localised"] >= 2
+    for (ta, Ta), (tb, Tb) in zip(got[True]["trajectory"], got[False]["trajectory"], strict=True):
+        assert ta == tb
+        np.testing.assert_allclose(Ta, Tb, rtol=0, atol=1e-9)
+    with pytest.raises(ValueError, match="device_search needs"):
+        SlamParams(backend="numpy", device_search=True)
+    with pytest.raises(ValueError, match="device_search must be"):
+        SlamParams(device_search="yes")
+    assert SlamParams(backend="warp", device="cuda").search_on_device
+    assert not SlamParams(backend="taichi", device="cpu").search_on_device
+    assert not SlamParams(backend="warp", device="cuda", device_search=False).search_on_device
+
+
+def test_pipeline_rows_count_the_planning_in_the_mean(shared_data):
+    """bench slam --pipeline's rows: per-stage medians, and the frame total's mean and the
+    end-to-end rate over every frame (planning frames included), consistent with each other."""
+    from hpec.slam.bench import pipeline_rows
+
+    rows = {(r["impl"], r["metric"]): r for r in pipeline_rows(shared_data("rgbd_3dmatch"), "taichi", "cpu")}
+    mean, rate = rows[("total", "ms_mean")], rows[("end_to_end", "frames_per_s")]
+    assert mean["repeats"] == rate["repeats"] == 5
+    assert rate["value"] == pytest.approx(1e3 / mean["value"], rel=1e-12)
+    assert rows[("plan", "ms_median")]["repeats"] == 1  # planned on frame 0 only (plan_every 5)
+    assert mean["value"] > 0 and rows[("total", "ms_median")]["value"] > 0
+    assert rows[("frames", "localised")]["value"] == 2
