@@ -236,25 +236,24 @@ class OccupancyGrid:
         None when no voxel is of that kind. ``kind="occupied"``: (integer key floor(x / res) of
         the mask's voxel (0, 0, 0), shape, occupied mask) over the occupied voxels' bounding box
         grown by ``pad`` voxels; ``kind="state"``: (key0, shape, known mask, occupied mask) over
-        the known voxels' bounding box. Masks are flat uint8 ``ti.ndarray`` or 3-D uint8
-        ``wp.array``, 1 where set. The unbounded (block-sparse) Taichi / Warp map builds the
-        ``"occupied"`` one on its device too."""
-        if kind == "occupied" and self._blocks is not None:  # the block-sparse map: from its pool, on the device
-            got = self._blocks.occupied_mask(self.sensor.threshold, pad)
-            return None if got is None else (got[0] - raycast.TREE_MAX, got[1], got[2])
-        if not self.on_device:
-            raise ValueError("device masks need a bounded map on Taichi or Warp (the block-sparse map: "
-                             "kind 'occupied' only)")
+        the known voxels' bounding box grown by ``pad``. Masks are flat uint8 ``ti.ndarray`` or
+        3-D uint8 ``wp.array``, 1 where set. The unbounded (block-sparse) Taichi / Warp map builds
+        both from its block pool, on its device too."""
+        if kind not in ("occupied", "state"):
+            raise ValueError(f"kind must be 'occupied' or 'state', got {kind!r}")
+        if isinstance(pad, bool) or not isinstance(pad, (int, np.integer)) or pad < 0:
+            raise ValueError(f"pad must be an integer >= 0 (voxels), got {pad!r}")
+        store = self._blocks if self._blocks is not None else self._box  # block-sparse: from its pool
+        if store is None or store.rt.backend == "numpy":
+            raise ValueError("device masks need a Taichi or Warp map (numpy's maps live on the host)")
         if kind == "occupied":
-            got = self._box.occupied_mask(self.sensor.threshold, pad)
+            got = store.occupied_mask(self.sensor.threshold, pad)
             return None if got is None else (got[0] - raycast.TREE_MAX, got[1], got[2])
-        if kind == "state":
-            got = self._box.known_mask(pad)
-            if got is None:
-                return None
-            key0, shape, known = got
-            return key0 - raycast.TREE_MAX, shape, known, self._box.mask_at(key0, shape, self.sensor.threshold)
-        raise ValueError(f"kind must be 'occupied' or 'state', got {kind!r}")
+        got = store.known_mask(pad)
+        if got is None:
+            return None
+        key0, shape, known = got
+        return key0 - raycast.TREE_MAX, shape, known, store.mask_at(key0, shape, self.sensor.threshold)
 
     def insert_depth_image(self, depth, intrinsics, pose=None, *, depth_scale: float = 1000.0, max_range: float = -1.0,
                            stride: int = 1) -> InsertionReport:

@@ -344,27 +344,36 @@ def run(source_path, out, params: SlamParams = SlamParams(), progress=None, writ
 def _plan(grid, field_, T, params, T_first):
     """Plan on a box around the known voxels, the cameras and the goal, from the camera's voxel
     to the goal's; a status (not an exception) when there is no path. Voxel indices are integer
-    keys (``floor(x / res)``), so a bounded device map's state comes from the device in blocks
-    and equals the host view's voxel for voxel."""
+    keys (``floor(x / res)``), so a Taichi / Warp map's state (and its inflation by the robot's
+    radius) comes from the device in blocks and equals the host view's voxel for voxel."""
+    from hpec.slam.plan import inflation_r2
+
     res = params.resolution
     goal_w = np.asarray(params.goal if params.goal is not None else T_first[:3, :3] @ [0, 0, 1.5] + T_first[:3, 3])
-    known = _known_state(grid)  # (key of the block's voxel (0, 0, 0), int8 state block) or None
-    pad = 4
+    r2 = inflation_r2(res, params.robot_radius)
+    rpad = math.isqrt(r2) + 1  # the inflation reaches at most this far past the occupied voxels
+    known = _known_state(grid, rpad, r2)  # (key of the block's voxel (0, 0, 0), int8 state, inflated or None) or None
+    pad = max(4, rpad)
     ends = np.floor(np.vstack([T[:3, 3], T_first[:3, 3], goal_w]) / res).astype(np.int64)
     lo_k, hi_k = ends.min(axis=0), ends.max(axis=0)
-    if known is not None:
-        lo_k = np.minimum(lo_k, known[0])
-        hi_k = np.maximum(hi_k, known[0] + np.asarray(known[1].shape) - 1)
+    if known is not None:  # the known voxels' box (a device map's came grown by rpad)
+        kpad = rpad if grid.backend != "numpy" else 0
+        lo_k = np.minimum(lo_k, known[0] + kpad)
+        hi_k = np.maximum(hi_k, known[0] + np.asarray(known[1].shape) - 1 - kpad)
     lo_k = lo_k - pad
     shape = tuple(int(v) for v in hi_k - lo_k + pad + 1)
     state = np.full(shape, UNKNOWN, np.int8)
+    inflated = None
     if known is not None:
         o = known[0] - lo_k
-        blk = state[o[0]:o[0] + known[1].shape[0], o[1]:o[1] + known[1].shape[1], o[2]:o[2] + known[1].shape[2]]
-        np.copyto(blk, known[1], where=known[1] != UNKNOWN)
+        win = tuple(slice(int(a), int(a) + n) for a, n in zip(o, known[1].shape))
+        np.copyto(state[win], known[1], where=known[1] != UNKNOWN)
+        if known[2] is not None:  # the device's inflation (within the known box + rpad, all of it)
+            inflated = np.zeros(shape, bool)
+            inflated[win] = known[2]
     lo = lo_k * res
     cost = cost_grid(state, res, params.robot_radius, unknown=params.unknown, backend=params.backend,
-                     device=params.device)
+                     device=params.device, inflated=inflated)
     s = tuple(int(v) for v in ends[0] - lo_k)
     g = tuple(int(v) for v in ends[2] - lo_k)
     try:
@@ -374,20 +383,29 @@ def _plan(grid, field_, T, params, T_first):
     return {"status": "ok", "goal": goal_w, "cost": c, "points": (np.array(cells) + 0.5) * res + lo}
 
 
-def _known_state(grid):
-    """(integer key floor(x / res) of voxel (0, 0, 0), int8 state (UNKNOWN / FREE / OCCUPIED)) of
-    the known voxels' bounding box, or None when nothing is known. A bounded Taichi / Warp map
-    builds it from two device masks (known, occupied) over that box, not from the whole box."""
+def _known_state(grid, pad: int = 0, r2: int | None = None):
+    """(integer key floor(x / res) of voxel (0, 0, 0), int8 state (UNKNOWN / FREE / OCCUPIED),
+    inflation or None) of the known voxels' bounding box grown by ``pad``, or None when nothing is
+    known. A Taichi / Warp map (bounded or block-sparse) builds the state from two device masks
+    (known, occupied) over that box, not from the whole map, and with ``r2`` the inflation too
+    (the voxels within squared distance ``r2`` of an occupied one, by the EDT on the device:
+    ``pad`` must reach past them); a numpy map from its keys (inflation None: the planner's
+    cost grid takes its own EDT)."""
+    from hpec.kernels.edt import within_mask
     from hpec.kernels.raycast import TREE_MAX, unpack
 
-    if grid.on_device:
-        got = grid.device_masks("state")
+    if grid.backend != "numpy":
+        got = grid.device_masks("state", pad)
         if got is None:
             return None
         key0, shape, known, occ = got
-        kn = _host_mask(known, shape)
-        st = np.where(_host_mask(occ, shape), OCCUPIED, np.where(kn, FREE, UNKNOWN)).astype(np.int8)
-        return key0, st
+        kn, oc = _host_mask(known, shape), _host_mask(occ, shape)
+        st = np.where(oc, OCCUPIED, np.where(kn, FREE, UNKNOWN)).astype(np.int8)
+        inflated = None
+        if r2 is not None:
+            inflated = (_host_mask(within_mask(occ, shape, r2, backend=grid.backend, device=grid.device), shape)
+                        if oc.any() else np.zeros(st.shape, bool))
+        return key0, st, inflated
     keys, values = grid.keys()
     if keys.size == 0:
         return None
@@ -396,7 +414,7 @@ def _known_state(grid):
     st = np.full(tuple(int(v) for v in k.max(axis=0) - lo + 1), UNKNOWN, np.int8)
     kk = k - lo
     st[kk[:, 0], kk[:, 1], kk[:, 2]] = np.where(values > grid.sensor.threshold, OCCUPIED, FREE)
-    return lo, st
+    return lo, st, None
 
 
 def _host_mask(mask, shape) -> np.ndarray:

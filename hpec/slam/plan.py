@@ -15,11 +15,20 @@ from hpec.kernels.wavefront import LENGTHS, OFFSETS, check_costs
 UNKNOWN, FREE, OCCUPIED = -1, 0, 1
 
 
+def inflation_r2(resolution: float, robot_radius: float) -> int:
+    """The largest squared voxel distance inside ``robot_radius`` (a cell exactly at the radius
+    is inside)."""
+    return int(math.floor((robot_radius / resolution) ** 2 * (1 + 1e-9)))
+
+
 def cost_grid(state, resolution: float, robot_radius: float = 0.0, *, unknown: str = "penalised",
-              penalty: float = 5.0, backend: str = "numpy", device: str = "cpu") -> np.ndarray:
+              penalty: float = 5.0, backend: str = "numpy", device: str = "cpu", inflated=None) -> np.ndarray:
     """Cell costs from a state grid (-1 unknown, 0 free, 1 occupied): inf within ``robot_radius``
     of an occupied cell (and on unknown cells when ``unknown='occupied'``), ``penalty`` on
-    unknown cells when ``'penalised'``, 1 elsewhere."""
+    unknown cells when ``'penalised'``, 1 elsewhere. ``inflated``: the cells within the radius,
+    if already known (a bool grid of the state's shape, as the planner takes from the map's
+    device: ``hpec.kernels.edt.within_mask``); else the exact EDT of the occupied cells on
+    ``backend``."""
     from hpec.kernels.edt import squared_distance
 
     s = np.asarray(state)
@@ -34,10 +43,15 @@ def cost_grid(state, resolution: float, robot_radius: float = 0.0, *, unknown: s
         c[s == UNKNOWN] = penalty
     elif unknown == "occupied":
         c[s == UNKNOWN] = np.inf
+    if inflated is not None:
+        m = np.asarray(inflated)
+        if m.dtype != np.bool_ or m.shape != s.shape:
+            raise ValueError(f"inflated must be a bool grid of the state's shape {s.shape}, got {m.dtype} {m.shape}")
+        c[m] = np.inf
+        return c
     occ = s == OCCUPIED
     if occ.any():
-        r2 = (robot_radius / resolution) ** 2 * (1 + 1e-9)  # a cell exactly at the radius is inside
-        c[squared_distance(occ, backend=backend, device=device) <= r2] = np.inf
+        c[squared_distance(occ, backend=backend, device=device) <= inflation_r2(resolution, robot_radius)] = np.inf
     return c
 
 

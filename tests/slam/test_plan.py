@@ -69,3 +69,68 @@ def test_planning_bad_input(rng):
         cost_grid(s, 0.1, unknown="maybe")
     with pytest.raises(ValueError, match="positive"):
         cost_to_go(np.zeros((3, 3, 3)), (0, 0, 0))
+
+
+@pytest.fixture(scope="module")
+def frame0(shared_data):
+    shared_data("rgbd_3dmatch")
+    from hpec.ogrid import points_from_depth
+    from hpec.slam import bench as sb
+
+    K, fr = sb.frames()
+    pts, origin = points_from_depth(fr[0][0], K, fr[0][1], stride=2)
+    return pts, origin, fr[0][1]
+
+
+@pytest.mark.parametrize("bounded", [False, True])
+def test_plan_from_device_masks_equals_the_host_plan(accel_target, frame0, bounded):
+    """The planner on a Taichi / Warp map (bounded or block-sparse) takes the known state and the
+    robot's inflation from the device (device_masks over the known box grown past the
+    inflation, the EDT there); the numpy map takes its keys and a host EDT over the planning box.
+    The same map gives the same state, inflation, cost and path, cell for cell."""
+    from hpec.kernels.edt import squared_distance
+    from hpec.ogrid import OccupancyGrid
+    from hpec.slam.pipeline import SlamParams, _known_state, _plan
+    from hpec.slam.plan import inflation_r2
+
+    pts, origin, T = frame0
+    bounds = np.stack([origin - 6.0, origin + 6.0]) if bounded else None
+    grids = {}
+    for be in ("numpy", accel_target.backend):
+        g = OccupancyGrid(0.05, bounds=bounds if be != "numpy" else None, backend=be,
+                          device=accel_target.device if be != "numpy" else "cpu")
+        g.insert_point_cloud(pts, origin, max_range=5.0)
+        grids[be] = g
+    host, dev = grids["numpy"], grids[accel_target.backend]
+    for radius in (0.1, 0.16):
+        r2 = inflation_r2(0.05, radius)
+        rpad = int(np.sqrt(r2)) + 1
+        k0, st0, none = _known_state(host)
+        k1, st1, inf1 = _known_state(dev, rpad, r2)
+        assert none is None and np.array_equal(k1 + rpad, k0)
+        inner = tuple(slice(rpad, n - rpad) for n in st1.shape)
+        assert np.array_equal(st1[inner], st0) and (st1[~np.pad(np.ones(st0.shape, bool), rpad)] == UNKNOWN).all()
+        assert np.array_equal(inf1, squared_distance(st1 == OCCUPIED) <= r2) and inf1.any()
+        params = SlamParams(backend="numpy", robot_radius=radius)
+        want = _plan(host, None, T, params, T)
+        got = _plan(dev, None, T, SlamParams(backend=accel_target.backend, device=accel_target.device,
+                                             robot_radius=radius), T)
+        assert want["status"] == got["status"] == "ok"
+        assert got["cost"] == want["cost"] and np.array_equal(got["points"], want["points"])
+    with pytest.raises(ValueError, match="pad must be an integer"):
+        dev.device_masks("state", -1)
+    with pytest.raises(ValueError, match="need a Taichi or Warp map"):
+        host.device_masks("state")
+
+
+def test_block_map_mask_at_refuses_a_sub_box_that_misses_voxels(accel_target, frame0):
+    from hpec.ogrid import OccupancyGrid
+
+    pts, origin, _ = frame0
+    g = OccupancyGrid(0.05, backend=accel_target.backend, device=accel_target.device)
+    g.insert_point_cloud(pts, origin, max_range=5.0)
+    key0, shape, known, occ = g.device_masks("state")
+    from hpec.kernels.raycast import TREE_MAX
+
+    with pytest.raises(ValueError, match="lie outside the sub-box"):
+        g._blocks.mask_at(key0 + TREE_MAX + 1, shape, g.sensor.threshold)

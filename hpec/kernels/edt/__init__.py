@@ -69,6 +69,22 @@ def field_rows_mask(mask, shape, resolution: float, *, backend: str, device: str
     return backend_module(__name__, rt.backend).field_rows_mask(rt, mask, shape, float(resolution))
 
 
+def within_mask(mask, shape, r2: int, *, backend: str, device: str = "cpu"):
+    """A uint8 mask (the input's layout, on its Taichi / Warp device) of the voxels within
+    squared distance ``r2`` (voxels², an integer >= 0) of an occupied voxel of ``mask`` (a
+    device mask of ``shape`` as ``OccupancyGrid.device_masks`` gives it): the planner's
+    inflation, ``squared_distance(m) <= r2``, without the int64 distances crossing to the host."""
+    shape = tuple(int(v) for v in shape)
+    if len(shape) != 3 or min(shape) < 1 or max(shape) > 1 << 16:
+        raise ValueError(f"a mask needs 1 to 65536 voxels a side, got {shape}")
+    if isinstance(r2, bool) or not isinstance(r2, (int, np.integer)) or r2 < 0:
+        raise ValueError(f"r2 must be an integer >= 0 (squared voxels), got {r2!r}")
+    rt = backends.get_runtime(backend, device)
+    if rt.backend == "numpy":
+        raise ValueError("within_mask takes a device mask: use squared_distance(m) <= r2 with numpy")
+    return backend_module(__name__, rt.backend).within_mask(rt, mask, shape, int(r2))
+
+
 def rows_to_numpy(rows) -> np.ndarray:
     """(X*Y*Z, 4) float64 on the host from what :func:`field_rows` returned."""
     return backends.to_host(rows)

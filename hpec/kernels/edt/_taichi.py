@@ -156,6 +156,20 @@ def field_rows_mask(rt, mask, shape, res: float):
     return rows
 
 
+@ti.kernel
+def _within(sq: _i64_1, r2: ti.i64, out: _u8_1):
+    for i in range(out.shape[0]):
+        out[i] = ti.u8(1) if sq[i] <= r2 else ti.u8(0)
+
+
+def within_mask(rt, mask, shape, r2: int):
+    """squared distance <= r2 of a flat uint8 ``ti.ndarray`` mask of ``shape`` already on the device."""
+    sq = _sq_from_mask(mask, shape)
+    out = ti.ndarray(ti.u8, shape=int(np.prod(shape)))
+    _within(sq, r2, out)
+    return out
+
+
 def _squared_distance(rt, m: np.ndarray):
     # a numpy mask is read in place on the CPU (copied on CUDA)
     return _sq_from_mask(np.ascontiguousarray(m, np.uint8).reshape(-1), m.shape)

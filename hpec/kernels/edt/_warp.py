@@ -152,6 +152,23 @@ def field_rows_mask(rt, mask, shape, res: float):
     return rows
 
 
+@wp.kernel
+def _within(sq: wp.array3d(dtype=wp.int64), r2: wp.int64, out: wp.array3d(dtype=wp.uint8)):
+    i, j, k = wp.tid()
+    out[i, j, k] = wp.where(sq[i, j, k] <= r2, wp.uint8(1), wp.uint8(0))
+
+
+def within_mask(rt, mask, shape, r2: int):
+    """squared distance <= r2 of a 3-D uint8 ``wp.array`` mask already on the device."""
+    d = rt.device
+    f = wp.empty(mask.shape, dtype=wp.int64, device=d)
+    wp.launch(_init_f, dim=mask.shape, inputs=[mask, f, wp.int64(int(INF))], device=d)
+    sq = _passes(rt, f)
+    out = wp.empty(mask.shape, dtype=wp.uint8, device=d)
+    wp.launch(_within, dim=mask.shape, inputs=[sq, wp.int64(r2), out], device=d)
+    return out
+
+
 def _squared_distance(rt, m: np.ndarray):
     return _passes(rt, wp.array(np.where(m, 0, INF).astype(np.int64), dtype=wp.int64, device=rt.device))
 

@@ -357,6 +357,26 @@ class BlockMap:
         _check_cells(shape, "the occupied voxels' box")
         return start, shape, self._pool.mask(slots, base - start, shape, thr)
 
+    def known_mask(self, pad: int = 0):
+        """As :meth:`occupied_mask` for the known voxels (any log-odds)."""
+        return self.occupied_mask(np.float32(UNKNOWN_BELOW), pad)
+
+    def mask_at(self, key0, shape, threshold):
+        """As :meth:`BoxMap.mask_at` (packed-key ``key0``), for a sub-box that holds every voxel
+        above ``threshold`` (as the known voxels' box holds the occupied ones); ValueError if
+        one lies outside it."""
+        key0, shape = np.asarray(key0, np.int64), np.asarray(shape, np.int64)
+        thr = np.float32(threshold)
+        n = self.blocks
+        bb = self._pool.block_bounds(n, thr) if n else np.zeros((0, 6), np.int64)
+        slots = np.flatnonzero(bb[:, 3] >= 0)
+        base = self._bases()[slots]
+        if slots.size and (np.any(base + bb[slots, :3] < key0) or np.any(base + bb[slots, 3:] >= key0 + shape)):
+            raise ValueError(f"voxels above {float(thr)} lie outside the sub-box {key0.tolist()} + {shape.tolist()}")
+        if not slots.size:  # none above thr anywhere: block 0 scatters nothing (no zero-size launch)
+            return self._pool.mask(np.zeros(1, np.int64), np.zeros((1, 3), np.int64), shape, thr)
+        return self._pool.mask(slots, base - key0, shape, thr)
+
     def contents(self) -> tuple[np.ndarray, np.ndarray]:
         """(sorted packed keys, log-odds) of the known voxels."""
         n = self.blocks
