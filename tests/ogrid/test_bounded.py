@@ -199,5 +199,5 @@ def test_device_masks(accel_target, rng):
     assert got.sum() == o.shape[0] and got[tuple((o - key0).T)].all()
     with pytest.raises(ValueError, match="'occupied' or 'state'"):
         g.device_masks("free")
-    with pytest.raises(ValueError, match="bounded map on Taichi or Warp"):
+    with pytest.raises(ValueError, match="need a Taichi or Warp map"):
         ref.device_masks()

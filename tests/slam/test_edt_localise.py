@@ -223,8 +223,17 @@ def test_field_from_the_block_sparse_map_is_built_on_the_device_and_equals_from_
     np.testing.assert_array_equal(a.rows(), b.rows())
     key0, shape, _ = grid.device_masks("occupied", 2)
     assert np.array_equal(key0, np.floor(occ / 0.1 + 1e-9).astype(np.int64).min(axis=0) - 2)
-    with pytest.raises(ValueError, match="kind 'occupied' only"):
-        grid.device_masks("state")
+    # the state masks (the planner's) from the pool too: the known and occupied voxels, no more
+    from hpec import backends
+
+    key0, shape, known, occm = grid.device_masks("state", 1)
+    kn = backends.to_host(known).reshape(tuple(shape)) != 0
+    om = backends.to_host(occm).reshape(tuple(shape)) != 0
+    want_known = np.floor(grid.known_voxels()[0] / 0.1).astype(np.int64) - key0
+    want_occ = np.floor(occ / 0.1).astype(np.int64) - key0
+    assert kn.sum() == want_known.shape[0] and kn[tuple(want_known.T)].all()
+    assert om.sum() == want_occ.shape[0] and om[tuple(want_occ.T)].all()
+    assert np.array_equal(key0, want_known.min(axis=0) + key0 - 1)
 
 
 _FAR_FACE_SCRIPT = """
