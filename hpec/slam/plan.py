@@ -32,7 +32,8 @@ def cost_grid(state, resolution: float, robot_radius: float = 0.0, *, unknown: s
     from hpec.kernels.edt import squared_distance
 
     s = np.asarray(state)
-    if s.ndim != 3 or s.size == 0 or not np.isin(s, (UNKNOWN, FREE, OCCUPIED)).all():
+    if s.ndim != 3 or s.size == 0 or not np.issubdtype(s.dtype, np.number) or s.min() < UNKNOWN \
+            or s.max() > OCCUPIED or (s.dtype.kind == "f" and not np.array_equal(s, np.round(s))):
         raise ValueError("state must be a non-empty 3-D grid of -1 (unknown), 0 (free) and 1 (occupied)")
     if unknown not in ("free", "occupied", "penalised"):
         raise ValueError(f"unknown must be 'free', 'occupied' or 'penalised', got {unknown!r}")
@@ -63,7 +64,7 @@ def astar(cost, start, goal) -> tuple[list[tuple[int, int, int]], float]:
         raise ValueError(f"start {start!r} outside the grid {c.shape}")
     if not np.isfinite(c[s]):
         raise ValueError(f"start {s} lies in an obstacle (infinite cost)")
-    cmin = float(c[np.isfinite(c)].min())
+    cmin = float(c.min())  # the cheapest cell: finite, as the goal's is (inf sorts above every number)
     gv = np.array(g, float)
 
     def h(v):
