@@ -141,6 +141,8 @@ def register(points, field: DistanceField, T0, *, huber: float | None = None, ma
     if T.shape != (4, 4) or not np.isfinite(T).all():
         raise ValueError(f"T0 must be a finite 4x4 matrix, got shape {T.shape}")
     rk.check_search(tol, max_iterations)
+    if on_device not in (None, True, False):
+        raise ValueError(f"on_device must be True, False or None, got {on_device!r}")
     delta = huber if huber is not None else 2 * field.resolution
     max_rms = max_rms if max_rms is not None else field.resolution
     cutoff = 3 * delta  # farther than this a point has no match in the map (ICP's correspondence distance)

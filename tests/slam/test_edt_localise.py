@@ -309,3 +309,5 @@ def test_device_search_makes_the_host_loops_decisions(scene, accel_target, tol, 
     for bad in (0.0, -1e-6, float("nan"), float("inf")):
         with pytest.raises(ValueError, match="tol must be a positive number"):
             register(pc, field, fr[0][1], tol=bad, backend=be, device=dev)
+    with pytest.raises(ValueError, match="on_device must be True, False or None"):
+        register(pc, field, fr[0][1], backend=be, device=dev, on_device="yes")
