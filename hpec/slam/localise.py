@@ -123,9 +123,9 @@ def register(points, field: DistanceField, T0, *, huber: float | None = None, ma
              tol: float = 1e-6, max_rms: float | None = None, min_inliers: float = 0.6, backend: str = "numpy",
              device: str = "cpu", on_device: bool | None = None) -> Registration:
     """See the module docstring; the sampling and normal equations run on ``backend``
-    (:mod:`hpec.kernels.register`), and so does the whole search on Taichi and Warp unless
-    ``on_device`` is False (then the 6x6 solves run on the host between evaluations, as numpy's
-    always do). ``points``: (N, 3) on the host, or a float64 (N, 3) array already on
+    (:mod:`hpec.kernels.register`), and so does the whole search on Taichi and Warp when
+    ``on_device`` is true (None: on CUDA; else the 6x6 solves run on the host between
+    evaluations, as numpy's always do). ``points``: (N, 3) on the host, or a float64 (N, 3) array already on
     ``backend``'s device (a points plan's ``valid_points``, finite by construction: it is not
     read back to be checked)."""
     from hpec.kernels import register as rk

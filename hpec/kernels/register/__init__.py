@@ -14,7 +14,7 @@ it to rounding, ~1e-12 relative).
 ``plan(...).solve(T0, tol, max_iterations)`` runs the whole Levenberg-Marquardt search of
 :func:`hpec.slam.localise.register` (:func:`levenberg_marquardt`, the reference, on the host
 between evaluations) and returns a :class:`Solution`. Taichi and Warp run it on the device
-(``on_device``, their default): each round is one evaluation (the normal equations at the
+when ``on_device`` is true (None, the default: on CUDA, the host loop on a CPU): each round is one evaluation (the normal equations at the
 candidate pose, summed on the device in a fixed order) and one single-thread update that takes or
 refuses the step, adapts the damping and solves for the next step (6x6 Gaussian elimination with
 partial pivoting), the state kept in a small float64 array (``STATE``); rounds are queued

@@ -243,6 +243,7 @@ def upload_field(rt, packed):
 
 class RegisterPlan:
     def __init__(self, rt, p, packed, shape, origin, res, delta, cutoff):
+        self.is_cuda = rt.is_cuda
         if isinstance(p, np.ndarray):
             self.p = ti.ndarray(ti.f64, shape=p.shape)
             self.p.from_numpy(p)
@@ -262,10 +263,10 @@ class RegisterPlan:
         return self.out.sum(axis=0)
 
     def solve(self, T0, tol, max_iterations, on_device=None, batch=BATCH):
-        """The search (package docstring): on the device unless ``on_device`` is False (then the
-        host loop over :meth:`normal_equations`)."""
+        """The search (package docstring): on the device if ``on_device`` (None: on CUDA), else
+        the host loop over :meth:`normal_equations`."""
         check_search(tol, max_iterations, batch)
-        if on_device is False:
+        if not (self.is_cuda if on_device is None else on_device):
             return levenberg_marquardt(self.normal_equations, T0, tol, max_iterations)
         if self.rounds is None:
             self.rounds = (ti.ndarray(ti.f64, shape=self.out.shape), ti.ndarray(ti.f64, shape=(PARTS, NTERMS)),

@@ -275,6 +275,7 @@ class RegisterPlan:
 
     def __init__(self, rt, p, packed, shape, origin, res, delta, cutoff, chunk=None, device_sum=None):
         dev = self.dev = rt.device
+        self.is_cuda = rt.is_cuda
         self.chunk = int(chunk) if chunk is not None else (4 if rt.is_cuda else CHUNK)
         if self.chunk < 1:
             raise ValueError(f"chunk must be a positive number of points, got {chunk}")
@@ -312,10 +313,10 @@ class RegisterPlan:
         wp.launch(_sum_parts, dim=NTERMS, inputs=[self.part, self.total, st], device=self.dev)
 
     def solve(self, T0, tol, max_iterations, on_device=None, batch=BATCH):
-        """The search (package docstring): on the device unless ``on_device`` is False (then the
-        host loop over :meth:`normal_equations`)."""
+        """The search (package docstring): on the device if ``on_device`` (None: on CUDA), else
+        the host loop over :meth:`normal_equations`."""
         check_search(tol, max_iterations, batch)
-        if on_device is False:
+        if not (self.is_cuda if on_device is None else on_device):
             return levenberg_marquardt(self.normal_equations, T0, tol, max_iterations)
         st = wp.array(initial_state(T0, tol, max_iterations), dtype=wp.float64, device=self.dev)
         while True:
