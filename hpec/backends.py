@@ -76,6 +76,14 @@ def normalize_device(device: str) -> str:
     return "cpu" if kind == "cpu" else f"cuda:{index}"
 
 
+def on_device_default(flag: bool | None, backend: str, device: str) -> bool:
+    """``flag`` where given; None: True for Taichi / Warp on CUDA, False otherwise (the rule of
+    the SLAM pipeline's device rectification and the localiser's device search)."""
+    if flag is not None:
+        return bool(flag)
+    return backend != "numpy" and device.startswith("cuda")
+
+
 def check_backend(backend: str) -> str:
     if not isinstance(backend, str):
         raise TypeError(f"backend must be a string, one of {', '.join(BACKENDS)}; got {type(backend).__name__}")

@@ -91,7 +91,7 @@ def cases(backend: str = "numpy", device: str = "cpu", icp: bool = True) -> list
                             versions=system.package_versions(("numpy", "open3d"))))
         # the default search (on the device on CUDA, on the host on a CPU) and, on Taichi / Warp,
         # the other one beside it
-        default_dev = backend != "numpy" and rt.is_cuda
+        default_dev = backends.on_device_default(None, rt.backend, rt.device)
         searches = [(f"hpec_{i}", None, default_dev)]
         if backend != "numpy":
             searches.append((f"hpec_{'host' if default_dev else 'device'}search_{i}", not default_dev, not default_dev))

@@ -90,15 +90,11 @@ class SlamParams:
 
     @property
     def rectify_on_device(self) -> bool:
-        if self.device_rectify is not None:
-            return self.device_rectify
-        return self.backend != "numpy" and self.device.startswith("cuda")
+        return backends.on_device_default(self.device_rectify, self.backend, self.device)
 
     @property
     def search_on_device(self) -> bool:
-        if self.device_search is not None:
-            return self.device_search
-        return self.backend != "numpy" and self.device.startswith("cuda")
+        return backends.on_device_default(self.device_search, self.backend, self.device)
 
     def box(self, first_camera) -> np.ndarray | None:
         """The map's (2, 3) bounds for a run whose first camera sits at ``first_camera``, or None."""
@@ -356,10 +352,9 @@ def _plan(grid, field_, T, params, T_first):
     pad = max(4, rpad)
     ends = np.floor(np.vstack([T[:3, 3], T_first[:3, 3], goal_w]) / res).astype(np.int64)
     lo_k, hi_k = ends.min(axis=0), ends.max(axis=0)
-    if known is not None:  # the known voxels' box (a device map's came grown by rpad)
-        kpad = rpad if grid.backend != "numpy" else 0
-        lo_k = np.minimum(lo_k, known[0] + kpad)
-        hi_k = np.maximum(hi_k, known[0] + np.asarray(known[1].shape) - 1 - kpad)
+    if known is not None:  # the known voxels' box (it came grown by rpad)
+        lo_k = np.minimum(lo_k, known[0] + rpad)
+        hi_k = np.maximum(hi_k, known[0] + np.asarray(known[1].shape) - 1 - rpad)
     lo_k = lo_k - pad
     shape = tuple(int(v) for v in hi_k - lo_k + pad + 1)
     state = np.full(shape, UNKNOWN, np.int8)
@@ -390,7 +385,7 @@ def _known_state(grid, pad: int = 0, r2: int | None = None):
     (known, occupied) over that box, not from the whole map, and with ``r2`` the inflation too
     (the voxels within squared distance ``r2`` of an occupied one, by the EDT on the device:
     ``pad`` must reach past them); a numpy map from its keys (inflation None: the planner's
-    cost grid takes its own EDT)."""
+    cost grid takes its own EDT), its box grown by ``pad`` the same way (unknown there)."""
     from hpec.kernels.edt import within_mask
     from hpec.kernels.raycast import TREE_MAX, unpack
 
@@ -410,8 +405,8 @@ def _known_state(grid, pad: int = 0, r2: int | None = None):
     if keys.size == 0:
         return None
     k = unpack(keys) - TREE_MAX
-    lo = k.min(axis=0)
-    st = np.full(tuple(int(v) for v in k.max(axis=0) - lo + 1), UNKNOWN, np.int8)
+    lo = k.min(axis=0) - pad
+    st = np.full(tuple(int(v) for v in k.max(axis=0) - lo + pad + 1), UNKNOWN, np.int8)
     kk = k - lo
     st[kk[:, 0], kk[:, 1], kk[:, 2]] = np.where(values > grid.sensor.threshold, OCCUPIED, FREE)
     return lo, st, None

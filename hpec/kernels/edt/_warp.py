@@ -141,14 +141,19 @@ def _init_f(mask: wp.array3d(dtype=wp.uint8), f: wp.array3d(dtype=wp.int64), inf
     f[i, j, k] = v
 
 
+def _sq_from_mask(rt, mask):
+    """Squared distances (int64, on the device) of a 3-D uint8 ``wp.array`` mask on the device."""
+    f = wp.empty(mask.shape, dtype=wp.int64, device=rt.device)
+    wp.launch(_init_f, dim=mask.shape, inputs=[mask, f, wp.int64(int(INF))], device=rt.device)
+    return _passes(rt, f)
+
+
 def field_rows_mask(rt, mask, shape, res: float):
     """field_rows of a 3-D uint8 ``wp.array`` mask already on the device."""
     d = rt.device
-    f = wp.empty(mask.shape, dtype=wp.int64, device=d)
-    wp.launch(_init_f, dim=mask.shape, inputs=[mask, f, wp.int64(int(INF))], device=d)
-    sq = _passes(rt, f)
-    rows = wp.empty((f.size, 4), dtype=wp.float64, device=d)
-    wp.launch(_rows, dim=f.shape, inputs=[sq, wp.float64(res), rows], device=d)
+    sq = _sq_from_mask(rt, mask)
+    rows = wp.empty((sq.size, 4), dtype=wp.float64, device=d)
+    wp.launch(_rows, dim=sq.shape, inputs=[sq, wp.float64(res), rows], device=d)
     return rows
 
 
@@ -160,12 +165,9 @@ def _within(sq: wp.array3d(dtype=wp.int64), r2: wp.int64, out: wp.array3d(dtype=
 
 def within_mask(rt, mask, shape, r2: int):
     """squared distance <= r2 of a 3-D uint8 ``wp.array`` mask already on the device."""
-    d = rt.device
-    f = wp.empty(mask.shape, dtype=wp.int64, device=d)
-    wp.launch(_init_f, dim=mask.shape, inputs=[mask, f, wp.int64(int(INF))], device=d)
-    sq = _passes(rt, f)
-    out = wp.empty(mask.shape, dtype=wp.uint8, device=d)
-    wp.launch(_within, dim=mask.shape, inputs=[sq, wp.int64(r2), out], device=d)
+    sq = _sq_from_mask(rt, mask)
+    out = wp.empty(mask.shape, dtype=wp.uint8, device=rt.device)
+    wp.launch(_within, dim=mask.shape, inputs=[sq, wp.int64(r2), out], device=rt.device)
     return out
 
 

@@ -343,19 +343,24 @@ class BlockMap:
         """As :meth:`BoxMap.occupied_mask`, built on the device from the pool: each block's
         bounds of its voxels above ``threshold`` (6 numbers a block read back), then the occupied
         blocks' voxels scattered into a zeroed mask; the pool itself is never copied to the host."""
-        n = self.blocks
-        if not n:
-            return None
         thr = np.float32(threshold)
-        bb = self._pool.block_bounds(n, thr)
-        slots = np.flatnonzero(bb[:, 3] >= 0)
+        slots, base, lo, hi = self._blocks_above(thr)
         if not slots.size:
             return None
-        base = self._bases()[slots]
-        start = (base + bb[slots, :3]).min(axis=0) - pad
-        shape = (base + bb[slots, 3:]).max(axis=0) - start + pad + 1
+        start = lo.min(axis=0) - pad
+        shape = hi.max(axis=0) - start + pad + 1
         _check_cells(shape, "the occupied voxels' box")
         return start, shape, self._pool.mask(slots, base - start, shape, thr)
+
+    def _blocks_above(self, thr):
+        """(pool slots of the blocks with a voxel above ``thr``, their voxel (0, 0, 0)'s packed
+        key, and the packed keys of the lowest and highest such voxel in each), from the device's
+        per-block bounds."""
+        n = self.blocks
+        bb = self._pool.block_bounds(n, thr) if n else np.zeros((0, 6), np.int64)
+        slots = np.flatnonzero(bb[:, 3] >= 0)
+        base = self._bases()[slots]
+        return slots, base, base + bb[slots, :3], base + bb[slots, 3:]
 
     def known_mask(self, pad: int = 0):
         """As :meth:`occupied_mask` for the known voxels (any log-odds)."""
@@ -367,11 +372,8 @@ class BlockMap:
         one lies outside it."""
         key0, shape = np.asarray(key0, np.int64), np.asarray(shape, np.int64)
         thr = np.float32(threshold)
-        n = self.blocks
-        bb = self._pool.block_bounds(n, thr) if n else np.zeros((0, 6), np.int64)
-        slots = np.flatnonzero(bb[:, 3] >= 0)
-        base = self._bases()[slots]
-        if slots.size and (np.any(base + bb[slots, :3] < key0) or np.any(base + bb[slots, 3:] >= key0 + shape)):
+        slots, base, lo, hi = self._blocks_above(thr)
+        if slots.size and (np.any(lo < key0) or np.any(hi >= key0 + shape)):
             raise ValueError(f"voxels above {float(thr)} lie outside the sub-box {key0.tolist()} + {shape.tolist()}")
         if not slots.size:  # none above thr anywhere: block 0 scatters nothing (no zero-size launch)
             return self._pool.mask(np.zeros(1, np.int64), np.zeros((1, 3), np.int64), shape, thr)

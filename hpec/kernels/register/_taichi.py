@@ -5,7 +5,7 @@ fixed-order passes on the device, a round of the search one launch."""
 
 import numpy as np
 
-from hpec.backends import import_taichi
+from hpec.backends import import_taichi, on_device_default
 from hpec.kernels.register import (BATCH, CHUNK, CONVERGED, MAX_ITERATIONS, NTERMS, RUNNING, S_A, S_EVALS, S_IT,
                                    S_LAM, S_MAXIT, S_NU, S_PRED, S_STATUS, S_SUMS, S_T, S_TN, S_TOL, S_XI, STATE,
                                    check_search, initial_state, levenberg_marquardt, solution_from_state)
@@ -243,7 +243,7 @@ def upload_field(rt, packed):
 
 class RegisterPlan:
     def __init__(self, rt, p, packed, shape, origin, res, delta, cutoff):
-        self.is_cuda = rt.is_cuda
+        self.backend, self.device = rt.backend, rt.device
         if isinstance(p, np.ndarray):
             self.p = ti.ndarray(ti.f64, shape=p.shape)
             self.p.from_numpy(p)
@@ -266,7 +266,7 @@ class RegisterPlan:
         """The search (package docstring): on the device if ``on_device`` (None: on CUDA), else
         the host loop over :meth:`normal_equations`."""
         check_search(tol, max_iterations, batch)
-        if not (self.is_cuda if on_device is None else on_device):
+        if not on_device_default(on_device, self.backend, self.device):
             return levenberg_marquardt(self.normal_equations, T0, tol, max_iterations)
         if self.rounds is None:
             self.rounds = (ti.ndarray(ti.f64, shape=self.out.shape), ti.ndarray(ti.f64, shape=(PARTS, NTERMS)),

@@ -5,7 +5,7 @@ the device search (package docstring) a round of four launches."""
 
 import numpy as np
 
-from hpec.backends import import_warp
+from hpec.backends import import_warp, on_device_default
 from hpec.kernels.register import (BATCH, CHUNK, CONVERGED, MAX_ITERATIONS, NTERMS, RUNNING, S_A, S_EVALS, S_IT,
                                    S_LAM, S_MAXIT, S_NU, S_PRED, S_STATUS, S_SUMS, S_T, S_TN, S_TOL, S_XI, STATE,
                                    check_search, initial_state, levenberg_marquardt, solution_from_state)
@@ -275,7 +275,7 @@ class RegisterPlan:
 
     def __init__(self, rt, p, packed, shape, origin, res, delta, cutoff, chunk=None, device_sum=None):
         dev = self.dev = rt.device
-        self.is_cuda = rt.is_cuda
+        self.backend = rt.backend
         self.chunk = int(chunk) if chunk is not None else (4 if rt.is_cuda else CHUNK)
         if self.chunk < 1:
             raise ValueError(f"chunk must be a positive number of points, got {chunk}")
@@ -316,7 +316,7 @@ class RegisterPlan:
         """The search (package docstring): on the device if ``on_device`` (None: on CUDA), else
         the host loop over :meth:`normal_equations`."""
         check_search(tol, max_iterations, batch)
-        if not (self.is_cuda if on_device is None else on_device):
+        if not on_device_default(on_device, self.backend, self.dev):
             return levenberg_marquardt(self.normal_equations, T0, tol, max_iterations)
         st = wp.array(initial_state(T0, tol, max_iterations), dtype=wp.float64, device=self.dev)
         while True:
