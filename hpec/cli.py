@@ -8,7 +8,7 @@ import sys
 
 BACKEND_CHOICES = ("numpy", "taichi", "warp", "all")
 RECTIFY = {"auto": None, "host": False, "device": True}  # --rectify -> SlamParams.device_rectify
-SEARCH = RECTIFY  # --search -> SlamParams.device_search, the same three choices
+SEARCH = PLAN = RECTIFY  # --search, --plan -> SlamParams.device_search, device_plan: the same three choices
 
 
 def _checked(convert, ok, expected: str):
@@ -102,6 +102,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="the localiser's Levenberg-Marquardt search: its 6x6 steps on the host between evaluations, "
                          "or the whole search on the backend's device (Taichi / Warp); auto: the device on CUDA "
                          "(default: auto)")
+    sl.add_argument("--plan", choices=("auto", "host", "device"), default="auto",
+                    help="the planner: A* on the host over a cost grid read back, or the wavefront on the backend's "
+                         "device (Taichi / Warp; the same optimal cost); auto: the device on CUDA (default: auto)")
     sl.add_argument("--bounds", default=None,
                     help="the map as a dense box on the backend's device: 'auto' (first camera +- max range + 2 m) "
                          "or x0,y0,z0,x1,y1,z1 metres, --bounds=-5,... when x0 is negative (default: unbounded, block-sparse)")
@@ -142,6 +145,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="the pipeline's stereo rectification, as hpec slam --rectify (default: auto)")
     sl.add_argument("--pipeline-search", choices=("auto", "host", "device"), default="auto",
                     help="the pipeline's localiser search, as hpec slam --search (default: auto)")
+    sl.add_argument("--pipeline-plan", choices=("auto", "host", "device"), default="auto",
+                    help="the pipeline's planner, as hpec slam --plan (default: auto)")
     sl.add_argument("--no-icp", action="store_true",
                     help="leave out the Open3D ICP anchor (a machine without Open3D, e.g. the GPU machine)")
     _add_bench_options(sl, size=False)
@@ -209,7 +214,7 @@ def _cmd_slam(args) -> int:
                                  unknown=args.unknown, backend=args.backend,
                                  device=backends.normalize_device(args.device),
                                  device_rectify=RECTIFY[args.rectify], step_tol=args.step_tol,
-                                 device_search=SEARCH[args.search])
+                                 device_search=SEARCH[args.search], device_plan=PLAN[args.plan])
 
     def progress(i, n, status):
         print(f"frame {i}/{n}: {status}", file=sys.stderr, flush=True)
@@ -357,7 +362,8 @@ def _cmd_bench(args) -> int:
             extra_rows = slam_bench.pipeline_rows(args.pipeline, field_backend if field_backend != "numpy" else "taichi",
                                                   device, bounds=args.pipeline_bounds,
                                                   device_rectify=RECTIFY[args.pipeline_rectify],
-                                                  device_search=SEARCH[args.pipeline_search])
+                                                  device_search=SEARCH[args.pipeline_search],
+                                                  device_plan=PLAN[args.pipeline_plan])
     elif args.kernel == "fiducial":
         from fiducial_nav import bench as fiducial_bench
 

@@ -48,11 +48,14 @@ for w in $what; do
           --pipeline "$HPEC_DATA/euroc_v1_01" --json "$out/slam_$be.json" || status=1
         python3 -m hpec.cli bench slam --backend $be --device ${HPEC_GPU_DEVICE:-cuda} --no-icp --repeats 3 --min-time 0 \
           --pipeline "$HPEC_DATA/euroc_v1_01" --pipeline-bounds auto --json "$out/slam_box_$be.json" || status=1
-        # the A/B of the localiser's search (the runs above: on the device, the CUDA default),
+        # the A/B of the localiser's search and of the planner (the runs above: both on the device, the CUDA default),
         # alternated with a second run of the default so the pair's noise shows
         python3 -m hpec.cli bench slam --backend $be --device ${HPEC_GPU_DEVICE:-cuda} --no-icp --repeats 3 --min-time 0 \
           --pipeline "$HPEC_DATA/euroc_v1_01" --pipeline-bounds auto --pipeline-search host \
           --json "$out/slam_box_hostsearch_$be.json" || status=1
+        python3 -m hpec.cli bench slam --backend $be --device ${HPEC_GPU_DEVICE:-cuda} --no-icp --repeats 3 --min-time 0 \
+          --pipeline "$HPEC_DATA/euroc_v1_01" --pipeline-bounds auto --pipeline-plan host \
+          --json "$out/slam_box_hostplan_$be.json" || status=1
         python3 -m hpec.cli bench slam --backend $be --device ${HPEC_GPU_DEVICE:-cuda} --no-icp --repeats 3 --min-time 0 \
           --pipeline "$HPEC_DATA/euroc_v1_01" --pipeline-bounds auto --json "$out/slam_box2_$be.json" || status=1
         python3 studies/slam_plan_profile.py $be ${HPEC_GPU_DEVICE:-cuda} "$HPEC_DATA/euroc_v1_01" \

@@ -108,12 +108,13 @@ def cases(backend: str = "numpy", device: str = "cpu", icp: bool = True) -> list
 
 
 def pipeline_rows(folder, backend: str, device: str, bounds: str | None = None,
-                  device_rectify: bool | None = None, device_search: bool | None = None) -> list[dict]:
+                  device_rectify: bool | None = None, device_search: bool | None = None,
+                  device_plan: bool | None = None) -> list[dict]:
     """`hpec slam` on ``folder``: one ``ms_median`` row per stage (over the frames that ran it)
     and for the whole frame, plus the frame counts and, on EuRoC, the gyro rotation check.
     ``bounds``: the map's (None: unbounded, block-sparse; "auto": a dense box);
-    ``device_rectify``, ``device_search``: as :class:`hpec.slam.pipeline.SlamParams` (None: on the
-    device on CUDA)."""
+    ``device_rectify``, ``device_search``, ``device_plan``: as :class:`hpec.slam.pipeline.SlamParams`
+    (None: on the device on CUDA)."""
     import json
     import tempfile
     from datetime import datetime, timezone
@@ -122,7 +123,7 @@ def pipeline_rows(folder, backend: str, device: str, bounds: str | None = None,
 
     with tempfile.TemporaryDirectory() as d:
         params = pipeline.SlamParams(backend=backend, device=device, bounds=bounds, device_rectify=device_rectify,
-                                     device_search=device_search)
+                                     device_search=device_search, device_plan=device_plan)
         r = pipeline.run(folder, d, params, write=False)
     stamp = datetime.now(timezone.utc).isoformat(timespec="seconds")
     base = {"kernel": "slam_pipeline", "backend": backend, "device": device,
@@ -135,7 +136,9 @@ def pipeline_rows(folder, backend: str, device: str, bounds: str | None = None,
         out.append({**base, "impl": impl, "metric": metric, "value": float(v), "unit": unit, "repeats": n,
                     "min": float(v), "max": float(v), "iqr": 0.0, "params": json.dumps({"stage": impl, "map": "unbounded" if bounds is None else bounds,
                                           "rectify": "device" if params.rectify_on_device else "host",
-                                          "search": "device" if params.search_on_device else "host"})})
+                                          "search": "device" if params.search_on_device else "host",
+                                          "plan": "wavefront on the device" if params.plan_on_device
+                                          else "A* on the host"})})
 
     for s in list(pipeline.STAGES) + ["total"]:
         v = [t[s] for t in r["timing"] if t[s] > 0]

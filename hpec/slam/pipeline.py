@@ -62,6 +62,12 @@ class SlamParams:
     # read-back every 8 evaluations instead of each) or on the host between evaluations;
     # None: on the device for Taichi / Warp on CUDA, on the host otherwise
     device_search: bool | None = None
+    # plans by the wavefront on the backend's device (hpec.kernels.wavefront.route_on_masks: the
+    # costs from the map's device masks, the field until the start's cost settles, the path
+    # walked down it there) or by A* on the host over a cost grid read back; the same optimal
+    # cost, and where paths tie the two may take different ones. None: on the device for
+    # Taichi / Warp on CUDA, on the host otherwise
+    device_plan: bool | None = None
 
     def __post_init__(self):
         if not (self.resolution > 0 and self.max_range > 0):
@@ -75,14 +81,12 @@ class SlamParams:
             raise ValueError(f"step_tol must be a number in (0, 0.01) (radians and metres), got {self.step_tol!r}")
         if self.paths not in (4, 8):
             raise ValueError(f"paths must be 4 or 8, got {self.paths!r}")
-        if self.device_rectify not in (None, True, False):
-            raise ValueError(f"device_rectify must be True, False or None, got {self.device_rectify!r}")
-        if self.device_rectify and self.backend == "numpy":
-            raise ValueError("device_rectify needs the taichi or warp backend (numpy rectifies on the host)")
-        if self.device_search not in (None, True, False):
-            raise ValueError(f"device_search must be True, False or None, got {self.device_search!r}")
-        if self.device_search and self.backend == "numpy":
-            raise ValueError("device_search needs the taichi or warp backend (numpy searches on the host)")
+        for name, verb in (("device_rectify", "rectifies"), ("device_search", "searches"), ("device_plan", "plans")):
+            v = getattr(self, name)
+            if v not in (None, True, False):
+                raise ValueError(f"{name} must be True, False or None, got {v!r}")
+            if v and self.backend == "numpy":
+                raise ValueError(f"{name} needs the taichi or warp backend (numpy {verb} on the host)")
         if self.bounds is not None and self.bounds != "auto":
             b = np.asarray(self.bounds, dtype=float).reshape(-1)
             if b.shape != (6,) or not np.isfinite(b).all() or not (b[:3] < b[3:]).all():
@@ -95,6 +99,10 @@ class SlamParams:
     @property
     def search_on_device(self) -> bool:
         return backends.on_device_default(self.device_search, self.backend, self.device)
+
+    @property
+    def plan_on_device(self) -> bool:
+        return backends.on_device_default(self.device_plan, self.backend, self.device)
 
     def box(self, first_camera) -> np.ndarray | None:
         """The map's (2, 3) bounds for a run whose first camera sits at ``first_camera``, or None."""
@@ -341,41 +349,72 @@ def _plan(grid, field_, T, params, T_first):
     """Plan on a box around the known voxels, the cameras and the goal, from the camera's voxel
     to the goal's; a status (not an exception) when there is no path. Voxel indices are integer
     keys (``floor(x / res)``), so a Taichi / Warp map's state (and its inflation by the robot's
-    radius) comes from the device in blocks and equals the host view's voxel for voxel."""
-    from hpec.slam.plan import inflation_r2
+    radius) comes from the device in blocks and equals the host view's voxel for voxel. With
+    ``params.plan_on_device`` the costs stay on the device and the wavefront plans there."""
+    from hpec.kernels import wavefront
+    from hpec.slam.plan import inflation_r2, unknown_cost
 
     res = params.resolution
     goal_w = np.asarray(params.goal if params.goal is not None else T_first[:3, :3] @ [0, 0, 1.5] + T_first[:3, 3])
     r2 = inflation_r2(res, params.robot_radius)
     rpad = math.isqrt(r2) + 1  # the inflation reaches at most this far past the occupied voxels
-    known = _known_state(grid, rpad, r2)  # (key of the block's voxel (0, 0, 0), int8 state, inflated or None) or None
+    on_device = params.plan_on_device
+    # (key of the block's voxel (0, 0, 0), int8 state or its shape, inflated or None[, device masks]) or None
+    known = _known_masks(grid, rpad, r2) if on_device else _known_state(grid, rpad, r2)
     pad = max(4, rpad)
     ends = np.floor(np.vstack([T[:3, 3], T_first[:3, 3], goal_w]) / res).astype(np.int64)
     lo_k, hi_k = ends.min(axis=0), ends.max(axis=0)
     if known is not None:  # the known voxels' box (it came grown by rpad)
+        kshape = np.asarray(known[1] if on_device else known[1].shape)
         lo_k = np.minimum(lo_k, known[0] + rpad)
-        hi_k = np.maximum(hi_k, known[0] + np.asarray(known[1].shape) - 1 - rpad)
+        hi_k = np.maximum(hi_k, known[0] + kshape - 1 - rpad)
     lo_k = lo_k - pad
     shape = tuple(int(v) for v in hi_k - lo_k + pad + 1)
-    state = np.full(shape, UNKNOWN, np.int8)
-    inflated = None
-    if known is not None:
-        o = known[0] - lo_k
-        win = tuple(slice(int(a), int(a) + n) for a, n in zip(o, known[1].shape))
-        np.copyto(state[win], known[1], where=known[1] != UNKNOWN)
-        if known[2] is not None:  # the device's inflation (within the known box + rpad, all of it)
-            inflated = np.zeros(shape, bool)
-            inflated[win] = known[2]
     lo = lo_k * res
-    cost = cost_grid(state, res, params.robot_radius, unknown=params.unknown, backend=params.backend,
-                     device=params.device, inflated=inflated)
     s = tuple(int(v) for v in ends[0] - lo_k)
     g = tuple(int(v) for v in ends[2] - lo_k)
     try:
-        cells, c = astar(cost, s, g)
+        if on_device and known is not None:
+            r = wavefront.route_on_masks(known[2], known[3], known[1], known[0] - lo_k, shape, s, g,
+                                         unknown_cost=unknown_cost(params.unknown), backend=grid.backend,
+                                         device=grid.device)
+            cells, c = r.path, r.cost
+        else:
+            state = np.full(shape, UNKNOWN, np.int8)
+            inflated = None
+            if known is not None:
+                o = known[0] - lo_k
+                win = tuple(slice(int(a), int(a) + n) for a, n in zip(o, known[1].shape))
+                np.copyto(state[win], known[1], where=known[1] != UNKNOWN)
+                if known[2] is not None:  # the device's inflation (within the known box + rpad, all of it)
+                    inflated = np.zeros(shape, bool)
+                    inflated[win] = known[2]
+            cost = cost_grid(state, res, params.robot_radius, unknown=params.unknown, backend=params.backend,
+                             device=params.device, inflated=inflated)
+            if on_device:  # nothing known yet: the wavefront on the device over the uniform grid
+                r = wavefront.route(cost, s, g, backend=grid.backend, device=grid.device)
+                cells, c = r.path, r.cost
+            else:
+                cells, c = astar(cost, s, g)
     except ValueError as e:
         return {"status": f"no path: {e}", "goal": goal_w}
     return {"status": "ok", "goal": goal_w, "cost": c, "points": (np.array(cells) + 0.5) * res + lo}
+
+
+def _known_masks(grid, pad: int, r2: int):
+    """(integer key of voxel (0, 0, 0), shape, known mask, inflated mask) on a Taichi / Warp map's
+    device over the known voxels' box grown by ``pad`` (as :func:`_known_state`, nothing read
+    back), or None when nothing is known."""
+    from hpec.kernels.edt import within_mask
+
+    if grid.backend == "numpy":
+        raise ValueError("planning on the device needs a Taichi or Warp map")
+    got = grid.device_masks("state", pad)
+    if got is None:
+        return None
+    key0, shape, known, occ = got
+    return key0, tuple(int(v) for v in shape), known, within_mask(occ, shape, r2, backend=grid.backend,
+                                                                    device=grid.device)
 
 
 def _known_state(grid, pad: int = 0, r2: int | None = None):

@@ -21,6 +21,15 @@ def inflation_r2(resolution: float, robot_radius: float) -> int:
     return int(math.floor((robot_radius / resolution) ** 2 * (1 + 1e-9)))
 
 
+def unknown_cost(unknown: str = "penalised", penalty: float = 5.0) -> float:
+    """An unknown cell's cost: 1 (``'free'``), ``penalty`` (``'penalised'``) or inf (``'occupied'``)."""
+    if unknown not in ("free", "occupied", "penalised"):
+        raise ValueError(f"unknown must be 'free', 'occupied' or 'penalised', got {unknown!r}")
+    if not (isinstance(penalty, (int, float)) and penalty >= 1 and math.isfinite(penalty)):
+        raise ValueError(f"penalty must be a finite number >= 1, got {penalty!r}")
+    return {"free": 1.0, "penalised": float(penalty), "occupied": math.inf}[unknown]
+
+
 def cost_grid(state, resolution: float, robot_radius: float = 0.0, *, unknown: str = "penalised",
               penalty: float = 5.0, backend: str = "numpy", device: str = "cpu", inflated=None) -> np.ndarray:
     """Cell costs from a state grid (-1 unknown, 0 free, 1 occupied): inf within ``robot_radius``
@@ -35,15 +44,12 @@ def cost_grid(state, resolution: float, robot_radius: float = 0.0, *, unknown: s
     if s.ndim != 3 or s.size == 0 or not np.issubdtype(s.dtype, np.number) or s.min() < UNKNOWN \
             or s.max() > OCCUPIED or (s.dtype.kind == "f" and not np.array_equal(s, np.round(s))):
         raise ValueError("state must be a non-empty 3-D grid of -1 (unknown), 0 (free) and 1 (occupied)")
-    if unknown not in ("free", "occupied", "penalised"):
-        raise ValueError(f"unknown must be 'free', 'occupied' or 'penalised', got {unknown!r}")
-    if not (resolution > 0 and robot_radius >= 0 and penalty >= 1 and math.isfinite(penalty)):
-        raise ValueError("need resolution > 0, robot_radius >= 0 and a finite penalty >= 1")
+    unknown_cost(unknown, penalty)  # checks both
+    if not (resolution > 0 and robot_radius >= 0):
+        raise ValueError("need resolution > 0 and robot_radius >= 0")
     c = np.ones(s.shape)
-    if unknown == "penalised":
-        c[s == UNKNOWN] = penalty
-    elif unknown == "occupied":
-        c[s == UNKNOWN] = np.inf
+    if unknown != "free":
+        c[s == UNKNOWN] = unknown_cost(unknown, penalty)
     if inflated is not None:
         m = np.asarray(inflated)
         if m.dtype != np.bool_ or m.shape != s.shape:

@@ -215,6 +215,20 @@ def test_device_search_gives_the_trajectory_of_the_host_search(tmp_path, shared_
     assert not SlamParams(backend="warp", device="cuda", device_search=False).search_on_device
 
 
+def test_device_plan_choice():
+    """device_plan (hpec slam --plan): the wavefront on the device by default on CUDA only; numpy
+    refuses it (its planning equals A*'s cost: tests/slam/test_plan.py)."""
+    from hpec.slam.pipeline import SlamParams
+
+    with pytest.raises(ValueError, match="device_plan needs"):
+        SlamParams(backend="numpy", device_plan=True)
+    with pytest.raises(ValueError, match="device_plan must be"):
+        SlamParams(device_plan="yes")
+    assert SlamParams(backend="taichi", device="cuda").plan_on_device
+    assert not SlamParams(backend="warp", device="cpu").plan_on_device
+    assert SlamParams(backend="warp", device="cpu", device_plan=True).plan_on_device
+
+
 def test_pipeline_rows_count_the_planning_in_the_mean(shared_data):
     """bench slam --pipeline's rows: per-stage medians, and the frame total's mean and the
     end-to-end rate over every frame (planning frames included), consistent with each other."""

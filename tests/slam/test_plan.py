@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from hpec.kernels.wavefront import cost_to_go
+from hpec.kernels.wavefront import cost_to_go, route, route_on_masks
 from hpec.slam.plan import OCCUPIED, UNKNOWN, astar, cost_grid, path_cost
 
 
@@ -42,6 +42,70 @@ def test_astar_cost_equals_dijkstra_and_the_path_is_valid(rng, unknown):
     assert path[0] == start and path[-1] == goal
     assert all(np.isfinite(c[p]) for p in path)
     assert cost == pytest.approx(d[start], rel=1e-12) and cost == pytest.approx(path_cost(c, path), rel=1e-12)
+
+
+def _valid_path(c, path, start, goal):
+    cells = [tuple(int(v) for v in p) for p in path]
+    assert cells[0] == start and cells[-1] == goal
+    assert all(np.isfinite(c[p]) for p in cells)
+    return path_cost(c, cells)  # checks each step is a 26-neighbour step
+
+
+@pytest.mark.parametrize("unknown", ["free", "occupied", "penalised"])
+def test_route_finds_the_astar_cost_on_every_backend(target, rng, unknown):
+    """The wavefront planner (field until the start settles, then the walk down it): A*'s
+    optimal cost (summed the other way: to rounding), a valid path of that cost; unreachable
+    goals and walls refused as A* refuses them."""
+    s = _world(rng)
+    c = cost_grid(s, 0.1, 0.1, unknown=unknown)
+    start, goal = (0, 0, 7), (23, 19, 7)
+    c[start] = c[goal] = 1.0
+    try:
+        _, want = astar(c, start, goal)
+    except ValueError:
+        with pytest.raises(ValueError, match="unreachable"):
+            route(c, start, goal, backend=target.backend, device=target.device)
+        return
+    r = route(c, start, goal, backend=target.backend, device=target.device)
+    assert r.cost == pytest.approx(want, rel=1e-12)
+    assert _valid_path(c, r.path, start, goal) == pytest.approx(r.cost, rel=1e-12)
+    assert (r.sweeps == 0) == (target.backend == "numpy")
+
+
+def test_route_stops_once_the_start_settles(accel_target):
+    """A goal a few cells from the start in a long free grid: the sweeps stop near the start's
+    distance (checked every 4), far before the whole field settles (which cost_to_go runs)."""
+    c = np.ones((200, 6, 6))
+    r = route(c, (10, 3, 3), (4, 3, 3), backend=accel_target.backend, device=accel_target.device, check_every=4)
+    assert r.cost == pytest.approx(6.0) and len(r.path) == 7
+    assert r.sweeps <= 12
+    want = cost_to_go(c, (4, 3, 3))
+    got = cost_to_go(c, (4, 3, 3), backend=accel_target.backend, device=accel_target.device)
+    np.testing.assert_allclose(got, want, rtol=1e-12)
+    assert want[199, 3, 3] == pytest.approx(195.0)  # the far end, 195 cells away: more sweeps than the route ran
+
+
+def test_route_bad_input(accel_target, rng):
+    c = cost_grid(_world(rng), 0.1, 0.0)
+    wall = tuple(int(v) for v in np.argwhere(np.isinf(c))[0])
+    free = tuple(int(v) for v in np.argwhere(np.isfinite(c))[0])
+    kw = dict(backend=accel_target.backend, device=accel_target.device)
+    with pytest.raises(ValueError, match="goal .* wall"):
+        route(c, free, wall, **kw)
+    with pytest.raises(ValueError, match="start .* lies in an obstacle"):
+        route(c, wall, free, **kw)
+    with pytest.raises(ValueError, match="outside the grid"):
+        route(c, (99, 0, 0), free, **kw)
+    with pytest.raises(ValueError, match="check_every"):
+        route(c, free, free, check_every=0, **kw)
+    with pytest.raises(ValueError, match="do not fit"):
+        route_on_masks(None, None, (4, 4, 4), (2, 0, 0), (5, 5, 5), (0, 0, 0), (1, 1, 1), unknown_cost=1.0, **kw)
+    with pytest.raises(ValueError, match="unknown_cost"):
+        route_on_masks(None, None, (4, 4, 4), (0, 0, 0), (5, 5, 5), (0, 0, 0), (1, 1, 1), unknown_cost=0.5, **kw)
+    with pytest.raises(ValueError, match="goal .* outside"):
+        route_on_masks(None, None, (4, 4, 4), (0, 0, 0), (5, 5, 5), (0, 0, 0), (5, 1, 1), unknown_cost=1.0, **kw)
+    with pytest.raises(ValueError, match="device masks"):
+        route_on_masks(None, None, (4, 4, 4), (0, 0, 0), (5, 5, 5), (0, 0, 0), (1, 1, 1), unknown_cost=1.0, backend="numpy")
 
 
 def test_inflation_keeps_the_robot_radius_clear(rng):
@@ -117,6 +181,17 @@ def test_plan_from_device_masks_equals_the_host_plan(accel_target, frame0, bound
                                              robot_radius=radius), T)
         assert want["status"] == got["status"] == "ok"
         assert got["cost"] == want["cost"] and np.array_equal(got["points"], want["points"])
+        # the wavefront on the device over costs built there: A*'s cost, a valid path of it
+        wf = _plan(dev, None, T, SlamParams(backend=accel_target.backend, device=accel_target.device,
+                                            robot_radius=radius, device_plan=True), T)
+        assert wf["status"] == "ok" and wf["cost"] == pytest.approx(want["cost"], rel=1e-12)
+        cells = np.floor(wf["points"] / 0.05).astype(np.int64)
+        assert np.array_equal(cells[[0, -1]], np.floor(want["points"][[0, -1]] / 0.05).astype(np.int64))
+        assert (np.abs(np.diff(cells, axis=0)).max(axis=1) == 1).all()
+        st = np.full(np.ptp(cells, axis=0) + 1 + 2 * rpad, UNKNOWN, np.int8)  # the path is clear of the inflation
+        occ = np.argwhere(st1 == OCCUPIED) + k1  # occupied voxels' keys
+        d2 = ((cells[:, None, :] - occ[None, :, :]) ** 2).sum(axis=2).min(axis=1)
+        assert (d2 > r2).all()
     with pytest.raises(ValueError, match="pad must be an integer"):
         dev.device_masks("state", -1)
     with pytest.raises(ValueError, match="need a Taichi or Warp map"):

@@ -1,55 +1,168 @@
-"""Taichi wavefront: parallel Bellman-Ford relaxation until no cell changes."""
+"""Taichi wavefront: parallel Bellman-Ford relaxation (Jacobi sweeps), the planner's cost grid
+built from the map's device masks, and the path walked down the field by one thread."""
 # No "from __future__ import annotations": the JIT reads kernel annotations as objects.
 
 import numpy as np
 
 from hpec.backends import import_taichi
+from hpec.kernels.wavefront import NO_START, WALL, WALL_BELOW, settled, sweep_limit
 
 ti = import_taichi()
 
 _f64_3 = ti.types.ndarray(dtype=ti.f64, ndim=3)
+_f64_1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
 _i32_1 = ti.types.ndarray(dtype=ti.i32, ndim=1)
+_i32_2 = ti.types.ndarray(dtype=ti.i32, ndim=2)
+_u8_1 = ti.types.ndarray(dtype=ti.u8, ndim=1)
+
+
+@ti.func
+def _best(c: ti.template(), d: ti.template(), x, y, z):
+    """[the least d[u] + w(u, v) over v = (x, y, z)'s finite neighbours u, its offset index 0..25
+    (26: none)] as a float64 pair."""
+    nx, ny, nz = c.shape[0], c.shape[1], c.shape[2]
+    cv = c[x, y, z]
+    best = ti.f64(WALL)
+    at = 26
+    for n in ti.static(range(26)):
+        o = n + (1 if n >= 13 else 0)  # skip (0, 0, 0)
+        i, j, k = o // 9 - 1, (o // 3) % 3 - 1, o % 3 - 1
+        xx, yy, zz = x + i, y + j, z + k
+        if 0 <= xx < nx and 0 <= yy < ny and 0 <= zz < nz:
+            cu = c[xx, yy, zz]
+            du = d[xx, yy, zz]
+            if cu < ti.f64(WALL_BELOW) and du < ti.f64(WALL_BELOW):
+                ln = ti.sqrt(ti.cast(i * i + j * j + k * k, ti.f64))
+                cand = du + ln * ((cu + cv) / ti.f64(2.0))
+                if cand < best:
+                    best = cand
+                    at = n
+    return ti.Vector([best, ti.cast(at, ti.f64)], dt=ti.f64)
 
 
 @ti.kernel
-def _relax(c: _f64_3, src: _f64_3, dst: _f64_3, changed: _i32_1):
-    nx, ny, nz = c.shape[0], c.shape[1], c.shape[2]
-    for x, y, z in ti.ndrange(nx, ny, nz):
-        best = src[x, y, z]
-        cv = c[x, y, z]
-        if cv < ti.f64(1e300):
-            for i, j, k in ti.static(ti.ndrange((-1, 2), (-1, 2), (-1, 2))):
-                if ti.static(i != 0 or j != 0 or k != 0):
-                    xx, yy, zz = x + i, y + j, z + k
-                    if 0 <= xx < nx and 0 <= yy < ny and 0 <= zz < nz:
-                        cu = c[xx, yy, zz]
-                        du = src[xx, yy, zz]
-                        if cu < ti.f64(1e300) and du < ti.f64(1e300):
-                            ln = ti.sqrt(ti.cast(i * i + j * j + k * k, ti.f64))
-                            cand = du + ln * ((cu + cv) / ti.cast(2.0, ti.f64))
-                            if cand < best:
-                                best = cand
+def _seed(d: _f64_3, gx: ti.i32, gy: ti.i32, gz: ti.i32):
+    for x, y, z in d:
+        d[x, y, z] = ti.f64(0.0) if (x == gx and y == gy and z == gz) else ti.f64(WALL)
+
+
+@ti.kernel
+def _relax(c: _f64_3, src: _f64_3, dst: _f64_3, low: _f64_1, at_start: _f64_1, slot: ti.i32, sx: ti.i32,
+           sy: ti.i32, sz: ti.i32):
+    for x, y, z in c:
+        old = src[x, y, z]
+        best = old
+        if c[x, y, z] < ti.f64(WALL_BELOW):
+            best = ti.min(best, _best(c, src, x, y, z)[0])
         dst[x, y, z] = best
-        if best < src[x, y, z]:
-            changed[0] = 1
+        if best < old and best < low[slot]:  # the least value that changed this sweep
+            ti.atomic_min(low[slot], best)
+        if x == sx and y == sy and z == sz:
+            at_start[slot] = best
+
+
+@ti.kernel
+def _mask_costs(known: _u8_1, wall: _u8_1, mx: ti.i32, my: ti.i32, mz: ti.i32, ox: ti.i32, oy: ti.i32, oz: ti.i32,
+                unknown_cost: ti.f64, c: _f64_3):
+    for x, y, z in c:
+        v = unknown_cost
+        qx, qy, qz = x - ox, y - oy, z - oz
+        if 0 <= qx < mx and 0 <= qy < my and 0 <= qz < mz:
+            q = (qx * my + qy) * mz + qz
+            if wall[q] != 0:
+                v = ti.f64(WALL)
+            elif known[q] != 0:
+                v = ti.f64(1.0)
+        c[x, y, z] = v
+
+
+@ti.kernel
+def _ends(c: _f64_3, sx: ti.i32, sy: ti.i32, sz: ti.i32, gx: ti.i32, gy: ti.i32, gz: ti.i32, out: _f64_1):
+    out[0] = c[sx, sy, sz]
+    out[1] = c[gx, gy, gz]
+
+
+@ti.kernel
+def _descend(c: _f64_3, d: _f64_3, sx: ti.i32, sy: ti.i32, sz: ti.i32, gx: ti.i32, gy: ti.i32, gz: ti.i32,
+             path: _i32_2, out: _i32_1):
+    ti.loop_config(serialize=True)
+    for _ in range(1):
+        x, y, z = sx, sy, sz
+        path[0, 0], path[0, 1], path[0, 2] = x, y, z
+        n, status = 1, 0
+        while status == 0 and (x != gx or y != gy or z != gz):
+            if n >= path.shape[0]:
+                status = 2
+            else:
+                b = _best(c, d, x, y, z)
+                at = ti.cast(b[1], ti.i32)
+                if at == 26 or b[0] > d[x, y, z]:
+                    status = 1
+                else:
+                    o = at + (1 if at >= 13 else 0)
+                    nx, ny, nz = x + o // 9 - 1, y + (o // 3) % 3 - 1, z + o % 3 - 1
+                    if d[nx, ny, nz] >= d[x, y, z]:
+                        status = 1
+                    else:
+                        x, y, z = nx, ny, nz
+                        path[n, 0], path[n, 1], path[n, 2] = x, y, z
+                        n += 1
+        out[0], out[1] = n, status
+
+
+def mask_costs(rt, known, wall, mask_shape, offset, shape, unknown_cost: float):
+    """The planner's cost grid (float64, ``WALL`` for walls) of ``shape`` on the device, from two
+    flat uint8 device masks of ``mask_shape`` placed at ``offset`` in it; cells outside them cost
+    ``unknown_cost``."""
+    c = ti.ndarray(ti.f64, shape=tuple(int(v) for v in shape))
+    _mask_costs(known, wall, *(int(v) for v in mask_shape), *(int(v) for v in offset), float(unknown_cost), c)
+    return c
+
+
+def upload_costs(rt, c: np.ndarray):
+    C = ti.ndarray(ti.f64, shape=c.shape)
+    C.from_numpy(np.where(np.isfinite(c), c, WALL))
+    return C
+
+
+def sweep(rt, C, goal, start, check_every: int):
+    """Relax from ``goal`` until ``start``'s cost is final (start NO_START: until nothing
+    changes): (field on the device, sweeps run, start's cost or WALL)."""
+    a = ti.ndarray(ti.f64, shape=C.shape)
+    _seed(a, *goal)
+    b = ti.ndarray(ti.f64, shape=C.shape)
+    low = ti.ndarray(ti.f64, shape=check_every)
+    at_start = ti.ndarray(ti.f64, shape=check_every)
+    sweeps, limit = 0, sweep_limit(C.shape, check_every)
+    while True:
+        low.fill(WALL)
+        at_start.fill(WALL)
+        for k in range(check_every):
+            _relax(C, a, b, low, at_start, k, *start)
+            a, b = b, a
+        sweeps += check_every
+        lo, st = float(low.to_numpy()[-1]), float(at_start.to_numpy()[-1])
+        if settled(lo, st, start, sweeps, limit):
+            return a, sweeps, st
 
 
 def cost_to_go(rt, c: np.ndarray, goal) -> np.ndarray:
-    cc = np.where(np.isfinite(c), c, 1e301)
-    d0 = np.full(c.shape, 1e301)
-    d0[goal] = 0.0
-    C = ti.ndarray(ti.f64, shape=c.shape)
-    C.from_numpy(cc)
-    a = ti.ndarray(ti.f64, shape=c.shape)
-    a.from_numpy(d0)
-    b = ti.ndarray(ti.f64, shape=c.shape)
-    flag = ti.ndarray(ti.i32, shape=1)
-    zero = np.zeros(1, np.int32)
-    while True:
-        flag.from_numpy(zero)
-        _relax(C, a, b, flag)
-        a, b = b, a
-        if flag.to_numpy()[0] == 0:
-            break
-    d = a.to_numpy()
-    return np.where(d > 1e300, np.inf, d)
+    d = sweep(rt, upload_costs(rt, c), goal, NO_START, 8)[0].to_numpy()
+    return np.where(d > WALL_BELOW, np.inf, d)
+
+
+def ends(rt, C, start, goal) -> np.ndarray:
+    """The costs of the start and goal cells, on the host."""
+    out = ti.ndarray(ti.f64, shape=2)
+    _ends(C, *start, *goal, out)
+    return out.to_numpy()
+
+
+def descend(rt, C, d, start, goal, rows: int):
+    """(path cells (n, 3) int32 from start to goal down the field ``d``, status: 0 reached,
+    1 stuck, 2 longer than ``rows``)."""
+    path = ti.ndarray(ti.i32, shape=(rows, 3))
+    out = ti.ndarray(ti.i32, shape=2)
+    _descend(C, d, *start, *goal, path, out)
+    n, status = (int(v) for v in out.to_numpy())
+    return path.to_numpy()[:n], status

@@ -1,57 +1,184 @@
-"""Warp wavefront: parallel Bellman-Ford relaxation until no cell changes."""
+"""Warp wavefront: parallel Bellman-Ford relaxation (Jacobi sweeps), the planner's cost grid built
+from the map's device masks, and the path walked down the field by one thread."""
 # No "from __future__ import annotations": the JIT reads kernel annotations as objects.
 
 import numpy as np
 
 from hpec.backends import import_warp
+from hpec.kernels.wavefront import NO_START, WALL, WALL_BELOW, settled, sweep_limit
 
 wp = import_warp()
 
 
-@wp.kernel
-def _relax(c: wp.array3d(dtype=wp.float64), src: wp.array3d(dtype=wp.float64), dst: wp.array3d(dtype=wp.float64),
-           changed: wp.array(dtype=wp.int32)):
-    x, y, z = wp.tid()
+@wp.func
+def _best(c: wp.array3d(dtype=wp.float64), d: wp.array3d(dtype=wp.float64), x: int, y: int, z: int):
+    """(the least d[u] + w(u, v) over v = (x, y, z)'s finite neighbours u, its offset index 0..26; 27: none)."""
     nx = c.shape[0]
     ny = c.shape[1]
     nz = c.shape[2]
-    best = src[x, y, z]
     cv = c[x, y, z]
-    if cv < wp.float64(1e300):
-        for i in range(-1, 2):
-            for j in range(-1, 2):
-                for k in range(-1, 2):
-                    if i != 0 or j != 0 or k != 0:
-                        xx = x + i
-                        yy = y + j
-                        zz = z + k
-                        if xx >= 0 and xx < nx and yy >= 0 and yy < ny and zz >= 0 and zz < nz:
-                            cu = c[xx, yy, zz]
-                            du = src[xx, yy, zz]
-                            if cu < wp.float64(1e300) and du < wp.float64(1e300):
-                                ln = wp.sqrt(wp.float64(i * i + j * j + k * k))
-                                cand = du + ln * ((cu + cv) / wp.float64(2.0))
-                                if cand < best:
-                                    best = cand
+    best = wp.float64(WALL)
+    at = int(27)
+    n = int(0)
+    for i in range(-1, 2):
+        for j in range(-1, 2):
+            for k in range(-1, 2):
+                if i != 0 or j != 0 or k != 0:
+                    xx = x + i
+                    yy = y + j
+                    zz = z + k
+                    if xx >= 0 and xx < nx and yy >= 0 and yy < ny and zz >= 0 and zz < nz:
+                        cu = c[xx, yy, zz]
+                        du = d[xx, yy, zz]
+                        if cu < wp.float64(WALL_BELOW) and du < wp.float64(WALL_BELOW):
+                            ln = wp.sqrt(wp.float64(i * i + j * j + k * k))
+                            cand = du + ln * ((cu + cv) / wp.float64(2.0))
+                            if cand < best:
+                                best = cand
+                                at = n
+                    n = n + 1
+    return best, at
+
+
+@wp.kernel
+def _relax(c: wp.array3d(dtype=wp.float64), src: wp.array3d(dtype=wp.float64), dst: wp.array3d(dtype=wp.float64),
+           low: wp.array(dtype=wp.float64), at_start: wp.array(dtype=wp.float64), slot: int, sx: int, sy: int, sz: int):
+    x, y, z = wp.tid()
+    old = src[x, y, z]
+    best = old
+    if c[x, y, z] < wp.float64(WALL_BELOW):
+        cand, n = _best(c, src, x, y, z)
+        if cand < best:
+            best = cand
     dst[x, y, z] = best
-    if best < src[x, y, z]:
-        changed[0] = 1
+    if best < old and best < low[slot]:  # the least value that changed this sweep
+        wp.atomic_min(low, slot, best)
+    if x == sx and y == sy and z == sz:
+        at_start[slot] = best
+
+
+@wp.kernel
+def _seed(d: wp.array3d(dtype=wp.float64), gx: int, gy: int, gz: int):
+    x, y, z = wp.tid()
+    v = wp.float64(WALL)
+    if x == gx and y == gy and z == gz:
+        v = wp.float64(0.0)
+    d[x, y, z] = v
+
+
+@wp.kernel
+def _mask_costs(known: wp.array3d(dtype=wp.uint8), wall: wp.array3d(dtype=wp.uint8), ox: int, oy: int, oz: int,
+                unknown_cost: wp.float64, c: wp.array3d(dtype=wp.float64)):
+    x, y, z = wp.tid()
+    v = unknown_cost
+    qx = x - ox
+    qy = y - oy
+    qz = z - oz
+    if qx >= 0 and qx < known.shape[0] and qy >= 0 and qy < known.shape[1] and qz >= 0 and qz < known.shape[2]:
+        if wall[qx, qy, qz] != wp.uint8(0):
+            v = wp.float64(WALL)
+        elif known[qx, qy, qz] != wp.uint8(0):
+            v = wp.float64(1.0)
+    c[x, y, z] = v
+
+
+@wp.kernel
+def _ends(c: wp.array3d(dtype=wp.float64), sx: int, sy: int, sz: int, gx: int, gy: int, gz: int,
+          out: wp.array(dtype=wp.float64)):
+    out[0] = c[sx, sy, sz]
+    out[1] = c[gx, gy, gz]
+
+
+@wp.kernel
+def _descend(c: wp.array3d(dtype=wp.float64), d: wp.array3d(dtype=wp.float64), sx: int, sy: int, sz: int,
+             gx: int, gy: int, gz: int, path: wp.array2d(dtype=wp.int32), out: wp.array(dtype=wp.int32)):
+    x = sx
+    y = sy
+    z = sz
+    path[0, 0] = x
+    path[0, 1] = y
+    path[0, 2] = z
+    n = int(1)
+    status = int(0)
+    while status == 0 and (x != gx or y != gy or z != gz):
+        if n >= path.shape[0]:
+            status = 2
+        else:
+            cand, at = _best(c, d, x, y, z)
+            if at == 27 or cand > d[x, y, z]:
+                status = 1
+            else:
+                o = at + wp.where(at >= 13, 1, 0)  # skip (0, 0, 0)
+                nx = x + o // 9 - 1
+                ny = y + (o // 3) % 3 - 1
+                nz = z + o % 3 - 1
+                if d[nx, ny, nz] >= d[x, y, z]:
+                    status = 1
+                else:
+                    x = nx
+                    y = ny
+                    z = nz
+                    path[n, 0] = x
+                    path[n, 1] = y
+                    path[n, 2] = z
+                    n = n + 1
+    out[0] = n
+    out[1] = status
+
+
+def mask_costs(rt, known, wall, mask_shape, offset, shape, unknown_cost: float):
+    """The planner's cost grid (float64, ``WALL`` for walls) of ``shape`` on the device, from two
+    3-D uint8 device masks placed at ``offset`` in it; cells outside them cost ``unknown_cost``."""
+    c = wp.empty(tuple(int(v) for v in shape), dtype=wp.float64, device=rt.device)
+    wp.launch(_mask_costs, dim=c.shape, device=rt.device,
+              inputs=[known, wall, *(int(v) for v in offset), float(unknown_cost), c])
+    return c
+
+
+def upload_costs(rt, c: np.ndarray):
+    return wp.array(np.where(np.isfinite(c), c, WALL), dtype=wp.float64, device=rt.device)
+
+
+def sweep(rt, C, goal, start, check_every: int):
+    """Relax from ``goal`` until ``start``'s cost is final (start NO_START: until nothing
+    changes): (field on the device, sweeps run, start's cost or WALL)."""
+    dev = rt.device
+    a = wp.empty(C.shape, dtype=wp.float64, device=dev)
+    wp.launch(_seed, dim=C.shape, device=dev, inputs=[a, *goal])
+    b = wp.empty(C.shape, dtype=wp.float64, device=dev)
+    low = wp.empty(check_every, dtype=wp.float64, device=dev)
+    at_start = wp.empty(check_every, dtype=wp.float64, device=dev)
+    sweeps, limit = 0, sweep_limit(C.shape, check_every)
+    while True:
+        low.fill_(WALL)
+        at_start.fill_(WALL)
+        for k in range(check_every):
+            wp.launch(_relax, dim=C.shape, device=dev, inputs=[C, a, b, low, at_start, k, *start])
+            a, b = b, a
+        sweeps += check_every
+        lo, st = float(low.numpy()[-1]), float(at_start.numpy()[-1])
+        if settled(lo, st, start, sweeps, limit):
+            return a, sweeps, st
 
 
 def cost_to_go(rt, c: np.ndarray, goal) -> np.ndarray:
-    d = rt.device
-    cc = np.where(np.isfinite(c), c, 1e301)
-    d0 = np.full(c.shape, 1e301)
-    d0[goal] = 0.0
-    C = wp.array(cc, dtype=wp.float64, device=d)
-    a = wp.array(d0, dtype=wp.float64, device=d)
-    b = wp.zeros(c.shape, dtype=wp.float64, device=d)
-    flag = wp.zeros(1, dtype=wp.int32, device=d)
-    while True:
-        flag.zero_()
-        wp.launch(_relax, dim=c.shape, inputs=[C, a, b, flag], device=d)
-        a, b = b, a
-        if int(flag.numpy()[0]) == 0:
-            break
-    out = a.numpy()
-    return np.where(out > 1e300, np.inf, out)
+    d = sweep(rt, upload_costs(rt, c), goal, NO_START, 8)[0].numpy()
+    return np.where(d > WALL_BELOW, np.inf, d)
+
+
+def ends(rt, C, start, goal) -> np.ndarray:
+    """The costs of the start and goal cells, on the host."""
+    out = wp.empty(2, dtype=wp.float64, device=rt.device)
+    wp.launch(_ends, dim=1, device=rt.device, inputs=[C, *start, *goal, out])
+    return out.numpy()
+
+
+def descend(rt, C, d, start, goal, rows: int):
+    """(path cells (n, 3) int32 from start to goal down the field ``d``, status: 0 reached,
+    1 stuck, 2 longer than ``rows``)."""
+    dev = rt.device
+    path = wp.empty((rows, 3), dtype=wp.int32, device=dev)
+    out = wp.empty(2, dtype=wp.int32, device=dev)
+    wp.launch(_descend, dim=1, device=dev, inputs=[C, d, *start, *goal, path, out])
+    n, status = (int(v) for v in out.numpy())
+    return path.numpy()[:n], status
