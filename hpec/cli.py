@@ -147,6 +147,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="the pipeline's localiser search, as hpec slam --search (default: auto)")
     sl.add_argument("--pipeline-plan", choices=("auto", "host", "device"), default="auto",
                     help="the pipeline's planner, as hpec slam --plan (default: auto)")
+    sl.add_argument("--pipeline-no-warmup", action="store_true",
+                    help="time the pipeline's first run (kernels compiled and loaded on its first frames) instead "
+                         "of a second run after a discarded one")
     sl.add_argument("--no-icp", action="store_true",
                     help="leave out the Open3D ICP anchor (a machine without Open3D, e.g. the GPU machine)")
     _add_bench_options(sl, size=False)
@@ -363,7 +366,8 @@ def _cmd_bench(args) -> int:
                                                   device, bounds=args.pipeline_bounds,
                                                   device_rectify=RECTIFY[args.pipeline_rectify],
                                                   device_search=SEARCH[args.pipeline_search],
-                                                  device_plan=PLAN[args.pipeline_plan])
+                                                  device_plan=PLAN[args.pipeline_plan],
+                                                  warmup=not args.pipeline_no_warmup)
     elif args.kernel == "fiducial":
         from fiducial_nav import bench as fiducial_bench
 

@@ -109,12 +109,14 @@ def cases(backend: str = "numpy", device: str = "cpu", icp: bool = True) -> list
 
 def pipeline_rows(folder, backend: str, device: str, bounds: str | None = None,
                   device_rectify: bool | None = None, device_search: bool | None = None,
-                  device_plan: bool | None = None) -> list[dict]:
+                  device_plan: bool | None = None, warmup: bool = True) -> list[dict]:
     """`hpec slam` on ``folder``: one ``ms_median`` row per stage (over the frames that ran it)
     and for the whole frame, plus the frame counts and, on EuRoC, the gyro rotation check.
     ``bounds``: the map's (None: unbounded, block-sparse; "auto": a dense box);
     ``device_rectify``, ``device_search``, ``device_plan``: as :class:`hpec.slam.pipeline.SlamParams`
-    (None: on the device on CUDA)."""
+    (None: on the device on CUDA). ``warmup``: run the whole source once first and discard its
+    times (the first frames compile and load every kernel: Taichi's took ~0.7 s a kernel on the
+    H100), reporting that run's mean frame beside as ``total`` ``ms_mean_first_run``."""
     import json
     import tempfile
     from datetime import datetime, timezone
@@ -124,6 +126,7 @@ def pipeline_rows(folder, backend: str, device: str, bounds: str | None = None,
     with tempfile.TemporaryDirectory() as d:
         params = pipeline.SlamParams(backend=backend, device=device, bounds=bounds, device_rectify=device_rectify,
                                      device_search=device_search, device_plan=device_plan)
+        cold = pipeline.run(folder, d, params, write=False) if warmup else None
         r = pipeline.run(folder, d, params, write=False)
     stamp = datetime.now(timezone.utc).isoformat(timespec="seconds")
     base = {"kernel": "slam_pipeline", "backend": backend, "device": device,
@@ -138,7 +141,9 @@ def pipeline_rows(folder, backend: str, device: str, bounds: str | None = None,
                                           "rectify": "device" if params.rectify_on_device else "host",
                                           "search": "device" if params.search_on_device else "host",
                                           "plan": "wavefront on the device" if params.plan_on_device
-                                          else "A* on the host"})})
+                                          else "A* on the host",
+                                          "warmup": "a first run of the whole source, its times discarded"
+                                          if warmup else "none"})})
 
     for s in list(pipeline.STAGES) + ["total"]:
         v = [t[s] for t in r["timing"] if t[s] > 0]
@@ -150,6 +155,8 @@ def pipeline_rows(folder, backend: str, device: str, bounds: str | None = None,
     if tot:
         row("total", "ms_mean", np.mean(tot), "ms", len(tot))
         row("end_to_end", "frames_per_s", 1e3 * len(tot) / sum(tot), "frames/s", len(tot))
+    if cold is not None and cold["timing"]:
+        row("total", "ms_mean_first_run", np.mean([t["total"] for t in cold["timing"]]), "ms", len(cold["timing"]))
     row("frames", "localised", r["localised"], "frames", r["frames"])
     row("frames", "diverged", r["diverged"], "frames", r["frames"])
     chk = pipeline.gyro_rotation_check(r)

@@ -241,3 +241,4 @@ def test_pipeline_rows_count_the_planning_in_the_mean(shared_data):
     assert rows[("plan", "ms_median")]["repeats"] == 1  # planned on frame 0 only (plan_every 5)
     assert mean["value"] > 0 and rows[("total", "ms_median")]["value"] > 0
     assert rows[("frames", "localised")]["value"] == 2
+    assert rows[("total", "ms_mean_first_run")]["repeats"] == 5  # the warm-up run, reported beside

@@ -47,18 +47,18 @@ def _seed(d: _f64_3, gx: ti.i32, gy: ti.i32, gz: ti.i32):
 
 
 @ti.kernel
-def _relax(c: _f64_3, src: _f64_3, dst: _f64_3, low: _f64_1, at_start: _f64_1, slot: ti.i32, sx: ti.i32,
-           sy: ti.i32, sz: ti.i32):
+def _relax(c: _f64_3, src: _f64_3, dst: _f64_3, track: ti.i32, chk: _f64_1, sx: ti.i32, sy: ti.i32, sz: ti.i32):
     for x, y, z in c:
         old = src[x, y, z]
         best = old
         if c[x, y, z] < ti.f64(WALL_BELOW):
             best = ti.min(best, _best(c, src, x, y, z)[0])
         dst[x, y, z] = best
-        if best < old and best < low[slot]:  # the least value that changed this sweep
-            ti.atomic_min(low[slot], best)
-        if x == sx and y == sy and z == sz:
-            at_start[slot] = best
+        if track != 0:  # the sweep a check reads: the least value it changed, and the start's
+            if best < old and best < chk[0]:
+                ti.atomic_min(chk[0], best)
+            if x == sx and y == sy and z == sz:
+                chk[1] = best
 
 
 @ti.kernel
@@ -131,17 +131,15 @@ def sweep(rt, C, goal, start, check_every: int):
     a = ti.ndarray(ti.f64, shape=C.shape)
     _seed(a, *goal)
     b = ti.ndarray(ti.f64, shape=C.shape)
-    low = ti.ndarray(ti.f64, shape=check_every)
-    at_start = ti.ndarray(ti.f64, shape=check_every)
+    chk = ti.ndarray(ti.f64, shape=2)
     sweeps, limit = 0, sweep_limit(C.shape, check_every)
     while True:
-        low.fill(WALL)
-        at_start.fill(WALL)
+        chk.fill(WALL)
         for k in range(check_every):
-            _relax(C, a, b, low, at_start, k, *start)
+            _relax(C, a, b, int(k == check_every - 1), chk, *start)
             a, b = b, a
         sweeps += check_every
-        lo, st = float(low.to_numpy()[-1]), float(at_start.to_numpy()[-1])
+        lo, st = (float(v) for v in chk.to_numpy())
         if settled(lo, st, start, sweeps, limit):
             return a, sweeps, st
 

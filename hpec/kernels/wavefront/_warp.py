@@ -42,7 +42,7 @@ def _best(c: wp.array3d(dtype=wp.float64), d: wp.array3d(dtype=wp.float64), x: i
 
 @wp.kernel
 def _relax(c: wp.array3d(dtype=wp.float64), src: wp.array3d(dtype=wp.float64), dst: wp.array3d(dtype=wp.float64),
-           low: wp.array(dtype=wp.float64), at_start: wp.array(dtype=wp.float64), slot: int, sx: int, sy: int, sz: int):
+           track: int, chk: wp.array(dtype=wp.float64), sx: int, sy: int, sz: int):
     x, y, z = wp.tid()
     old = src[x, y, z]
     best = old
@@ -51,10 +51,11 @@ def _relax(c: wp.array3d(dtype=wp.float64), src: wp.array3d(dtype=wp.float64), d
         if cand < best:
             best = cand
     dst[x, y, z] = best
-    if best < old and best < low[slot]:  # the least value that changed this sweep
-        wp.atomic_min(low, slot, best)
-    if x == sx and y == sy and z == sz:
-        at_start[slot] = best
+    if track != 0:  # the sweep a check reads: the least value it changed, and the start's
+        if best < old and best < chk[0]:
+            wp.atomic_min(chk, 0, best)
+        if x == sx and y == sy and z == sz:
+            chk[1] = best
 
 
 @wp.kernel
@@ -146,17 +147,15 @@ def sweep(rt, C, goal, start, check_every: int):
     a = wp.empty(C.shape, dtype=wp.float64, device=dev)
     wp.launch(_seed, dim=C.shape, device=dev, inputs=[a, *goal])
     b = wp.empty(C.shape, dtype=wp.float64, device=dev)
-    low = wp.empty(check_every, dtype=wp.float64, device=dev)
-    at_start = wp.empty(check_every, dtype=wp.float64, device=dev)
+    chk = wp.empty(2, dtype=wp.float64, device=dev)
     sweeps, limit = 0, sweep_limit(C.shape, check_every)
     while True:
-        low.fill_(WALL)
-        at_start.fill_(WALL)
+        chk.fill_(WALL)
         for k in range(check_every):
-            wp.launch(_relax, dim=C.shape, device=dev, inputs=[C, a, b, low, at_start, k, *start])
+            wp.launch(_relax, dim=C.shape, device=dev, inputs=[C, a, b, int(k == check_every - 1), chk, *start])
             a, b = b, a
         sweeps += check_every
-        lo, st = float(low.numpy()[-1]), float(at_start.numpy()[-1])
+        lo, st = (float(v) for v in chk.numpy())
         if settled(lo, st, start, sweeps, limit):
             return a, sweeps, st
 
