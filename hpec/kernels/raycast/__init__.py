@@ -320,10 +320,6 @@ class BlockMap:
         win = self._win
         shape = np.asarray(win.shape, np.int64)
         win.mark(p if on_device else win.points(p), c, lo)
-        counts = win.read_counts()
-        if counts[2] or counts[3]:
-            raise RuntimeError(f"{counts[3]} rays and {counts[2]} points left their scan's window {lo.tolist()} + "
-                               f"{shape.tolist()}: a bug in the window's bounds")
         nb = shape // e
         ids = win.touched_blocks(nb)
         if ids.size:
@@ -331,7 +327,11 @@ class BlockMap:
             hit, miss = sensor.hit, sensor.miss
             cmin, cmax = sensor.clamp
             win.apply_pool(ids, slots, nb, self._pool, hit, miss, cmin, cmax)
-        return win.read_counts()
+        counts = win.read_counts()  # one read for the report and the window check (a clipped ray only drops marks)
+        if counts[2] or counts[3]:
+            raise RuntimeError(f"{counts[3]} rays and {counts[2]} points left their scan's window {lo.tolist()} + "
+                               f"{shape.tolist()}: a bug in the window's bounds")
+        return counts
 
     def _bases(self) -> np.ndarray:
         """(blocks, 3) int64 packed-key coordinates of each pool slot's voxel (0, 0, 0)."""
