@@ -7,7 +7,7 @@
 # slam needs the EuRoC and 3DMatch folders of ../shared/data under HPEC_DATA (the GPU machine has
 # no Open3D: the ICP anchor is timed on the CPU, `hpec bench slam` there).
 # studies/gpu_call.sh runs a share of these in one device call and packs its files into one .tgz.
-#   usage: bash studies/gpu_session.sh OUT [stereo] [ogrid] [fiducial] [energy] [memory] [localise] [slam]
+#   usage: bash studies/gpu_session.sh OUT [stereo] [ogrid] [fiducial] [energy] [memory] [localise] [slam] [slambox]
 # HPEC_GPU_BACKENDS (default "warp taichi") picks the backends, HPEC_GPU_DEVICE (default cuda) the
 # device (cpu for a dry run here).
 set -uo pipefail
@@ -58,6 +58,13 @@ for w in $what; do
           --json "$out/slam_box_hostplan_$be.json" || status=1
         python3 -m hpec.cli bench slam --backend $be --device ${HPEC_GPU_DEVICE:-cuda} --no-icp --repeats 3 --min-time 0 \
           --pipeline "$HPEC_DATA/euroc_v1_01" --pipeline-bounds auto --json "$out/slam_box2_$be.json" || status=1
+        python3 studies/slam_plan_profile.py $be ${HPEC_GPU_DEVICE:-cuda} "$HPEC_DATA/euroc_v1_01" \
+          "$out/plan_profile_$be.json" || status=1
+      done ;;
+    slambox)  # the short form: the dense-box pipeline at the CUDA defaults, and the planners' profile
+      for be in ${HPEC_GPU_BACKENDS:-warp taichi}; do
+        python3 -m hpec.cli bench slam --backend $be --device ${HPEC_GPU_DEVICE:-cuda} --no-icp --repeats 3 --min-time 0 \
+          --pipeline "$HPEC_DATA/euroc_v1_01" --pipeline-bounds auto --json "$out/slam_box_$be.json" || status=1
         python3 studies/slam_plan_profile.py $be ${HPEC_GPU_DEVICE:-cuda} "$HPEC_DATA/euroc_v1_01" \
           "$out/plan_profile_$be.json" || status=1
       done ;;
