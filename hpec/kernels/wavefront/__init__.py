@@ -11,7 +11,8 @@ soon as the start's cost is final, not when the whole field is: a sweep changes 
 through a neighbour that changed in the sweep before, so every value written after sweep ``k``
 exceeds ``m_k``, the least value sweep ``k`` changed; once ``m_k >= d_k[start]``, the start (and
 every cell on its shortest paths, whose costs are lower) is settled. The check reads two
-numbers back every ``check_every`` sweeps. The path's cost is the start's field value: the
+numbers back every ``check_every`` sweeps, and sweep ``k`` relaxes only the cells within ``k`` of
+the goal (:func:`sweep_box`). The path's cost is the start's field value: the
 same optimum as A* (:func:`hpec.slam.plan.astar`), summed from the goal instead of the start
 (equal to ~1e-15 relative); where several paths tie, the two may take different ones.
 :func:`route_on_masks` builds the planner's costs on the device from the occupancy map's
@@ -153,6 +154,17 @@ def settled(low: float, at_start: float, start, sweeps: int, limit: int) -> bool
     if sweeps >= limit:
         raise RuntimeError(f"the wavefront did not settle in {sweeps} sweeps: a bug")
     return False
+
+
+def sweep_box(shape, goal, k: int) -> tuple[tuple, tuple]:
+    """(low corner, shape) of the cells sweep ``k`` (1, 2, ...) can change: within ``k`` cells
+    (Chebyshev) of the goal, as a sweep moves a value one cell at most. Cells beyond are still
+    unreached in both buffers, so relaxing only this box gives the whole grid's sweep, bit for bit,
+    on (2k + 1)³ cells instead of all (on the EuRoC boxes: 2.4 M cell updates for 32 sweeps
+    instead of 39 M)."""
+    lo = tuple(max(0, int(g) - k) for g in goal)
+    hi = tuple(min(int(n), int(g) + k + 1) for g, n in zip(goal, shape))
+    return lo, tuple(h - l for l, h in zip(lo, hi))
 
 
 def sweep_limit(shape, check_every: int) -> int:

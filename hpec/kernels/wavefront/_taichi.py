@@ -5,7 +5,7 @@ built from the map's device masks, and the path walked down the field by one thr
 import numpy as np
 
 from hpec.backends import import_taichi
-from hpec.kernels.wavefront import NO_START, WALL, WALL_BELOW, settled, sweep_limit
+from hpec.kernels.wavefront import NO_START, WALL, WALL_BELOW, settled, sweep_box, sweep_limit
 
 ti = import_taichi()
 
@@ -47,8 +47,9 @@ def _seed(d: _f64_3, gx: ti.i32, gy: ti.i32, gz: ti.i32):
 
 
 @ti.kernel
-def _relax(c: _f64_3, src: _f64_3, dst: _f64_3, track: ti.i32, chk: _f64_1, sx: ti.i32, sy: ti.i32, sz: ti.i32):
-    for x, y, z in c:
+def _relax(c: _f64_3, src: _f64_3, dst: _f64_3, track: ti.i32, chk: _f64_1, sx: ti.i32, sy: ti.i32, sz: ti.i32,
+           x0: ti.i32, y0: ti.i32, z0: ti.i32, x1: ti.i32, y1: ti.i32, z1: ti.i32):
+    for x, y, z in ti.ndrange((x0, x1), (y0, y1), (z0, z1)):
         old = src[x, y, z]
         best = old
         if c[x, y, z] < ti.f64(WALL_BELOW):
@@ -129,14 +130,16 @@ def sweep(rt, C, goal, start, check_every: int):
     """Relax from ``goal`` until ``start``'s cost is final (start NO_START: until nothing
     changes): (field on the device, sweeps run, start's cost or WALL)."""
     a = ti.ndarray(ti.f64, shape=C.shape)
-    _seed(a, *goal)
     b = ti.ndarray(ti.f64, shape=C.shape)
+    for buf in (a, b):  # both: a sweep writes only the cells it can reach (see sweep_box)
+        _seed(buf, *goal)
     chk = ti.ndarray(ti.f64, shape=2)
     sweeps, limit = 0, sweep_limit(C.shape, check_every)
     while True:
         chk.fill(WALL)
         for k in range(check_every):
-            _relax(C, a, b, int(k == check_every - 1), chk, *start)
+            lo3, dim = sweep_box(C.shape, goal, sweeps + k + 1)
+            _relax(C, a, b, int(k == check_every - 1), chk, *start, *lo3, *(int(l + d) for l, d in zip(lo3, dim)))
             a, b = b, a
         sweeps += check_every
         lo, st = (float(v) for v in chk.to_numpy())

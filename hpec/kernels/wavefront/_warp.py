@@ -5,7 +5,7 @@ from the map's device masks, and the path walked down the field by one thread.""
 import numpy as np
 
 from hpec.backends import import_warp
-from hpec.kernels.wavefront import NO_START, WALL, WALL_BELOW, settled, sweep_limit
+from hpec.kernels.wavefront import NO_START, WALL, WALL_BELOW, settled, sweep_box, sweep_limit
 
 wp = import_warp()
 
@@ -42,8 +42,11 @@ def _best(c: wp.array3d(dtype=wp.float64), d: wp.array3d(dtype=wp.float64), x: i
 
 @wp.kernel
 def _relax(c: wp.array3d(dtype=wp.float64), src: wp.array3d(dtype=wp.float64), dst: wp.array3d(dtype=wp.float64),
-           track: int, chk: wp.array(dtype=wp.float64), sx: int, sy: int, sz: int):
-    x, y, z = wp.tid()
+           track: int, chk: wp.array(dtype=wp.float64), sx: int, sy: int, sz: int, x0: int, y0: int, z0: int):
+    i, j, k = wp.tid()
+    x = x0 + i
+    y = y0 + j
+    z = z0 + k
     old = src[x, y, z]
     best = old
     if c[x, y, z] < wp.float64(WALL_BELOW):
@@ -145,14 +148,16 @@ def sweep(rt, C, goal, start, check_every: int):
     changes): (field on the device, sweeps run, start's cost or WALL)."""
     dev = rt.device
     a = wp.empty(C.shape, dtype=wp.float64, device=dev)
-    wp.launch(_seed, dim=C.shape, device=dev, inputs=[a, *goal])
     b = wp.empty(C.shape, dtype=wp.float64, device=dev)
+    for buf in (a, b):  # both: a sweep writes only the cells it can reach (see sweep_box)
+        wp.launch(_seed, dim=C.shape, device=dev, inputs=[buf, *goal])
     chk = wp.empty(2, dtype=wp.float64, device=dev)
     sweeps, limit = 0, sweep_limit(C.shape, check_every)
     while True:
         chk.fill_(WALL)
         for k in range(check_every):
-            wp.launch(_relax, dim=C.shape, device=dev, inputs=[C, a, b, int(k == check_every - 1), chk, *start])
+            lo3, dim = sweep_box(C.shape, goal, sweeps + k + 1)
+            wp.launch(_relax, dim=dim, device=dev, inputs=[C, a, b, int(k == check_every - 1), chk, *start, *lo3])
             a, b = b, a
         sweeps += check_every
         lo, st = (float(v) for v in chk.numpy())
