@@ -191,7 +191,7 @@ def test_device_rectification_gives_the_same_trajectory(tmp_path, shared_data, a
 
 def test_device_search_gives_the_trajectory_of_the_host_search(tmp_path, shared_data, accel_target):
     """The localiser's search on the device (the CUDA default) against the host loop in the
-    pipeline: the same frames localised, poses to rounding; numpy refuses it."""
+    pipeline: the same frames localised, poses to rounding."""
     from hpec.slam.pipeline import SlamParams, run
 
     root = tmp_path / "e"
@@ -206,27 +206,24 @@ def test_device_search_gives_the_trajectory_of_the_host_search(tmp_path, shared_
     for (ta, Ta), (tb, Tb) in zip(got[True]["trajectory"], got[False]["trajectory"], strict=True):
         assert ta == tb
         np.testing.assert_allclose(Ta, Tb, rtol=0, atol=1e-9)
-    with pytest.raises(ValueError, match="device_search needs"):
-        SlamParams(backend="numpy", device_search=True)
-    with pytest.raises(ValueError, match="device_search must be"):
-        SlamParams(device_search="yes")
-    assert SlamParams(backend="warp", device="cuda").search_on_device
-    assert not SlamParams(backend="taichi", device="cpu").search_on_device
-    assert not SlamParams(backend="warp", device="cuda", device_search=False).search_on_device
 
 
-def test_device_plan_choice():
-    """device_plan (hpec slam --plan): the wavefront on the device by default on CUDA only; numpy
-    refuses it (its planning equals A*'s cost: tests/slam/test_plan.py)."""
+@pytest.mark.parametrize("flag, prop", [("device_rectify", "rectify_on_device"), ("device_search", "search_on_device"),
+                                        ("device_plan", "plan_on_device")])
+def test_device_choices(flag, prop):
+    """hpec slam's --rectify / --search / --plan: True, False or None (on the device on CUDA
+    only); numpy refuses the device (the plan's cost equals A*'s: tests/slam/test_plan.py)."""
     from hpec.slam.pipeline import SlamParams
 
-    with pytest.raises(ValueError, match="device_plan needs"):
-        SlamParams(backend="numpy", device_plan=True)
-    with pytest.raises(ValueError, match="device_plan must be"):
-        SlamParams(device_plan="yes")
-    assert SlamParams(backend="taichi", device="cuda").plan_on_device
-    assert not SlamParams(backend="warp", device="cpu").plan_on_device
-    assert SlamParams(backend="warp", device="cpu", device_plan=True).plan_on_device
+    with pytest.raises(ValueError, match=f"{flag} needs"):
+        SlamParams(backend="numpy", **{flag: True})
+    with pytest.raises(ValueError, match=f"{flag} must be"):
+        SlamParams(**{flag: "yes"})
+    assert getattr(SlamParams(backend="warp", device="cuda"), prop)
+    assert getattr(SlamParams(backend="taichi", device="cuda:0"), prop)
+    assert not getattr(SlamParams(backend="taichi", device="cpu"), prop)
+    assert not getattr(SlamParams(backend="warp", device="cuda", **{flag: False}), prop)
+    assert getattr(SlamParams(backend="warp", device="cpu", **{flag: True}), prop)
 
 
 def test_pipeline_rows_count_the_planning_in_the_mean(shared_data):

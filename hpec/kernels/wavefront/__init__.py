@@ -52,7 +52,30 @@ def cost_to_go(cost, goal, *, backend: str = "numpy", device: str = "cpu") -> np
     """float64 grid of the cost from each cell to ``goal`` (inf where unreachable)."""
     c, g = check_costs(cost, goal)
     rt = backends.get_runtime(backend, device)
-    return backend_module(__name__, rt.backend).cost_to_go(rt, c, g)
+    mod = backend_module(__name__, rt.backend)
+    if rt.backend == "numpy":
+        return mod.cost_to_go(rt, c, g)
+    d = backends.to_host(sweep(rt, mod, mod.upload_costs(rt, c), g, NO_START, 8)[0])
+    return np.where(d > WALL_BELOW, np.inf, d)
+
+
+def sweep(rt, mod, C, goal, start, check_every: int):
+    """Relax from ``goal`` on backend module ``mod`` until ``start``'s cost is final (start
+    NO_START: until nothing changes): (field on the device, sweeps run, start's cost or WALL).
+    Both buffers start seeded, as a sweep writes only the cells it can reach (:func:`sweep_box`)."""
+    a, b = mod.seeded(rt, C.shape, goal), mod.seeded(rt, C.shape, goal)
+    chk = mod.check_pair(rt)
+    sweeps, limit = 0, sweep_limit(C.shape, check_every)
+    while True:
+        mod.reset_pair(chk)
+        for k in range(check_every):
+            lo, dim = sweep_box(C.shape, goal, sweeps + k + 1)
+            mod.relax(rt, C, a, b, k == check_every - 1, chk, start, lo, dim)
+            a, b = b, a
+        sweeps += check_every
+        low, st = (float(v) for v in backends.to_host(chk))
+        if settled(low, st, start, sweeps, limit):
+            return a, sweeps, st
 
 
 @dataclass
@@ -108,7 +131,7 @@ def route_on_masks(known, wall, mask_shape, offset, shape, start, goal, *, unkno
 
 def _route(rt, mod, C, s, g, cmin: float, check_every: int) -> Route:
     check_route(mod.ends(rt, C, s, g), s, g)
-    d, sweeps, cost = mod.sweep(rt, C, g, s, check_every)
+    d, sweeps, cost = sweep(rt, mod, C, g, s, check_every)
     if cost >= WALL_BELOW:
         raise ValueError(f"goal {g} is unreachable from {s}")
     rows = int(cost / cmin) + 2  # each step costs at least the cheapest cell

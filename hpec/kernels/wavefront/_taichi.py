@@ -5,7 +5,7 @@ built from the map's device masks, and the path walked down the field by one thr
 import numpy as np
 
 from hpec.backends import import_taichi
-from hpec.kernels.wavefront import NO_START, WALL, WALL_BELOW, settled, sweep_box, sweep_limit
+from hpec.kernels.wavefront import WALL, WALL_BELOW
 
 ti = import_taichi()
 
@@ -126,30 +126,24 @@ def upload_costs(rt, c: np.ndarray):
     return C
 
 
-def sweep(rt, C, goal, start, check_every: int):
-    """Relax from ``goal`` until ``start``'s cost is final (start NO_START: until nothing
-    changes): (field on the device, sweeps run, start's cost or WALL)."""
-    a = ti.ndarray(ti.f64, shape=C.shape)
-    b = ti.ndarray(ti.f64, shape=C.shape)
-    for buf in (a, b):  # both: a sweep writes only the cells it can reach (see sweep_box)
-        _seed(buf, *goal)
-    chk = ti.ndarray(ti.f64, shape=2)
-    sweeps, limit = 0, sweep_limit(C.shape, check_every)
-    while True:
-        chk.fill(WALL)
-        for k in range(check_every):
-            lo3, dim = sweep_box(C.shape, goal, sweeps + k + 1)
-            _relax(C, a, b, int(k == check_every - 1), chk, *start, *lo3, *(int(l + d) for l, d in zip(lo3, dim)))
-            a, b = b, a
-        sweeps += check_every
-        lo, st = (float(v) for v in chk.to_numpy())
-        if settled(lo, st, start, sweeps, limit):
-            return a, sweeps, st
+def seeded(rt, shape, goal):
+    """A field of ``shape``: 0 at the goal, WALL (unreached) elsewhere."""
+    d = ti.ndarray(ti.f64, shape=tuple(shape))
+    _seed(d, *goal)
+    return d
 
 
-def cost_to_go(rt, c: np.ndarray, goal) -> np.ndarray:
-    d = sweep(rt, upload_costs(rt, c), goal, NO_START, 8)[0].to_numpy()
-    return np.where(d > WALL_BELOW, np.inf, d)
+def check_pair(rt):
+    return ti.ndarray(ti.f64, shape=2)
+
+
+def reset_pair(chk) -> None:
+    chk.fill(WALL)
+
+
+def relax(rt, C, src, dst, track: bool, chk, start, lo, dim) -> None:
+    """One sweep over the box ``lo`` + ``dim`` (``track``: the sweep a check reads)."""
+    _relax(C, src, dst, int(track), chk, *start, *lo, *(int(a + n) for a, n in zip(lo, dim)))
 
 
 def ends(rt, C, start, goal) -> np.ndarray:

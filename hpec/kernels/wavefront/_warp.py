@@ -5,7 +5,7 @@ from the map's device masks, and the path walked down the field by one thread.""
 import numpy as np
 
 from hpec.backends import import_warp
-from hpec.kernels.wavefront import NO_START, WALL, WALL_BELOW, settled, sweep_box, sweep_limit
+from hpec.kernels.wavefront import WALL, WALL_BELOW
 
 wp = import_warp()
 
@@ -143,31 +143,24 @@ def upload_costs(rt, c: np.ndarray):
     return wp.array(np.where(np.isfinite(c), c, WALL), dtype=wp.float64, device=rt.device)
 
 
-def sweep(rt, C, goal, start, check_every: int):
-    """Relax from ``goal`` until ``start``'s cost is final (start NO_START: until nothing
-    changes): (field on the device, sweeps run, start's cost or WALL)."""
-    dev = rt.device
-    a = wp.empty(C.shape, dtype=wp.float64, device=dev)
-    b = wp.empty(C.shape, dtype=wp.float64, device=dev)
-    for buf in (a, b):  # both: a sweep writes only the cells it can reach (see sweep_box)
-        wp.launch(_seed, dim=C.shape, device=dev, inputs=[buf, *goal])
-    chk = wp.empty(2, dtype=wp.float64, device=dev)
-    sweeps, limit = 0, sweep_limit(C.shape, check_every)
-    while True:
-        chk.fill_(WALL)
-        for k in range(check_every):
-            lo3, dim = sweep_box(C.shape, goal, sweeps + k + 1)
-            wp.launch(_relax, dim=dim, device=dev, inputs=[C, a, b, int(k == check_every - 1), chk, *start, *lo3])
-            a, b = b, a
-        sweeps += check_every
-        lo, st = (float(v) for v in chk.numpy())
-        if settled(lo, st, start, sweeps, limit):
-            return a, sweeps, st
+def seeded(rt, shape, goal):
+    """A field of ``shape``: 0 at the goal, WALL (unreached) elsewhere."""
+    d = wp.empty(shape, dtype=wp.float64, device=rt.device)
+    wp.launch(_seed, dim=shape, device=rt.device, inputs=[d, *goal])
+    return d
 
 
-def cost_to_go(rt, c: np.ndarray, goal) -> np.ndarray:
-    d = sweep(rt, upload_costs(rt, c), goal, NO_START, 8)[0].numpy()
-    return np.where(d > WALL_BELOW, np.inf, d)
+def check_pair(rt):
+    return wp.empty(2, dtype=wp.float64, device=rt.device)
+
+
+def reset_pair(chk) -> None:
+    chk.fill_(WALL)
+
+
+def relax(rt, C, src, dst, track: bool, chk, start, lo, dim) -> None:
+    """One sweep over the box ``lo`` + ``dim`` (``track``: the sweep a check reads)."""
+    wp.launch(_relax, dim=dim, device=rt.device, inputs=[C, src, dst, int(track), chk, *start, *lo])
 
 
 def ends(rt, C, start, goal) -> np.ndarray:
