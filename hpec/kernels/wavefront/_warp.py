@@ -12,13 +12,13 @@ wp = import_warp()
 
 @wp.func
 def _best(c: wp.array3d(dtype=wp.float64), d: wp.array3d(dtype=wp.float64), x: int, y: int, z: int):
-    """(the least d[u] + w(u, v) over v = (x, y, z)'s finite neighbours u, its offset index 0..26; 27: none)."""
+    """(the least d[u] + w(u, v) over v = (x, y, z)'s finite neighbours u, its offset index 0..25; 26: none)."""
     nx = c.shape[0]
     ny = c.shape[1]
     nz = c.shape[2]
     cv = c[x, y, z]
     best = wp.float64(WALL)
-    at = int(27)
+    at = int(26)
     n = int(0)
     for i in range(-1, 2):
         for j in range(-1, 2):
@@ -109,7 +109,7 @@ def _descend(c: wp.array3d(dtype=wp.float64), d: wp.array3d(dtype=wp.float64), s
             status = 2
         else:
             cand, at = _best(c, d, x, y, z)
-            if at == 27 or cand > d[x, y, z]:
+            if at == 26 or cand > d[x, y, z]:
                 status = 1
             else:
                 o = at + wp.where(at >= 13, 1, 0)  # skip (0, 0, 0)
