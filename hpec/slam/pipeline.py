@@ -359,7 +359,8 @@ def _plan(grid, field_, T, params, T_first):
     r2 = inflation_r2(res, params.robot_radius)
     rpad = math.isqrt(r2) + 1  # the inflation reaches at most this far past the occupied voxels
     on_device = params.plan_on_device
-    # (key of the block's voxel (0, 0, 0), int8 state or its shape, inflated or None[, device masks]) or None
+    # host: (key of the box's voxel (0, 0, 0), int8 state, inflated or None); device: (key, shape,
+    # known mask, inflated mask), the masks on the device; None when nothing is known
     known = _known_masks(grid, rpad, r2) if on_device else _known_state(grid, rpad, r2)
     pad = max(4, rpad)
     ends = np.floor(np.vstack([T[:3, 3], T_first[:3, 3], goal_w]) / res).astype(np.int64)
