@@ -98,15 +98,17 @@ def test_euroc_bad_frames(tmp_path, capsys, shared_data):
         cv2.imwrite(str(p), np.zeros_like(cv2.imread(str(p), cv2.IMREAD_GRAYSCALE)))
     occ = ref.occupied_voxels()
     goal = ",".join(f"{v:.4f}" for v in occ[len(occ) // 2])  # an occupied voxel's centre
-    assert main(["slam", str(black), "-o", str(tmp_path / "o2"), "--backend", "taichi", f"--goal={goal}",
-                 "--plan-every", "1"]) == 0
-    capsys.readouterr()
-    rows = list(csv.DictReader(open(tmp_path / "o2" / "frames.csv")))
-    assert rows[2]["status"] == "no points" and rows[2]["plan"] == "", rows
-    # after frame 1 the map is ref's, so the goal's voxel is occupied (inflated: a wall)
-    assert rows[1]["plan"].startswith("no path") and "lies in a wall" in rows[1]["plan"], rows
-    after = OccupancyGrid.load(tmp_path / "o2" / "map.npz")
-    assert np.array_equal(np.sort(after.occupied_voxels(), axis=0), np.sort(occ, axis=0))
+    for planner in ("host", "device"):  # A*, and the wavefront on the (CPU) device
+        o2 = tmp_path / f"o2{planner}"
+        assert main(["slam", str(black), "-o", str(o2), "--backend", "taichi", f"--goal={goal}",
+                     "--plan-every", "1", "--plan", planner]) == 0
+        capsys.readouterr()
+        rows = list(csv.DictReader(open(o2 / "frames.csv")))
+        assert rows[2]["status"] == "no points" and rows[2]["plan"] == "", rows
+        # after frame 1 the map is ref's, so the goal's voxel is occupied (inflated: a wall)
+        assert rows[1]["plan"].startswith("no path") and "lies in a wall" in rows[1]["plan"], rows
+        after = OccupancyGrid.load(o2 / "map.npz")
+        assert np.array_equal(np.sort(after.occupied_voxels(), axis=0), np.sort(occ, axis=0))
 
     bad = tmp_path / "size"
     left = _euroc_copy(src, bad, frames=2)
