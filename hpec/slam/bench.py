@@ -135,15 +135,16 @@ def pipeline_rows(folder, backend: str, device: str, bounds: str | None = None,
             "timestamp": stamp, "threads": None, "versions": json.dumps(system.package_versions(("numpy", "taichi")))}
     out = []
 
-    def row(impl, metric, v, unit, n):
+    setup = {"map": "unbounded" if bounds is None else bounds,
+             "rectify": "device" if params.rectify_on_device else "host",
+             "search": "device" if params.search_on_device else "host",
+             "plan": "wavefront on the device" if params.plan_on_device else "A* on the host",
+             "warmup": "a first run of the whole source, its times discarded" if warmup else "none"}
+
+    def row(impl, metric, v, unit, n, **extra):
         out.append({**base, "impl": impl, "metric": metric, "value": float(v), "unit": unit, "repeats": n,
-                    "min": float(v), "max": float(v), "iqr": 0.0, "params": json.dumps({"stage": impl, "map": "unbounded" if bounds is None else bounds,
-                                          "rectify": "device" if params.rectify_on_device else "host",
-                                          "search": "device" if params.search_on_device else "host",
-                                          "plan": "wavefront on the device" if params.plan_on_device
-                                          else "A* on the host",
-                                          "warmup": "a first run of the whole source, its times discarded"
-                                          if warmup else "none"})})
+                    "min": float(v), "max": float(v), "iqr": 0.0,
+                    "params": json.dumps({"stage": impl, **setup, **extra})})
 
     for s in list(pipeline.STAGES) + ["total"]:
         v = [t[s] for t in r["timing"] if t[s] > 0]
@@ -153,7 +154,7 @@ def pipeline_rows(folder, backend: str, device: str, bounds: str | None = None,
     # rate it gives, count the planning too
     tot = [t["total"] for t in r["timing"]]
     if tot:
-        row("total", "ms_mean", np.mean(tot), "ms", len(tot))
+        row("total", "ms_mean", np.mean(tot), "ms", len(tot), frames_ms=[round(v, 3) for v in tot])
         row("end_to_end", "frames_per_s", 1e3 * len(tot) / sum(tot), "frames/s", len(tot))
     if cold is not None and cold["timing"]:
         row("total", "ms_mean_first_run", np.mean([t["total"] for t in cold["timing"]]), "ms", len(cold["timing"]))

@@ -1,6 +1,7 @@
 """hpec slam on the real RGB-D frames: localised frames, diverged frames kept out of the map, outputs."""
 
 import csv
+import json
 
 import numpy as np
 import pytest
@@ -237,6 +238,8 @@ def test_pipeline_rows_count_the_planning_in_the_mean(shared_data):
     mean, rate = rows[("total", "ms_mean")], rows[("end_to_end", "frames_per_s")]
     assert mean["repeats"] == rate["repeats"] == 5
     assert rate["value"] == pytest.approx(1e3 / mean["value"], rel=1e-12)
+    frames = json.loads(mean["params"])["frames_ms"]  # the timed run's frame totals, kept
+    assert len(frames) == 5 and np.mean(frames) == pytest.approx(mean["value"], abs=1e-3)
     assert rows[("plan", "ms_median")]["repeats"] == 1  # planned on frame 0 only (plan_every 5)
     assert mean["value"] > 0 and rows[("total", "ms_median")]["value"] > 0
     assert rows[("frames", "localised")]["value"] == 2
