@@ -44,12 +44,12 @@ def cost_grid(state, resolution: float, robot_radius: float = 0.0, *, unknown: s
     if s.ndim != 3 or s.size == 0 or not np.issubdtype(s.dtype, np.number) or s.min() < UNKNOWN \
             or s.max() > OCCUPIED or (s.dtype.kind == "f" and not np.array_equal(s, np.round(s))):
         raise ValueError("state must be a non-empty 3-D grid of -1 (unknown), 0 (free) and 1 (occupied)")
-    unknown_cost(unknown, penalty)  # checks both
+    uc = unknown_cost(unknown, penalty)  # checks both
     if not (resolution > 0 and robot_radius >= 0):
         raise ValueError("need resolution > 0 and robot_radius >= 0")
     c = np.ones(s.shape)
-    if unknown != "free":
-        c[s == UNKNOWN] = unknown_cost(unknown, penalty)
+    if uc != 1.0:
+        c[s == UNKNOWN] = uc
     if inflated is not None:
         m = np.asarray(inflated)
         if m.dtype != np.bool_ or m.shape != s.shape:

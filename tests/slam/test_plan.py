@@ -188,8 +188,7 @@ def test_plan_from_device_masks_equals_the_host_plan(accel_target, frame0, bound
         cells = np.floor(wf["points"] / 0.05).astype(np.int64)
         assert np.array_equal(cells[[0, -1]], np.floor(want["points"][[0, -1]] / 0.05).astype(np.int64))
         assert (np.abs(np.diff(cells, axis=0)).max(axis=1) == 1).all()
-        st = np.full(np.ptp(cells, axis=0) + 1 + 2 * rpad, UNKNOWN, np.int8)  # the path is clear of the inflation
-        occ = np.argwhere(st1 == OCCUPIED) + k1  # occupied voxels' keys
+        occ = np.argwhere(st1 == OCCUPIED) + k1  # occupied voxels' keys: the path is clear of the inflation
         d2 = ((cells[:, None, :] - occ[None, :, :]) ** 2).sum(axis=2).min(axis=1)
         assert (d2 > r2).all()
     with pytest.raises(ValueError, match="pad must be an integer"):

@@ -92,15 +92,13 @@ def route(cost, start, goal, *, backend: str = "numpy", device: str = "cpu", che
     s = _check_start(start, c.shape)
     _check_every(check_every)
     rt = backends.get_runtime(backend, device)
+    mod = backend_module(__name__, rt.backend)
     if rt.backend == "numpy":
         check_route(np.array([c[s], c[g]]), s, g)
-        from hpec.kernels.wavefront._numpy import cost_to_go as dijkstra
-
-        d = dijkstra(rt, c, g)
+        d = mod.cost_to_go(rt, c, g)  # Dijkstra
         if not np.isfinite(d[s]):
             raise ValueError(f"goal {g} is unreachable from {s}")
         return Route(_descend_host(c, d, s, g), float(d[s]), 0)
-    mod = backend_module(__name__, rt.backend)
     return _route(rt, mod, mod.upload_costs(rt, c), s, g, float(c.min()), check_every)
 
 
