@@ -386,6 +386,79 @@ def _warp_runtime(device: str) -> Runtime:
     return Runtime("warp", device, name, threads, init_s, wp, notes)
 
 
+class TwoStreams:
+    """Work split over two device queues that may run at once: a *main* one (the device's
+    current stream while :meth:`main` is entered) and a *side* one for work queued ahead (the SLAM
+    pipeline's next stereo pair). Real concurrency only for Warp on CUDA (``concurrent``): the
+    main queue a high-priority Warp stream, the side one a CUDA stream created non-blocking
+    through the driver, so that Warp's reads and frees, which go through the legacy default
+    stream, neither wait for the side's work nor order it. Elsewhere (Warp or Taichi on a CPU,
+    where launches finish before they return; Taichi on CUDA, which has one queue) both are the
+    device's one queue and everything runs in the order it was issued: the same results, no
+    overlap. Side work must use only buffers that outlive it (no temporaries freed while it runs).
+    """
+
+    def __init__(self, rt: Runtime):
+        self.rt = rt
+        self.concurrent = rt.backend == "warp" and rt.is_cuda
+        if not self.concurrent:
+            return
+        wp = rt.module
+        dev = wp.get_device(rt.device)
+        self._main = wp.Stream(dev, priority=-1)
+        self._side = wp.Stream(dev, cuda_stream=_nonblocking_stream(dev))
+
+    def main(self):
+        """Context: the main queue current (entering waits on-device for work queued before)."""
+        if not self.concurrent:
+            return contextlib.nullcontext()
+        return self.rt.module.ScopedStream(self._main, sync_enter=True, sync_exit=True)
+
+    @contextlib.contextmanager
+    def side(self):
+        """Context: work queued here starts after everything queued on the main queue so far."""
+        if not self.concurrent:
+            yield
+            return
+        wp = self.rt.module
+        self._side.wait_stream(self._main)
+        with wp.ScopedStream(self._side, sync_enter=False):
+            yield
+
+    def mark(self):
+        """An event at the side queue's end (None where there is one queue)."""
+        return self._side.record_event() if self.concurrent else None
+
+    def join(self, event) -> None:
+        """Main-queue work queued from now on waits (on the device) for ``event``."""
+        if self.concurrent and event is not None:
+            self._main.wait_event(event)
+
+
+_side_streams: dict = {}
+
+
+def _nonblocking_stream(dev) -> int:
+    """A CUDA stream handle (one per device and process, kept) that does not synchronise with
+    the legacy default stream, low priority, in Warp's context for ``dev``."""
+    key = str(dev)
+    if key not in _side_streams:
+        lib = ctypes.CDLL("libcuda.so.1")
+        ctx = ctypes.c_void_p(dev.context)
+        prev = ctypes.c_void_p()
+        s = ctypes.c_void_p()
+        if lib.cuCtxPushCurrent_v2(ctx) != 0:
+            raise BackendError(f"could not make {dev}'s context current to create a stream")
+        try:
+            rc = lib.cuStreamCreateWithPriority(ctypes.byref(s), ctypes.c_uint(1), ctypes.c_int(0))  # CU_STREAM_NON_BLOCKING
+        finally:
+            lib.cuCtxPopCurrent_v2(ctypes.byref(prev))
+        if rc != 0 or not s.value:
+            raise BackendError(f"cuStreamCreateWithPriority failed on {dev} with error {rc}")
+        _side_streams[key] = s.value
+    return _side_streams[key]
+
+
 # ----------------------------------------------------------------------------- availability
 
 

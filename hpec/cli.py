@@ -9,6 +9,7 @@ import sys
 BACKEND_CHOICES = ("numpy", "taichi", "warp", "all")
 RECTIFY = {"auto": None, "host": False, "device": True}  # --rectify -> SlamParams.device_rectify
 SEARCH = PLAN = RECTIFY  # --search, --plan -> SlamParams.device_search, device_plan: the same three choices
+AHEAD = {"auto": None, "off": False, "on": True}  # --ahead -> SlamParams.stereo_ahead
 
 
 def _checked(convert, ok, expected: str):
@@ -105,6 +106,10 @@ def build_parser() -> argparse.ArgumentParser:
     sl.add_argument("--plan", choices=("auto", "host", "device"), default="auto",
                     help="the planner: A* on the host over a cost grid read back, or the wavefront on the backend's "
                          "device (Taichi / Warp; the same optimal cost); auto: the device on CUDA (default: auto)")
+    sl.add_argument("--ahead", choices=("auto", "off", "on"), default="auto",
+                    help="match the next stereo pair while this frame is localised and mapped (needs device "
+                         "rectification): on a second CUDA stream with Warp on CUDA, in order elsewhere (the same "
+                         "results); auto: on for Warp on CUDA (default: auto)")
     sl.add_argument("--bounds", default=None,
                     help="the map as a dense box on the backend's device: 'auto' (first camera +- max range + 2 m) "
                          "or x0,y0,z0,x1,y1,z1 metres, --bounds=-5,... when x0 is negative (default: unbounded, block-sparse)")
@@ -147,6 +152,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="the pipeline's localiser search, as hpec slam --search (default: auto)")
     sl.add_argument("--pipeline-plan", choices=("auto", "host", "device"), default="auto",
                     help="the pipeline's planner, as hpec slam --plan (default: auto)")
+    sl.add_argument("--pipeline-ahead", choices=("auto", "off", "on"), default="auto",
+                    help="the pipeline's stereo one pair ahead, as hpec slam --ahead (default: auto)")
     sl.add_argument("--pipeline-no-warmup", action="store_true",
                     help="time the pipeline's first run (kernels compiled and loaded on its first frames) instead "
                          "of a second run after a discarded one")
@@ -217,7 +224,8 @@ def _cmd_slam(args) -> int:
                                  unknown=args.unknown, backend=args.backend,
                                  device=backends.normalize_device(args.device),
                                  device_rectify=RECTIFY[args.rectify], step_tol=args.step_tol,
-                                 device_search=SEARCH[args.search], device_plan=PLAN[args.plan])
+                                 device_search=SEARCH[args.search], device_plan=PLAN[args.plan],
+                                 stereo_ahead=AHEAD[args.ahead])
 
     def progress(i, n, status):
         print(f"frame {i}/{n}: {status}", file=sys.stderr, flush=True)
@@ -367,7 +375,8 @@ def _cmd_bench(args) -> int:
                                                   device_rectify=RECTIFY[args.pipeline_rectify],
                                                   device_search=SEARCH[args.pipeline_search],
                                                   device_plan=PLAN[args.pipeline_plan],
-                                                  warmup=not args.pipeline_no_warmup)
+                                                  warmup=not args.pipeline_no_warmup,
+                                                  stereo_ahead=AHEAD[args.pipeline_ahead])
     elif args.kernel == "fiducial":
         from fiducial_nav import bench as fiducial_bench
 

@@ -7,7 +7,7 @@
 # slam needs the EuRoC and 3DMatch folders of ../shared/data under HPEC_DATA (the GPU machine has
 # no Open3D: the ICP anchor is timed on the CPU, `hpec bench slam` there).
 # studies/gpu_call.sh runs a share of these in one device call and packs its files into one .tgz.
-#   usage: bash studies/gpu_session.sh OUT [stereo] [ogrid] [fiducial] [energy] [memory] [localise] [slam] [slambox]
+#   usage: bash studies/gpu_session.sh OUT [stereo] [ogrid] [fiducial] [energy] [memory] [localise] [slam] [slambox] [ahead]
 # HPEC_GPU_BACKENDS (default "warp taichi") picks the backends, HPEC_GPU_DEVICE (default cuda) the
 # device (cpu for a dry run here).
 set -uo pipefail
@@ -67,6 +67,17 @@ for w in $what; do
           --pipeline "$HPEC_DATA/euroc_v1_01" --pipeline-bounds auto --json "$out/slam_box_$be.json" || status=1
         python3 studies/slam_plan_profile.py $be ${HPEC_GPU_DEVICE:-cuda} "$HPEC_DATA/euroc_v1_01" \
           "$out/plan_profile_$be.json" || status=1
+      done ;;
+    ahead)  # the next stereo pair on a second CUDA stream (Warp): the tests on the card, then off / on / off / on
+      python3 -m pytest -q -p no:cacheprovider tests/slam/test_pipeline.py -k "ahead or device_rectification" \
+        --backend warp --device ${HPEC_GPU_DEVICE:-cuda} > "$out/ahead_tests.txt" 2>&1 || status=1
+      tail -3 "$out/ahead_tests.txt"
+      for run in 1 2; do
+        for a in off on; do
+          python3 -m hpec.cli bench slam --backend warp --device ${HPEC_GPU_DEVICE:-cuda} --no-icp --repeats 3 --min-time 0 \
+            --pipeline "$HPEC_DATA/euroc_v1_01" --pipeline-bounds auto --pipeline-ahead $a \
+            --json "$out/slam_box_ahead_${a}_$run.json" || status=1
+        done
       done ;;
     stereo)
       for be in ${HPEC_GPU_BACKENDS:-warp taichi}; do

@@ -109,12 +109,13 @@ def cases(backend: str = "numpy", device: str = "cpu", icp: bool = True) -> list
 
 def pipeline_rows(folder, backend: str, device: str, bounds: str | None = None,
                   device_rectify: bool | None = None, device_search: bool | None = None,
-                  device_plan: bool | None = None, warmup: bool = True) -> list[dict]:
+                  device_plan: bool | None = None, warmup: bool = True,
+                  stereo_ahead: bool | None = None) -> list[dict]:
     """`hpec slam` on ``folder``: one ``ms_median`` row per stage (over the frames that ran it)
     and for the whole frame, plus the frame counts and, on EuRoC, the gyro rotation check.
     ``bounds``: the map's (None: unbounded, block-sparse; "auto": a dense box);
     ``device_rectify``, ``device_search``, ``device_plan``: as :class:`hpec.slam.pipeline.SlamParams`
-    (None: on the device on CUDA). ``warmup``: run the whole source once first and discard its
+    (None: on the device on CUDA); ``stereo_ahead``: as there (None: on for Warp on CUDA). ``warmup``: run the whole source once first and discard its
     times (the first frames compile and load every kernel: Taichi's took ~0.7 s a kernel on the
     H100), reporting that run's mean frame beside as ``total`` ``ms_mean_first_run``."""
     import json
@@ -125,7 +126,8 @@ def pipeline_rows(folder, backend: str, device: str, bounds: str | None = None,
 
     with tempfile.TemporaryDirectory() as d:
         params = pipeline.SlamParams(backend=backend, device=device, bounds=bounds, device_rectify=device_rectify,
-                                     device_search=device_search, device_plan=device_plan)
+                                     device_search=device_search, device_plan=device_plan,
+                                     stereo_ahead=stereo_ahead)
         cold = pipeline.run(folder, d, params, write=False) if warmup else None
         r = pipeline.run(folder, d, params, write=False)
     stamp = datetime.now(timezone.utc).isoformat(timespec="seconds")
@@ -139,6 +141,8 @@ def pipeline_rows(folder, backend: str, device: str, bounds: str | None = None,
              "rectify": "device" if params.rectify_on_device else "host",
              "search": "device" if params.search_on_device else "host",
              "plan": "wavefront on the device" if params.plan_on_device else "A* on the host",
+             "stereo_ahead": ("the next pair matched on a second CUDA stream" if r["concurrent"] else
+                              "the next pair matched first, on the same queue" if r["stereo_ahead"] else "off"),
              "warmup": "a first run of the whole source, its times discarded" if warmup else "none"}
 
     def row(impl, metric, v, unit, n, **extra):
@@ -156,6 +160,8 @@ def pipeline_rows(folder, backend: str, device: str, bounds: str | None = None,
     if tot:
         row("total", "ms_mean", np.mean(tot), "ms", len(tot), frames_ms=[round(v, 3) for v in tot])
         row("end_to_end", "frames_per_s", 1e3 * len(tot) / sum(tot), "frames/s", len(tot))
+        # the loop's wall time, its queued device work finished: what the rows' sum may leave out
+        row("end_to_end", "frames_per_s_wall", len(tot) / r["wall_s"], "frames/s", len(tot))
     if cold is not None and cold["timing"]:
         row("total", "ms_mean_first_run", np.mean([t["total"] for t in cold["timing"]]), "ms", len(cold["timing"]))
     row("frames", "localised", r["localised"], "frames", r["frames"])

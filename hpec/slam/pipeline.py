@@ -16,6 +16,7 @@ horizontal slice with the trajectory and the last path).
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import math
 import time
@@ -68,6 +69,12 @@ class SlamParams:
     # cost, and where paths tie the two may take different ones. None: on the device for
     # Taichi / Warp on CUDA, on the host otherwise
     device_plan: bool | None = None
+    # the next stereo pair rectified and matched while this frame is localised, mapped and
+    # planned (two stereo plans used in turn; needs device rectification): on a second CUDA
+    # stream for Warp on CUDA, where the match's GPU time hides behind the host-bound stages; on
+    # one queue in order elsewhere (the same results, no overlap: Taichi has no streams).
+    # None: on for Warp on CUDA, off otherwise
+    stereo_ahead: bool | None = None
 
     def __post_init__(self):
         if not (self.resolution > 0 and self.max_range > 0):
@@ -81,12 +88,15 @@ class SlamParams:
             raise ValueError(f"step_tol must be a number in (0, 0.01) (radians and metres), got {self.step_tol!r}")
         if self.paths not in (4, 8):
             raise ValueError(f"paths must be 4 or 8, got {self.paths!r}")
-        for name, verb in (("device_rectify", "rectifies"), ("device_search", "searches"), ("device_plan", "plans")):
+        for name, verb in (("device_rectify", "rectifies"), ("device_search", "searches"), ("device_plan", "plans"),
+                           ("stereo_ahead", "matches each pair in turn")):
             v = getattr(self, name)
             if v not in (None, True, False):
                 raise ValueError(f"{name} must be True, False or None, got {v!r}")
             if v and self.backend == "numpy":
                 raise ValueError(f"{name} needs the taichi or warp backend (numpy {verb} on the host)")
+        if self.stereo_ahead and not self.rectify_on_device:
+            raise ValueError("stereo_ahead needs device rectification (device_rectify True, or None on CUDA)")
         if self.bounds is not None and self.bounds != "auto":
             b = np.asarray(self.bounds, dtype=float).reshape(-1)
             if b.shape != (6,) or not np.isfinite(b).all() or not (b[:3] < b[3:]).all():
@@ -99,6 +109,12 @@ class SlamParams:
     @property
     def search_on_device(self) -> bool:
         return backends.on_device_default(self.device_search, self.backend, self.device)
+
+    @property
+    def match_ahead(self) -> bool:
+        if self.stereo_ahead is not None:
+            return bool(self.stereo_ahead)
+        return self.backend == "warp" and self.device.startswith("cuda") and self.rectify_on_device
 
     @property
     def plan_on_device(self) -> bool:
@@ -228,6 +244,32 @@ class _DeviceRectifier:
         return self.plan
 
 
+def _matched_ahead(frames, rectifiers, queues, ms_next):
+    """Yields (n, t, images, stereo plan) with each pair's match queued one frame ahead: the
+    pair n + 1 read and its match queued on the side queue (into the other of the two
+    ``rectifiers``) before frame n is given, whose match the main queue then waits for. The
+    host time of that read and queueing is added to ``ms_next`` (stages "read", "stereo"), which
+    the caller moves into frame n's row: the loop's time while it was spent."""
+    held = None
+    while True:
+        r0 = time.perf_counter()
+        nxt = next(frames, None)
+        ms_next["read"] += (time.perf_counter() - r0) * 1e3
+        a = time.perf_counter()
+        if nxt is not None:
+            n, t, images = nxt
+            with queues.side():
+                plan = rectifiers[n % 2].match(*images)
+            nxt = (n, t, images, plan, queues.mark())
+        ms_next["stereo"] += (time.perf_counter() - a) * 1e3
+        if held is not None:
+            queues.join(held[4])
+            yield held[:4]
+        if nxt is None:
+            return
+        held = nxt
+
+
 def _quat(R):
     from scipy.spatial.transform import Rotation
 
@@ -248,101 +290,121 @@ def run(source_path, out, params: SlamParams = SlamParams(), progress=None, writ
                          device=params.device)
     T_prev = T_prev2 = pp = rp = None  # pp: the disparity-points plan, rp: the device rectifier (Taichi / Warp)
     field_, traj, rows, timing, path = None, [], [], [], None
+    ahead = src.kind == "stereo" and params.match_ahead
+    queues = backends.TwoStreams(backends.get_runtime(params.backend, params.device)) if ahead else None
     frames = decoded_frames(src, params.prefetch)
-    while True:
-        r0 = time.perf_counter()
-        nxt = next(frames, None)
-        if nxt is None:
-            break
-        n, t, images = nxt
-        ms = dict.fromkeys(STAGES, 0.0)
-        ms["read"] = (time.perf_counter() - r0) * 1e3
-        planned = None  # the plan made at this frame, if any (``path`` keeps the last one)
-        a = time.perf_counter()
-        if src.kind == "stereo":
-            from hpec import stereo
-
-            rect = src.meta["rectifier"]
-            if params.rectify_on_device:  # the raw pair up, rectified into the stereo plan's inputs there
-                if rp is None:
-                    rp = _DeviceRectifier(rect, params)
-                sp = rp.match(*images)
+    ms_next = {"read": 0.0, "stereo": 0.0}
+    if ahead:  # two rectifier + stereo plans in turn, the next pair's match queued on the side queue
+        frames = _matched_ahead(frames, [_DeviceRectifier(src.meta["rectifier"], params) for _ in range(2)], queues,
+                                ms_next)
+    t_loop = time.perf_counter()
+    with queues.main() if ahead else contextlib.nullcontext():
+        while True:
+            r0 = time.perf_counter()
+            nxt = next(frames, None)
+            if nxt is None:
+                break
+            ms = dict.fromkeys(STAGES, 0.0)
+            if ahead:
+                n, t, images, sp = nxt
+                ms.update(ms_next)
+                ms_next.update(read=0.0, stereo=0.0)
             else:
-                lr, rr = rect.rectify(*images)
-                sp = stereo.match_plan(lr, rr, num_disparities=params.num_disparities,
-                                       params=stereo.SGMParams(paths=params.paths), backend=params.backend,
-                                       device=params.device)
-            ms["stereo"] = (time.perf_counter() - a) * 1e3
-            b = time.perf_counter()
-            if params.backend == "numpy":
-                from hpec.stereo.geometry import points_from_disparity
+                n, t, images = nxt
+                ms["read"] = (time.perf_counter() - r0) * 1e3
+            planned = None  # the plan made at this frame, if any (``path`` keeps the last one)
+            a = time.perf_counter()
+            if src.kind == "stereo":
+                from hpec import stereo
 
-                cam_pts, _ = points_from_disparity(stereo.disparity_from_fixed(sp.fetch(), 0), rect.Q,
-                                                   max_depth=params.max_range)
-            else:  # points from the disparity where it lies; the localiser reads the camera-frame ones
-                shape = rect.maps[0][0].shape
-                if pp is None or pp.shape != shape:
-                    pp = points_kernel.plan(shape, rect.Q, max_depth=params.max_range, backend=params.backend,
-                                            device=params.device)
-                pp.run(disp=sp.device_disparity())
-                # the localiser's every stride-th point gathered on the device, in pixel order
-                # (the whole (H * W, 3) array read back and compacted on the host was 4.3 MB a
-                # 752x480 frame); one number crosses
-                npts, sub = pp.valid_points(params.stride)
-        else:
-            dep = images[0]
-            b = time.perf_counter()
-            cam_pts, _ = points_from_depth(dep, src.meta["K"], None)
-            cam_pts = cam_pts[np.linalg.norm(cam_pts, axis=1) < params.max_range]
-        if src.kind != "stereo" or params.backend == "numpy":
-            npts, sub = cam_pts.shape[0], cam_pts[:: params.stride]
-        ms["points"] = (time.perf_counter() - b) * 1e3
-        status = "no points"
-        if npts >= 50:
-            c = time.perf_counter()
-            if field_ is None:
-                T = src.gt_first if src.gt_first is not None else np.eye(4)
-                status = "first frame"
-            else:
-                guess = T_prev if T_prev2 is None else T_prev @ np.linalg.inv(T_prev2) @ T_prev
-                r = register(sub, field_, guess, tol=params.step_tol, backend=params.backend, device=params.device,
-                             on_device=params.search_on_device)
-                T, status = r.T, r.status
-                if status == "diverged":  # try the previous pose before giving up on the frame
-                    r2 = register(sub, field_, T_prev, tol=params.step_tol, backend=params.backend,
-                                  device=params.device, on_device=params.search_on_device)
-                    if r2.status != "diverged":
-                        T, status = r2.T, r2.status
-            ms["localise"] = (time.perf_counter() - c) * 1e3
-            if status != "diverged":
-                d = time.perf_counter()
-                if src.kind == "stereo" and params.backend != "numpy":  # world points on the device, into the map
-                    pp.run(T[:3, :3], T[:3, 3], disp=sp.device_disparity())
-                    world = pp.points
+                rect = src.meta["rectifier"]
+                if ahead:  # matched (or being matched) on the side queue; its time came with the next pair's
+                    pass
+                elif params.rectify_on_device:  # the raw pair up, rectified into the stereo plan's inputs there
+                    if rp is None:
+                        rp = _DeviceRectifier(rect, params)
+                    sp = rp.match(*images)
                 else:
-                    world = cam_pts @ T[:3, :3].T + T[:3, 3]
-                grid.insert_point_cloud(world, T[:3, 3], max_range=params.max_range)
-                ms["integrate"] = (time.perf_counter() - d) * 1e3
-                e = time.perf_counter()
-                field_ = DistanceField.from_grid(grid) or field_  # on the device for a bounded map
-                ms["field"] = (time.perf_counter() - e) * 1e3
-                T_prev2, T_prev = T_prev, T
-                traj.append((t, T))
-                if n % params.plan_every == 0 or n == len(src.frames) - 1:
-                    f = time.perf_counter()
-                    path = planned = _plan(grid, field_, T, params, traj[0][1])
-                    ms["plan"] = (time.perf_counter() - f) * 1e3
-        ms["total"] = sum(ms[s] for s in STAGES)
-        rows.append({"frame": n, "t": t, "status": status, "points": int(npts),
-                     "plan": planned["status"] if planned else ""})
-        timing.append({"frame": n, **{k: round(v, 3) for k, v in ms.items()}})
-        if progress:
-            progress(n + 1, len(src.frames), status)
+                    lr, rr = rect.rectify(*images)
+                    sp = stereo.match_plan(lr, rr, num_disparities=params.num_disparities,
+                                           params=stereo.SGMParams(paths=params.paths), backend=params.backend,
+                                           device=params.device)
+                if not ahead:
+                    ms["stereo"] = (time.perf_counter() - a) * 1e3
+                b = time.perf_counter()
+                if params.backend == "numpy":
+                    from hpec.stereo.geometry import points_from_disparity
+
+                    cam_pts, _ = points_from_disparity(stereo.disparity_from_fixed(sp.fetch(), 0), rect.Q,
+                                                       max_depth=params.max_range)
+                else:  # points from the disparity where it lies; the localiser reads the camera-frame ones
+                    shape = rect.maps[0][0].shape
+                    if pp is None or pp.shape != shape:
+                        pp = points_kernel.plan(shape, rect.Q, max_depth=params.max_range, backend=params.backend,
+                                                device=params.device)
+                    pp.run(disp=sp.device_disparity())
+                    # the localiser's every stride-th point gathered on the device, in pixel order
+                    # (the whole (H * W, 3) array read back and compacted on the host was 4.3 MB a
+                    # 752x480 frame); one number crosses
+                    npts, sub = pp.valid_points(params.stride)
+            else:
+                dep = images[0]
+                b = time.perf_counter()
+                cam_pts, _ = points_from_depth(dep, src.meta["K"], None)
+                cam_pts = cam_pts[np.linalg.norm(cam_pts, axis=1) < params.max_range]
+            if src.kind != "stereo" or params.backend == "numpy":
+                npts, sub = cam_pts.shape[0], cam_pts[:: params.stride]
+            ms["points"] = (time.perf_counter() - b) * 1e3
+            status = "no points"
+            if npts >= 50:
+                c = time.perf_counter()
+                if field_ is None:
+                    T = src.gt_first if src.gt_first is not None else np.eye(4)
+                    status = "first frame"
+                else:
+                    guess = T_prev if T_prev2 is None else T_prev @ np.linalg.inv(T_prev2) @ T_prev
+                    r = register(sub, field_, guess, tol=params.step_tol, backend=params.backend, device=params.device,
+                                 on_device=params.search_on_device)
+                    T, status = r.T, r.status
+                    if status == "diverged":  # try the previous pose before giving up on the frame
+                        r2 = register(sub, field_, T_prev, tol=params.step_tol, backend=params.backend,
+                                      device=params.device, on_device=params.search_on_device)
+                        if r2.status != "diverged":
+                            T, status = r2.T, r2.status
+                ms["localise"] = (time.perf_counter() - c) * 1e3
+                if status != "diverged":
+                    d = time.perf_counter()
+                    if src.kind == "stereo" and params.backend != "numpy":  # world points on the device, into the map
+                        pp.run(T[:3, :3], T[:3, 3], disp=sp.device_disparity())
+                        world = pp.points
+                    else:
+                        world = cam_pts @ T[:3, :3].T + T[:3, 3]
+                    grid.insert_point_cloud(world, T[:3, 3], max_range=params.max_range)
+                    ms["integrate"] = (time.perf_counter() - d) * 1e3
+                    e = time.perf_counter()
+                    field_ = DistanceField.from_grid(grid) or field_  # on the device for a bounded map
+                    ms["field"] = (time.perf_counter() - e) * 1e3
+                    T_prev2, T_prev = T_prev, T
+                    traj.append((t, T))
+                    if n % params.plan_every == 0 or n == len(src.frames) - 1:
+                        f = time.perf_counter()
+                        path = planned = _plan(grid, field_, T, params, traj[0][1])
+                        ms["plan"] = (time.perf_counter() - f) * 1e3
+            ms["total"] = sum(ms[s] for s in STAGES)
+            rows.append({"frame": n, "t": t, "status": status, "points": int(npts),
+                         "plan": planned["status"] if planned else ""})
+            timing.append({"frame": n, **{k: round(v, 3) for k, v in ms.items()}})
+            if progress:
+                progress(n + 1, len(src.frames), status)
+    if params.backend != "numpy":  # the last frame's queued work finished: the loop's wall time is the run's
+        backends.get_runtime(params.backend, params.device).synchronize()
+    wall_s = time.perf_counter() - t_loop
     if write:
         _write(out, grid, traj, rows, timing, path, params)
     return {"frames": len(rows), "localised": sum(r["status"] in ("converged", "max_iterations") for r in rows),
             "diverged": sum(r["status"] == "diverged" for r in rows), "trajectory": traj, "timing": timing,
-            "rows": rows, "path": path, "source": src}
+            "rows": rows, "path": path, "source": src, "wall_s": wall_s, "stereo_ahead": ahead,
+            "concurrent": bool(queues and queues.concurrent)}
 
 
 def _plan(grid, field_, T, params, T_first):

@@ -244,3 +244,43 @@ def test_pipeline_rows_count_the_planning_in_the_mean(shared_data):
     assert mean["value"] > 0 and rows[("total", "ms_median")]["value"] > 0
     assert rows[("frames", "localised")]["value"] == 2
     assert rows[("total", "ms_mean_first_run")]["repeats"] == 5  # the warm-up run, reported beside
+
+
+def test_stereo_ahead_gives_the_trajectory_of_the_pairs_in_turn(tmp_path, shared_data, accel_target):
+    """The next pair matched while this frame is localised and mapped (two stereo plans in turn;
+    on a second CUDA stream for Warp on CUDA, in order here): the same frames, points and poses,
+    bit for bit, as each pair matched in its own frame; the run reports which it did."""
+    from hpec.slam.pipeline import SlamParams, run
+
+    root = tmp_path / "e"
+    _euroc_copy(shared_data("euroc_v1_01"), root, frames=4)
+    got = {}
+    for on in (False, True):
+        p = SlamParams(backend=accel_target.backend, device=accel_target.device, device_rectify=True,
+                       stereo_ahead=on, paths=4, plan_every=2)
+        got[on] = run(root, tmp_path / f"o{on}", p, write=False)
+        cuda_warp = accel_target.backend == "warp" and accel_target.device.startswith("cuda")
+        assert got[on]["stereo_ahead"] is on and got[on]["concurrent"] is (on and cuda_warp) and got[on]["wall_s"] > 0
+    assert got[True]["rows"] == got[False]["rows"]
+    assert got[True]["localised"] >= 2
+    for (ta, Ta), (tb, Tb) in zip(got[True]["trajectory"], got[False]["trajectory"], strict=True):
+        assert ta == tb and np.array_equal(Ta, Tb)
+    assert got[True]["path"]["status"] == "ok" and np.array_equal(got[True]["path"]["points"], got[False]["path"]["points"])
+    assert all(t["stereo"] > 0 for t in got[True]["timing"][:3])  # each row but the last: the next pair queued
+
+
+def test_stereo_ahead_choices():
+    """stereo_ahead: None is on for Warp on CUDA only; it needs device rectification."""
+    from hpec.slam.pipeline import SlamParams
+
+    assert SlamParams(backend="warp", device="cuda").match_ahead
+    assert not SlamParams(backend="taichi", device="cuda").match_ahead
+    assert not SlamParams(backend="warp", device="cpu").match_ahead
+    assert not SlamParams(backend="warp", device="cuda", device_rectify=False).match_ahead
+    assert SlamParams(backend="taichi", device="cpu", device_rectify=True, stereo_ahead=True).match_ahead
+    with pytest.raises(ValueError, match="stereo_ahead needs device rectification"):
+        SlamParams(backend="warp", device="cpu", stereo_ahead=True)
+    with pytest.raises(ValueError, match="stereo_ahead needs the taichi or warp"):
+        SlamParams(backend="numpy", stereo_ahead=True)
+    with pytest.raises(ValueError, match="stereo_ahead must be"):
+        SlamParams(stereo_ahead="yes")

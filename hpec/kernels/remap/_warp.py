@@ -64,7 +64,9 @@ class RemapPlan:
         self.out = wp.zeros(mx.shape, dtype=wp.uint8, device=self.dev)
 
     def upload(self, img):
-        wp.copy(self.img, wp.array(host_image(img, self.src_shape), dtype=wp.uint8, device=self.dev))
+        # straight from host memory, no device temporary: one freed by Warp (on the legacy default
+        # stream) could be reused while a copy queued on a non-blocking stream still reads it
+        wp.copy(self.img, wp.array(host_image(img, self.src_shape), dtype=wp.uint8, device="cpu", copy=False))
 
     def run(self, dst=None):
         if dst is None:
