@@ -42,11 +42,16 @@ def _best(c: wp.array3d(dtype=wp.float64), d: wp.array3d(dtype=wp.float64), x: i
 
 @wp.kernel
 def _relax(c: wp.array3d(dtype=wp.float64), src: wp.array3d(dtype=wp.float64), dst: wp.array3d(dtype=wp.float64),
-           track: int, chk: wp.array(dtype=wp.float64), sx: int, sy: int, sz: int, x0: int, y0: int, z0: int):
-    i, j, k = wp.tid()
+           track: int, chk: wp.array(dtype=wp.float64), sx: int, sy: int, sz: int, gx: int, gy: int, gz: int,
+           x0: int, y0: int, z0: int, k: int):
+    """Sweep ``k`` over the cells within ``k`` of the goal; launched over a box at (x0, y0, z0)
+    that holds them (a chunk's last sweep's), the threads outside sweep k's own box idle."""
+    i, j, l = wp.tid()
     x = x0 + i
     y = y0 + j
-    z = z0 + k
+    z = z0 + l
+    if wp.abs(x - gx) > k or wp.abs(y - gy) > k or wp.abs(z - gz) > k:
+        return
     old = src[x, y, z]
     best = old
     if c[x, y, z] < wp.float64(WALL_BELOW):
@@ -158,9 +163,48 @@ def reset_pair(chk) -> None:
     chk.fill_(WALL)
 
 
-def relax(rt, C, src, dst, track: bool, chk, start, lo, dim) -> None:
-    """One sweep over the box ``lo`` + ``dim`` (``track``: the sweep a check reads)."""
-    wp.launch(_relax, dim=dim, device=rt.device, inputs=[C, src, dst, int(track), chk, *start, *lo])
+class Sweeper:
+    """The sweeps of one field from ``goal`` on buffers ``a`` (latest) and ``b``, by recorded
+    launches: one ``wp.launch(record_cmd=True)`` for each (source buffer, tracked) pair, then a
+    sweep sets its number and relaunches (a full ``wp.launch`` packs its 15 arguments each time:
+    tens of microseconds, most of a sweep's cost on a GPU). A chunk of sweeps runs over its last
+    sweep's box, each sweep's threads outside its own box idle: the same cells written."""
+
+    _K = 14  # the index of _relax's argument k, _X0 of x0
+    _X0 = 11
+
+    def __init__(self, rt, C, a, b, chk, start, goal):
+        self.rt, self.C, self.bufs, self.latest = rt, C, (a, b), 0
+        self.chk, self.start, self.goal = chk, tuple(start), tuple(goal)
+        self.cmds, self.box = {}, {}
+
+    @property
+    def a(self):
+        return self.bufs[self.latest]
+
+    def run(self, k0: int, count: int) -> None:
+        """Sweeps ``k0 + 1 .. k0 + count``, the last tracked for the check."""
+        from hpec.kernels.wavefront import sweep_box
+
+        lo, dim = sweep_box(self.C.shape, self.goal, k0 + count)
+        for j in range(count):
+            cmd = self._cmd(self.latest, j == count - 1)
+            if self.box.get(id(cmd)) != (lo, dim):
+                cmd.set_dim(dim)
+                for i, v in enumerate(lo):
+                    cmd.set_param_at_index_from_ctype(self._X0 + i, int(v))
+                self.box[id(cmd)] = (lo, dim)
+            cmd.set_param_at_index_from_ctype(self._K, int(k0 + j + 1))
+            cmd.launch()
+            self.latest ^= 1
+
+    def _cmd(self, src: int, track: bool):
+        key = (src, track)
+        if key not in self.cmds:
+            self.cmds[key] = wp.launch(_relax, dim=(1, 1, 1), device=self.rt.device, record_cmd=True,
+                                       inputs=[self.C, self.bufs[src], self.bufs[1 - src], int(track), self.chk,
+                                               *self.start, *self.goal, 0, 0, 0, 0])
+        return self.cmds[key]
 
 
 def ends(rt, C, start, goal) -> np.ndarray:
