@@ -305,12 +305,15 @@ class RegisterPlan:
         self._sum(self.idle)
         return self.total.numpy()
 
-    def _sum(self, st):
+    def _sum(self, st, record: bool = False):
+        """The rows summed on the device (``record``: the two launches returned, not made)."""
         if self.total is None:
             self.part = wp.zeros((PARTS, NTERMS), dtype=wp.float64, device=self.dev)
             self.total = wp.zeros(NTERMS, dtype=wp.float64, device=self.dev)
-        wp.launch(_sum_rows, dim=(NTERMS, PARTS), inputs=[self.out, self.part, st], device=self.dev)
-        wp.launch(_sum_parts, dim=NTERMS, inputs=[self.part, self.total, st], device=self.dev)
+        return [wp.launch(_sum_rows, dim=(NTERMS, PARTS), inputs=[self.out, self.part, st], device=self.dev,
+                          record_cmd=record),
+                wp.launch(_sum_parts, dim=NTERMS, inputs=[self.part, self.total, st], device=self.dev,
+                          record_cmd=record)]
 
     def solve(self, T0, tol, max_iterations, on_device=None, batch=BATCH):
         """The search (package docstring): on the device if ``on_device`` (None: on CUDA), else
@@ -319,12 +322,16 @@ class RegisterPlan:
         if not on_device_default(on_device, self.backend, self.dev):
             return levenberg_marquardt(self.normal_equations, T0, tol, max_iterations)
         st = wp.array(initial_state(T0, tol, max_iterations), dtype=wp.float64, device=self.dev)
+        # a round's four launches recorded once and relaunched: the same arguments every round, and
+        # a full wp.launch packs them anew each time (tens of microseconds each on a GPU's host)
+        rnd = [wp.launch(_accumulate_lm, dim=self.nchunks, inputs=[self.p, st, self.packed, *self.args, self.out,
+                                                                    self.chunk], device=self.dev, record_cmd=True),
+               *self._sum(st, record=True),
+               wp.launch(_lm_update, dim=1, inputs=[st, self.total], device=self.dev, record_cmd=True)]
         while True:
             for _ in range(batch):
-                wp.launch(_accumulate_lm, dim=self.nchunks, inputs=[self.p, st, self.packed, *self.args, self.out,
-                                                                     self.chunk], device=self.dev)
-                self._sum(st)
-                wp.launch(_lm_update, dim=1, inputs=[st, self.total], device=self.dev)
+                for cmd in rnd:
+                    cmd.launch()
             host = st.numpy()
             if host[S_STATUS] != RUNNING:
                 return solution_from_state(host)
