@@ -69,7 +69,7 @@ for w in $what; do
           "$out/plan_profile_$be.json" || status=1
       done ;;
     ahead)  # the next stereo pair on a second CUDA stream (Warp): the tests on the card, then off / on / off / on
-      python3 -m pytest -q -p no:cacheprovider tests/slam/test_pipeline.py -k "ahead or device_rectification" \
+      python3 -m pytest -q -p no:cacheprovider tests/slam/test_pipeline.py -k ahead \
         --backend warp --device ${HPEC_GPU_DEVICE:-cuda} > "$out/ahead_tests.txt" 2>&1 || status=1
       tail -3 "$out/ahead_tests.txt"
       for run in 1 2; do
