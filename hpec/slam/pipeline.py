@@ -71,9 +71,9 @@ class SlamParams:
     device_plan: bool | None = None
     # the next stereo pair rectified and matched while this frame is localised, mapped and
     # planned (two stereo plans used in turn; needs device rectification): on a second CUDA
-    # stream for Warp on CUDA, where the match's GPU time hides behind the host-bound stages; on
-    # one queue in order elsewhere (the same results, no overlap: Taichi has no streams).
-    # None: on for Warp on CUDA, off otherwise
+    # stream for Warp on CUDA, where the match's GPU time should hide behind the host-bound
+    # stages; on one queue in order elsewhere (the same results, no overlap: Taichi has no
+    # streams). None: off, until it has been measured on a GPU (studies/NOTES-slam.md)
     stereo_ahead: bool | None = None
 
     def __post_init__(self):
@@ -112,9 +112,7 @@ class SlamParams:
 
     @property
     def match_ahead(self) -> bool:
-        if self.stereo_ahead is not None:
-            return bool(self.stereo_ahead)
-        return self.backend == "warp" and self.device.startswith("cuda") and self.rectify_on_device
+        return bool(self.stereo_ahead)
 
     @property
     def plan_on_device(self) -> bool:

@@ -270,13 +270,12 @@ def test_stereo_ahead_gives_the_trajectory_of_the_pairs_in_turn(tmp_path, shared
 
 
 def test_stereo_ahead_choices():
-    """stereo_ahead: None is on for Warp on CUDA only; it needs device rectification."""
+    """stereo_ahead: off unless asked (not yet measured on a GPU); it needs device rectification."""
     from hpec.slam.pipeline import SlamParams
 
-    assert SlamParams(backend="warp", device="cuda").match_ahead
-    assert not SlamParams(backend="taichi", device="cuda").match_ahead
-    assert not SlamParams(backend="warp", device="cpu").match_ahead
-    assert not SlamParams(backend="warp", device="cuda", device_rectify=False).match_ahead
+    assert not SlamParams(backend="warp", device="cuda").match_ahead
+    assert SlamParams(backend="warp", device="cuda", stereo_ahead=True).match_ahead
+    assert not SlamParams(backend="warp", device="cpu", device_rectify=True).match_ahead
     assert SlamParams(backend="taichi", device="cpu", device_rectify=True, stereo_ahead=True).match_ahead
     with pytest.raises(ValueError, match="stereo_ahead needs device rectification"):
         SlamParams(backend="warp", device="cpu", stereo_ahead=True)
