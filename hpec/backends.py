@@ -106,15 +106,19 @@ class CudaDriver:
     devices: tuple[str, ...] = ()
 
 
-def cuda_driver() -> CudaDriver:
-    """Probe ``libcuda`` through ctypes: loadable, initialisable, how many devices."""
-    lib = None
+def _libcuda():
+    """The CUDA driver library through ctypes, or None where none loads."""
     for name in ("libcuda.so.1", "libcuda.so", "nvcuda.dll"):
         try:
-            lib = ctypes.CDLL(name)
-            break
+            return ctypes.CDLL(name)
         except OSError:
             continue
+    return None
+
+
+def cuda_driver() -> CudaDriver:
+    """Probe ``libcuda`` through ctypes: loadable, initialisable, how many devices."""
+    lib = _libcuda()
     if lib is None:
         return CudaDriver(False, "no CUDA driver: libcuda.so.1 not found (no NVIDIA driver installed)")
     rc = lib.cuInit(0)
@@ -443,7 +447,9 @@ def _nonblocking_stream(dev) -> int:
     the legacy default stream, low priority, in Warp's context for ``dev``."""
     key = str(dev)
     if key not in _side_streams:
-        lib = ctypes.CDLL("libcuda.so.1")
+        lib = _libcuda()
+        if lib is None:
+            raise BackendError(f"no CUDA driver library to create a stream on {dev}")
         ctx = ctypes.c_void_p(dev.context)
         prev = ctypes.c_void_p()
         s = ctypes.c_void_p()

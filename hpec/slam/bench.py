@@ -115,7 +115,8 @@ def pipeline_rows(folder, backend: str, device: str, bounds: str | None = None,
     and for the whole frame, plus the frame counts and, on EuRoC, the gyro rotation check.
     ``bounds``: the map's (None: unbounded, block-sparse; "auto": a dense box);
     ``device_rectify``, ``device_search``, ``device_plan``: as :class:`hpec.slam.pipeline.SlamParams`
-    (None: on the device on CUDA); ``stereo_ahead``: as there (None: on for Warp on CUDA). ``warmup``: run the whole source once first and discard its
+    (None: on the device on CUDA); ``stereo_ahead``: as there (None: off). ``warmup``: run the
+    whole source once first and discard its
     times (the first frames compile and load every kernel: Taichi's took ~0.7 s a kernel on the
     H100), reporting that run's mean frame beside as ``total`` ``ms_mean_first_run``."""
     import json

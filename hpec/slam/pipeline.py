@@ -316,18 +316,17 @@ def run(source_path, out, params: SlamParams = SlamParams(), progress=None, writ
                 from hpec import stereo
 
                 rect = src.meta["rectifier"]
-                if ahead:  # matched (or being matched) on the side queue; its time came with the next pair's
-                    pass
-                elif params.rectify_on_device:  # the raw pair up, rectified into the stereo plan's inputs there
-                    if rp is None:
-                        rp = _DeviceRectifier(rect, params)
-                    sp = rp.match(*images)
-                else:
-                    lr, rr = rect.rectify(*images)
-                    sp = stereo.match_plan(lr, rr, num_disparities=params.num_disparities,
-                                           params=stereo.SGMParams(paths=params.paths), backend=params.backend,
-                                           device=params.device)
+                # ahead: matched (or being matched) on the side queue, its time in the row of the frame before
                 if not ahead:
+                    if params.rectify_on_device:  # the raw pair up, rectified into the stereo plan's inputs there
+                        if rp is None:
+                            rp = _DeviceRectifier(rect, params)
+                        sp = rp.match(*images)
+                    else:
+                        lr, rr = rect.rectify(*images)
+                        sp = stereo.match_plan(lr, rr, num_disparities=params.num_disparities,
+                                               params=stereo.SGMParams(paths=params.paths), backend=params.backend,
+                                               device=params.device)
                     ms["stereo"] = (time.perf_counter() - a) * 1e3
                 b = time.perf_counter()
                 if params.backend == "numpy":

@@ -5,7 +5,7 @@ from the map's device masks, and the path walked down the field by one thread.""
 import numpy as np
 
 from hpec.backends import import_warp
-from hpec.kernels.wavefront import WALL, WALL_BELOW
+from hpec.kernels.wavefront import WALL, WALL_BELOW, sweep_box
 
 wp = import_warp()
 
@@ -170,13 +170,13 @@ class Sweeper:
     tens of microseconds, most of a sweep's cost on a GPU). A chunk of sweeps runs over its last
     sweep's box, each sweep's threads outside its own box idle: the same cells written."""
 
-    _K = 14  # the index of _relax's argument k, _X0 of x0
-    _X0 = 11
+    _ARGS = [a.label for a in _relax.adj.args]
+    _K, _X0 = _ARGS.index("k"), _ARGS.index("x0")  # the arguments a relaunch sets (x0, y0, z0 in a row)
 
     def __init__(self, rt, C, a, b, chk, start, goal):
         self.rt, self.C, self.bufs, self.latest = rt, C, (a, b), 0
         self.chk, self.start, self.goal = chk, tuple(start), tuple(goal)
-        self.cmds, self.box = {}, {}
+        self.cmds = {}  # (source buffer, tracked) -> [recorded launch, the box it is set to]
 
     @property
     def a(self):
@@ -184,26 +184,27 @@ class Sweeper:
 
     def run(self, k0: int, count: int) -> None:
         """Sweeps ``k0 + 1 .. k0 + count``, the last tracked for the check."""
-        from hpec.kernels.wavefront import sweep_box
-
-        lo, dim = sweep_box(self.C.shape, self.goal, k0 + count)
+        box = sweep_box(self.C.shape, self.goal, k0 + count)
         for j in range(count):
-            cmd = self._cmd(self.latest, j == count - 1)
-            if self.box.get(id(cmd)) != (lo, dim):
+            entry = self._cmd(self.latest, j == count - 1)
+            cmd = entry[0]
+            if entry[1] != box:
+                lo, dim = box
                 cmd.set_dim(dim)
                 for i, v in enumerate(lo):
                     cmd.set_param_at_index_from_ctype(self._X0 + i, int(v))
-                self.box[id(cmd)] = (lo, dim)
+                entry[1] = box
             cmd.set_param_at_index_from_ctype(self._K, int(k0 + j + 1))
             cmd.launch()
             self.latest ^= 1
 
-    def _cmd(self, src: int, track: bool):
+    def _cmd(self, src: int, track: bool) -> list:
         key = (src, track)
         if key not in self.cmds:
-            self.cmds[key] = wp.launch(_relax, dim=(1, 1, 1), device=self.rt.device, record_cmd=True,
-                                       inputs=[self.C, self.bufs[src], self.bufs[1 - src], int(track), self.chk,
-                                               *self.start, *self.goal, 0, 0, 0, 0])
+            cmd = wp.launch(_relax, dim=(1, 1, 1), device=self.rt.device, record_cmd=True,
+                            inputs=[self.C, self.bufs[src], self.bufs[1 - src], int(track), self.chk,
+                                    *self.start, *self.goal, 0, 0, 0, 0])
+            self.cmds[key] = [cmd, None]
         return self.cmds[key]
 
 
