@@ -22,6 +22,8 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--backend", default="numpy", choices=("numpy", "taichi", "warp"),
                    help="where detection's threshold and labelling run (numpy: OpenCV)")
     t.add_argument("--device", default="cpu")
+    t.add_argument("--pose-backend", default="numpy", choices=("numpy", "warp"),
+                   help="the tracked frames' pose: numpy, or one compiled Warp kernel on the CPU (same pose to rounding)")
     t.add_argument("-o", "--out", required=True, help="CSV to write")
     s = sub.add_parser("simulate", help="render a scenario, track it, compare with the truth: CSV and plots")
     from fiducial_nav.track import SCENARIOS
@@ -66,7 +68,7 @@ def _run(args) -> int:
 
         cam = Camera.load(args.camera)
         tgt = Target.load(args.target) if args.target else Target.default()
-        tr = Tracker(cam, tgt, backend=args.backend, device=args.device)
+        tr = Tracker(cam, tgt, backend=args.backend, device=args.device, pose_backend=args.pose_backend)
         rows, ok = [], 0
         for i, (t, img) in enumerate(frames(args.source, args.rate)):
             if img.shape[::-1] != cam.size:

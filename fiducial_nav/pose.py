@@ -290,3 +290,71 @@ def rotation_angle_deg(Ra, Rb) -> float:
     """Angle of the rotation between two rotation matrices, degrees."""
     c = (np.trace(np.asarray(Ra).T @ np.asarray(Rb)) - 1) / 2
     return float(np.degrees(np.arccos(np.clip(c, -1, 1))))
+
+
+class TrackingPose:
+    """The tracker's per-frame pose: :func:`estimate_pose` from the previous frame's pose
+    (``warm``) with the bias correction and no search for the second minimum, for one camera and
+    target.
+
+    ``backend="numpy"`` calls :func:`estimate_pose`; ``backend="warp"`` runs the same steps as one
+    compiled single-threaded kernel (:mod:`fiducial_nav._pose_warp`, CPU only: four points are no
+    work for a GPU, whose launch and copy would cost more than the solve), the results equal to
+    rounding (~1e-12). The one difference: where the Gauss-Newton normal equations are exactly
+    singular (degenerate geometry) numpy takes a least-squares step and Warp raises ValueError.
+    """
+
+    BACKENDS = ("numpy", "warp")
+
+    def __init__(self, camera: Camera, target, *, max_iterations: int = 2, tol: float = 1e-6, refine_steps: int = 4,
+                 backend: str = "numpy", device: str = "cpu"):
+        if backend not in self.BACKENDS:
+            raise ValueError(f"pose backend must be one of {', '.join(self.BACKENDS)}, got {backend!r}")
+        if isinstance(max_iterations, bool) or not isinstance(max_iterations, int) or max_iterations < 1:
+            raise ValueError(f"max_iterations must be a positive integer, got {max_iterations!r}")
+        if isinstance(refine_steps, bool) or not isinstance(refine_steps, int) or refine_steps < 0:
+            raise ValueError(f"refine_steps must be a whole number >= 0, got {refine_steps!r}")
+        if not (isinstance(tol, (int, float)) and np.isfinite(tol) and tol >= 0):
+            raise ValueError(f"tol must be a finite number >= 0, got {tol!r}")
+        self.camera, self.target, self.backend = camera, target, backend
+        self.max_iterations, self.tol, self.refine_steps = max_iterations, float(tol), refine_steps
+        self._plan = None
+        if backend == "warp":
+            from hpec import backends
+
+            rt = backends.get_runtime("warp", device)
+            if rt.is_cuda:
+                raise ValueError(f"the Warp tracking pose runs on the CPU only (one thread, four points), got device {device!r}")
+            from fiducial_nav import _pose_warp
+
+            cam = np.array([camera.fx, camera.fy, camera.cx, camera.cy, *camera.dist], np.float64)
+            samples = 64
+            self._plan = _pose_warp.TrackPosePlan(rt, cam, target.points, _outlines(target, samples), samples,
+                                                  max_iterations, self.tol, refine_steps)
+        elif device != "cpu":
+            raise ValueError(f"numpy runs on the CPU only, got device {device!r}")
+
+    def solve(self, centres, warm) -> PoseResult:
+        """The pose from (4, 2) pixel centres in id order and the previous pose ``warm`` = (R, t)."""
+        c = np.asarray(centres, np.float64)
+        if c.shape != (4, 2) or not np.isfinite(c).all():
+            raise ValueError(f"centres must be 4 finite pixel positions (4, 2), got shape {c.shape}")
+        try:
+            R0, t0 = (np.asarray(a, np.float64) for a in warm)
+        except (TypeError, ValueError):
+            raise ValueError("warm must be the previous pose (R 3x3, t 3)") from None
+        if R0.shape != (3, 3) or t0.shape != (3,) or not (np.isfinite(R0).all() and np.isfinite(t0).all()):
+            raise ValueError(f"warm must be a finite pose (R 3x3, t 3), got shapes {R0.shape} and {t0.shape}")
+        if self._plan is None:
+            return estimate_pose(c, self.camera, self.target, warm=(R0, t0), max_iterations=self.max_iterations,
+                                 tol=self.tol, refine_steps=self.refine_steps, second_minimum=False)
+        from fiducial_nav import _pose_warp as k
+
+        out, _ = self._plan.solve(c, R0, t0)
+        flag = out[k._FLAG]
+        if flag == k.FLAG_BEHIND:
+            raise ValueError("the warm pose puts the target behind or on the camera plane (z <= 0)")
+        if flag != 0:
+            raise ValueError("degenerate geometry: the Gauss-Newton normal equations are singular")
+        return PoseResult(out[k._R:k._R + 9].reshape(3, 3).copy(), out[k._T:k._T + 3].copy(), float(out[k._ERR]),
+                          float(out[k._REPROJ]), int(out[k._ITER]), bool(out[k._CONV]))

@@ -16,7 +16,7 @@ import numpy as np
 from fiducial_nav.camera import Camera
 from fiducial_nav.detect import DetectParams, detect
 from fiducial_nav.mekf import MEKF, MEKFParams, quaternion_from_matrix
-from fiducial_nav.pose import estimate_pose
+from fiducial_nav.pose import TrackingPose, estimate_pose
 from fiducial_nav.target import Target
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm")
@@ -36,13 +36,16 @@ class FrameResult:
 class Tracker:
     """detect -> pose -> MEKF, one frame at a time. ``pose_iterations`` Haralick iterations per
     frame once a pose exists (the thesis ran 2 on the Goggles); the first frame of a track runs
-    the full search (10 iterations and the second planar minimum)."""
+    the full search (10 iterations and the second planar minimum). ``pose_backend`` runs the
+    tracking frames' pose (:class:`fiducial_nav.pose.TrackingPose`): numpy, or one compiled Warp
+    kernel on the CPU (the same pose to rounding); a track's first pose is numpy's either way."""
 
     def __init__(self, camera: Camera, target: Target, *, detect_params: DetectParams = DetectParams(),
                  mekf_params: MEKFParams | None = None, pose_iterations: int = 2, roi_margin: float | None = 0.3,
-                 backend: str = "numpy", device: str = "cpu"):
+                 backend: str = "numpy", device: str = "cpu", pose_backend: str = "numpy"):
         if not isinstance(pose_iterations, int) or pose_iterations < 1:
             raise ValueError(f"pose_iterations must be a positive integer, got {pose_iterations!r}")
+        self._pose = TrackingPose(camera, target, max_iterations=pose_iterations, backend=pose_backend)
         if roi_margin is not None and not (isinstance(roi_margin, (int, float)) and 0 <= roi_margin < float("inf")):
             raise ValueError(f"roi_margin must be None or a finite number >= 0, got {roi_margin!r}")
         self.roi_margin = roi_margin
@@ -77,8 +80,7 @@ class Tracker:
             if self.last is None:
                 p = estimate_pose(d.centres, self.camera, self.target)
             else:
-                p = estimate_pose(d.centres, self.camera, self.target, warm=self.last,
-                                  max_iterations=self.pose_iterations, second_minimum=False)
+                p = self._pose.solve(d.centres, self.last)
             meas = (p.R, p.t)
         c = time.perf_counter()
         ms["pose"] = (c - b) * 1e3

@@ -75,6 +75,14 @@ def test_track_folder_writes_states(goggles_cam, ccc, rng, tmp_path):
     R, t = look_at([0.21, 0.05, -1.2])
     assert np.linalg.norm([float(rows[-1][f"p{a}"]) for a in "xyz"] - t) < 0.005
     assert float(rows[-1]["sigma_px"]) > 0
+    # the compiled pose: the same states to rounding
+    out2 = tmp_path / "states_warp.csv"
+    assert main(["track", str(folder), "--camera", str(tmp_path / "cam.yaml"), "--pose-backend", "warp",
+                 "-o", str(out2)]) == 0
+    rows2 = list(csv.DictReader(open(out2)))
+    assert [r["status"] for r in rows2] == [r["status"] for r in rows]
+    for a, b in zip(rows, rows2):
+        np.testing.assert_allclose([float(b[f"p{k}"]) for k in "xyz"], [float(a[f"p{k}"]) for k in "xyz"], atol=1e-9)
 
 
 def test_track_bad_input(tmp_path, goggles_cam, capsys):
@@ -126,3 +134,18 @@ def test_tracker_on_a_kernel_backend_matches_opencv(taichi_target, goggles_cam, 
         ra, rb = a.step(img, 0.1 * i), b.step(img, 0.1 * i)
         assert (ra.status, ra.search) == (rb.status, rb.search)
         np.testing.assert_allclose(rb.pose[1], ra.pose[1], rtol=0, atol=1e-9)
+
+
+def test_tracker_with_the_compiled_pose_matches_numpy(warp_target, goggles_cam, ccc, rng):
+    from fiducial_nav.track import Tracker
+
+    if warp_target.is_cuda:
+        pytest.skip("the compiled tracking pose runs on the CPU only")
+    imgs = [render_target(goggles_cam, ccc, *look_at([0.1 + 0.01 * i, 0.05, -1.2]),
+                          imaging=Imaging(blur=1.0, noise=2.0, supersample=2), rng=rng) for i in range(4)]
+    a, b = Tracker(goggles_cam, ccc), Tracker(goggles_cam, ccc, pose_backend="warp")
+    for i, img in enumerate(imgs):
+        ra, rb = a.step(img, 0.1 * i), b.step(img, 0.1 * i)
+        assert (ra.status, ra.search, ra.filter_status) == (rb.status, rb.search, rb.filter_status)
+        np.testing.assert_allclose(rb.pose[1], ra.pose[1], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(rb.pose[0], ra.pose[0], rtol=0, atol=1e-9)

@@ -69,3 +69,59 @@ def test_warm_start_and_bad_input(goggles_cam, ccc, rng):
     for bad in (c[:3], np.where(np.arange(8).reshape(4, 2) == 3, np.nan, c)):
         with pytest.raises(ValueError, match="4 finite pixel positions"):
             estimate_pose(bad, goggles_cam, ccc)
+
+
+def test_tracking_pose_compiled_agrees_with_numpy(warp_target, goggles_cam, ccc, rng):
+    """The Warp tracking pose gives numpy's (estimate_pose, warm, bias correction) to rounding,
+    over random views with noisy centres and a warm start off by a frame's motion."""
+    from fiducial_nav.pose import TrackingPose
+
+    if warp_target.is_cuda:
+        with pytest.raises(ValueError, match="CPU only"):
+            TrackingPose(goggles_cam, ccc, backend="warp", device=warp_target.device)
+        return
+    ref = TrackingPose(goggles_cam, ccc)
+    fast = TrackingPose(goggles_cam, ccc, backend="warp")
+    for _ in range(200):
+        R, t = random_view(rng, camera=goggles_cam, target=ccc)
+        c = outline_centroids(goggles_cam, ccc, R, t) + rng.normal(0, 0.05, (4, 2))
+        warm = (rotation_about(rng.normal(size=3), np.radians(rng.uniform(0, 2))) @ R, t + rng.normal(0, 0.005, 3))
+        a, b = ref.solve(c, warm), fast.solve(c, warm)
+        assert np.abs(a.R - b.R).max() < 1e-9 and np.abs(a.t - b.t).max() < 1e-9, (a.t, b.t)
+        assert (a.iterations, a.converged) == (b.iterations, b.converged)
+        assert b.error == pytest.approx(a.error, rel=1e-6, abs=1e-15)
+        assert b.reprojection_px == pytest.approx(a.reprojection_px, rel=1e-6, abs=1e-9)
+    # a warm pose behind the camera: an error, as numpy's projection raises one
+    with pytest.raises(ValueError, match="behind"):
+        fast.solve(c, (R, -t))
+    with pytest.raises(ValueError, match="behind"):
+        ref.solve(c, (R, -t))
+
+
+def test_tracking_pose_bad_input(goggles_cam, ccc, rng):
+    from fiducial_nav.pose import TrackingPose
+
+    R, t = random_view(rng, camera=goggles_cam, target=ccc)
+    c = outline_centroids(goggles_cam, ccc, R, t)
+    tp = TrackingPose(goggles_cam, ccc)
+    with pytest.raises(ValueError, match="4 finite pixel positions"):
+        tp.solve(c[:3], (R, t))
+    with pytest.raises(ValueError, match="finite pose"):
+        tp.solve(c, (R[:2], t))
+    with pytest.raises(ValueError, match="finite pose"):
+        tp.solve(c, (R, np.array([np.nan, 0, 1.0])))
+    with pytest.raises(ValueError, match="previous pose"):
+        tp.solve(c, None)
+    with pytest.raises(ValueError, match="pose backend"):
+        TrackingPose(goggles_cam, ccc, backend="taichi")
+    with pytest.raises(ValueError, match="max_iterations"):
+        TrackingPose(goggles_cam, ccc, max_iterations=0)
+    with pytest.raises(ValueError, match="CPU only"):
+        TrackingPose(goggles_cam, ccc, device="cuda")
+
+
+def rotation_about(axis, angle):
+    from fiducial_nav.so3 import exp_so3
+
+    a = np.asarray(axis, np.float64)
+    return exp_so3(a / np.linalg.norm(a) * angle)
