@@ -62,7 +62,10 @@ def fiducial_frame(rng, camera=None, target=None):
     return img, camera, target, R, t
 
 
-def cases(rng=None, max_iterations: int = 2) -> list[Case]:
+def cases(rng=None, max_iterations: int = 2, compiled: bool = False) -> list[Case]:
+    """The pipeline's cases (module docstring) with ArUco; ``compiled`` adds the tracked frame
+    with its detection and pose as compiled Warp CPU kernels (``marker_search`` and
+    ``pose_backend`` "warp"; the MEKF stays numpy), and those two stages on their own."""
     import cv2
 
     from fiducial_nav.detect import detect
@@ -115,11 +118,11 @@ def cases(rng=None, max_iterations: int = 2) -> list[Case]:
         f.update(p0.R, p0.t)
         return {"f": f}
 
-    def tracker_prepare(margin):
+    def tracker_prepare(margin, **kw):
         def prepare():
             from fiducial_nav.track import Tracker
 
-            tr = Tracker(cam, tgt, pose_iterations=max_iterations, roi_margin=margin)
+            tr = Tracker(cam, tgt, pose_iterations=max_iterations, roi_margin=margin, **kw)
             tr.step(img, 0.0)  # the track's first frame: full search, cold pose, filter start
             return {"tr": tr, "t": 0.0}
         return prepare
@@ -129,7 +132,12 @@ def cases(rng=None, max_iterations: int = 2) -> list[Case]:
         r = st["tr"].step(img, st["t"])
         if r.pose is None:
             raise AssertionError(f"frame lost: {r.status}")
-        st["p"] = r.pose
+        st["p"], st["search"] = r.pose, r.search
+
+    def frame_in_marker_windows(st):
+        frame(st)
+        if st["search"] != "markers":  # a frame that needed the wider searches is not the case timed
+            raise AssertionError(f"tracked frame searched {st['search']!r}, not the marker windows alone")
 
     def pose_of(st):
         from fiducial_nav.pose import PoseResult
@@ -155,6 +163,29 @@ def cases(rng=None, max_iterations: int = 2) -> list[Case]:
              params={"stages": "detect over the whole frame + pose (tracking) + filter",
                      "max_iterations": max_iterations}, label="frame_full_search", **common),
     ]
+    if compiled:
+        from fiducial_nav.detect import MarkerTracker
+        from fiducial_nav.pose import TrackingPose
+
+        versions_w = system.package_versions(("numpy", "opencv-python-headless", "warp-lang"))
+        warp = dict(common, backend="warp", versions=versions_w)
+        mt, tp = MarkerTracker(tgt, backend="warp"), TrackingPose(cam, tgt, max_iterations=max_iterations, backend="warp")
+        out += [
+            Case(impl="detect_markers", prepare=lambda: {}, run=lambda st: st.__setitem__("d", mt.detect(img, d0)),
+                 fetch=lambda st: st["d"], check=check_detection, label="detect_markers_warp",
+                 params={"search": "four marker windows around the last detection", "kernel": "warp cpu, one thread",
+                         "threshold": "adaptive (OpenCV, per window)"}, **warp),
+            Case(impl="pose", prepare=lambda: {}, run=lambda st: st.__setitem__("p", tp.solve(d0.centres, warm)),
+                 fetch=lambda st: st["p"], check=check_pose, label="pose_warp",
+                 params={"max_iterations": max_iterations, "warm": True, "second_minimum": False,
+                         "kernel": "warp cpu, one thread"}, **warp),
+            Case(impl="frame", prepare=tracker_prepare(0.3, marker_search="warp", pose_backend="warp"),
+                 run=frame_in_marker_windows,
+                 fetch=pose_of, check=check_pose, label="frame_warp",
+                 params={"stages": "detect in four marker windows (Warp kernel; the target's window, then the whole "
+                                   "frame, if that fails) + pose (Warp kernel, tracking) + filter (numpy)",
+                         "max_iterations": max_iterations}, **warp),
+        ]
     return out
 
 

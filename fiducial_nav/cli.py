@@ -24,6 +24,9 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--device", default="cpu")
     t.add_argument("--pose-backend", default="numpy", choices=("numpy", "warp"),
                    help="the tracked frames' pose: numpy, or one compiled Warp kernel on the CPU (same pose to rounding)")
+    t.add_argument("--marker-search", default="off", choices=("off", "numpy", "warp"),
+                   help="search a running track's frames first in four windows around the last markers "
+                        "(numpy: OpenCV; warp: one compiled kernel on the CPU); default off")
     t.add_argument("-o", "--out", required=True, help="CSV to write")
     s = sub.add_parser("simulate", help="render a scenario, track it, compare with the truth: CSV and plots")
     from fiducial_nav.track import SCENARIOS
@@ -68,7 +71,8 @@ def _run(args) -> int:
 
         cam = Camera.load(args.camera)
         tgt = Target.load(args.target) if args.target else Target.default()
-        tr = Tracker(cam, tgt, backend=args.backend, device=args.device, pose_backend=args.pose_backend)
+        tr = Tracker(cam, tgt, backend=args.backend, device=args.device, pose_backend=args.pose_backend,
+                     marker_search=None if args.marker_search == "off" else args.marker_search)
         rows, ok = [], 0
         for i, (t, img) in enumerate(frames(args.source, args.rate)):
             if img.shape[::-1] != cam.size:

@@ -279,21 +279,52 @@ def _disc(reach: int) -> np.ndarray:
     return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * reach + 1, 2 * reach + 1))
 
 
-def _order(key: Candidate, others) -> np.ndarray | None:
-    """Centres in id order (key, then clockwise), or None if not a convex quadrilateral."""
-    c = np.array([key.centre] + [o.centre for o in others])
-    m = c.mean(axis=0)
-    ang = np.arctan2(c[:, 1] - m[1], c[:, 0] - m[0])  # y down: increasing angle runs clockwise as seen
-    order = np.argsort(ang)
-    k = int(np.flatnonzero(order == 0)[0])
-    order = np.concatenate((order[k:], order[:k]))
-    q = c[order]
-    e = _succ(q) - q
-    en = _succ(e)
-    cross = e[:, 0] * en[:, 1] - e[:, 1] * en[:, 0]
-    if not np.all(cross > 0) or _signed_area(q) <= 0:
+def _order(key: Candidate, others) -> list | None:
+    """Centres' indices in id order (key, then clockwise), or None if not a convex quadrilateral.
+    On Python floats: four points cost less so than as numpy arrays."""
+    c = [(float(key.centre[0]), float(key.centre[1]))] + [(float(o.centre[0]), float(o.centre[1])) for o in others]
+    n = len(c)
+    mx, my = sum(p[0] for p in c) / n, sum(p[1] for p in c) / n
+    ang = [math.atan2(p[1] - my, p[0] - mx) for p in c]  # y down: increasing angle runs clockwise as seen
+    order = sorted(range(n), key=ang.__getitem__)
+    k = order.index(0)
+    order = order[k:] + order[:k]
+    q = [c[i] for i in order]
+    e = [(q[(i + 1) % n][0] - q[i][0], q[(i + 1) % n][1] - q[i][1]) for i in range(n)]
+    for i in range(n):
+        en = e[(i + 1) % n]
+        if not e[i][0] * en[1] - e[i][1] * en[0] > 0:
+            return None
+    if 0.5 * sum(q[i][0] * q[(i + 1) % n][1] - q[(i + 1) % n][0] * q[i][1] for i in range(n)) <= 0:
         return None
     return order
+
+
+def _as_target(four, key_low: bool, params: DetectParams):
+    """(centres (4, 2), radii (4,), members) in id order when four candidates form the target,
+    else None."""
+    radii = [c.radius for c in four]
+    if max(radii) / min(radii) > params.size_ratio_max:
+        return None
+    # The key is told by its area ratio relative to the other three (blur and thresholding
+    # bias all four alike): the lowest (or highest) by a clear factor, the others alike.
+    q = [c.area_ratio for c in four]
+    k = min(range(4), key=q.__getitem__) if key_low else max(range(4), key=q.__getitem__)
+    rest = q[:k] + q[k + 1:]
+    gap = min(rest) / q[k] if key_low else q[k] / max(rest)
+    if gap < params.key_factor or max(rest) / min(rest) > params.key_factor:
+        return None
+    key, trio = four[k], [c for i, c in enumerate(four) if i != k]
+    order = _order(key, trio)
+    if order is None:
+        return None
+    members = [[key, *trio][i] for i in order]
+    # the quadrilateral's sides must be a few marker radii long, not one marker's width
+    c = [(float(m.centre[0]), float(m.centre[1])) for m in members]
+    side = min(math.hypot(c[(i + 1) % 4][0] - c[i][0], c[(i + 1) % 4][1] - c[i][1]) for i in range(4))
+    if side < 2.0 * max(radii):
+        return None
+    return np.array(c), np.array([m.radius for m in members]), members
 
 
 def detect(image, target: Target | None = None, params: DetectParams = DetectParams(), roi=None, *,
@@ -331,30 +362,7 @@ def detect(image, target: Target | None = None, params: DetectParams = DetectPar
     key_low = target.markers[0].area_ratio < target.markers[1].area_ratio
     if len(cands) < 4:
         return Detection("partial", candidates=cands, message=f"{len(cands)} of 4 markers found")
-    found = []
-    for four in itertools.combinations(cands, 4):
-        radii = [c.radius for c in four]
-        if max(radii) / min(radii) > params.size_ratio_max:
-            continue
-        # The key is told by its area ratio relative to the other three (blur and thresholding
-        # bias all four alike): the lowest (or highest) by a clear factor, the others alike.
-        q = np.array([c.area_ratio for c in four])
-        k = int(np.argmin(q) if key_low else np.argmax(q))
-        rest = np.delete(q, k)
-        gap = rest.min() / q[k] if key_low else q[k] / rest.max()
-        if gap < params.key_factor or rest.max() / rest.min() > params.key_factor:
-            continue
-        key, trio = four[k], [c for i, c in enumerate(four) if i != k]
-        order = _order(key, trio)
-        if order is None:
-            continue
-        members = [key, *trio]
-        # the quadrilateral's sides must be a few marker radii long, not one marker's width
-        c = np.array([members[i].centre for i in order])
-        side = np.linalg.norm(_succ(c) - c, axis=1)
-        if side.min() < 2.0 * max(radii):
-            continue
-        found.append((c, np.array([members[i].radius for i in order]), [members[i] for i in order]))
+    found = [f for f in (_as_target(four, key_low, params) for four in itertools.combinations(cands, 4)) if f]
     if not found:
         # fewer than four markers of one size (a big light blob ringed by the plate's edge, say,
         # beside three real markers) is a partial view, not an inconsistent one
@@ -368,3 +376,138 @@ def detect(image, target: Target | None = None, params: DetectParams = DetectPar
     centres, radii, members = found[0]
     refined = np.array([refine_centre(img, c, ld, ll) for c in members])
     return Detection("ok", refined, cands, radii=radii)
+
+
+class MarkerTracker:
+    """Detection on a running track, in four small windows, one around each marker's predicted
+    centre (by default the last detection's), instead of one window around the whole target.
+
+    Each window spans the marker's radius times ``1 + motion`` plus the refinement's reach on each
+    side of the prediction. In it: the threshold (``params``' adaptive mean or fixed level, over
+    the window with replicated borders, as :func:`detect` thresholds a ``roi``), the dark and
+    light components, the (ring, hole) tests of :func:`find_candidates`, of which the ring must
+    lie strictly inside the window (a whole component of the frame) and the pair nearest the
+    prediction is taken, and :func:`refine_centre`'s grey-moment centre. The four, in the
+    previous detection's id order, must then pass :func:`detect`'s target tests (sizes, the key's
+    area ratio, a convex quadrilateral in clockwise order from the key, sides of a few radii);
+    else the status is ``inconsistent`` (or ``partial`` when a window holds no marker), and a
+    tracker searches a wider window.
+
+    ``backend="numpy"`` runs it with OpenCV, window by window; ``"warp"`` as one compiled kernel
+    on the CPU (:mod:`fiducial_nav._markers_warp`, one thread a marker), the same pairs and areas
+    and centres to rounding. Otsu's threshold is not offered: its level over a marker's window
+    is not the frame's.
+    """
+
+    BACKENDS = ("numpy", "warp")
+
+    def __init__(self, target: Target | None = None, params: DetectParams = DetectParams(), *, motion: float = 0.6,
+                 reach: int = 3, backend: str = "numpy", device: str = "cpu"):
+        if backend not in self.BACKENDS:
+            raise ValueError(f"marker-window backend must be one of {', '.join(self.BACKENDS)}, got {backend!r}")
+        if params.threshold == "otsu":
+            raise ValueError("marker windows need the adaptive or a fixed threshold, not Otsu's (a window's level is not the frame's)")
+        if not (isinstance(motion, (int, float)) and math.isfinite(motion) and motion >= 0):
+            raise ValueError(f"motion must be a finite number >= 0 (marker radii a frame), got {motion!r}")
+        if isinstance(reach, bool) or not isinstance(reach, int) or not 1 <= reach <= 8:
+            raise ValueError(f"reach must be a whole number of pixels in 1..8, got {reach!r}")
+        if device != "cpu":
+            raise ValueError(f"marker windows run on the CPU only, got device {device!r}")
+        self.target = target or Target.default()
+        self.params, self.motion, self.reach, self.backend = params, float(motion), reach, backend
+        self._key_low = self.target.markers[0].area_ratio < self.target.markers[1].area_ratio
+        self._plan = None
+
+    def windows(self, shape, centres, radii) -> np.ndarray:
+        """(4, 4) int windows x0, y0, x1, y1 (clipped to the image) around ``centres`` (4, 2)."""
+        H, W = shape[:2]
+        half = np.asarray(radii, np.float64) * (1 + self.motion) + self.reach + 2
+        c = np.asarray(centres, np.float64)
+        lo = np.floor(c - half[:, None]).astype(np.int64)
+        hi = np.ceil(c + half[:, None]).astype(np.int64) + 1
+        lo, hi = np.maximum(lo, 0), np.minimum(hi, [W, H])
+        return np.concatenate([lo, hi], axis=1).astype(np.int32)
+
+    def detect(self, image, previous: Detection, predicted=None) -> Detection:
+        """The target near ``previous`` (an ``ok`` detection: its radii size the windows);
+        ``predicted`` (4, 2) pixels centres the windows instead of the previous centres."""
+        img = grey(image)
+        if not isinstance(previous, Detection) or not previous.ok:
+            raise ValueError("previous must be an 'ok' Detection (the last frame's)")
+        pred = previous.centres if predicted is None else np.asarray(predicted, np.float64)
+        if pred.shape != (4, 2) or not np.isfinite(pred).all():
+            raise ValueError(f"predicted must be 4 finite pixel positions (4, 2), got shape {pred.shape}")
+        boxes = self.windows(img.shape, pred, previous.radii)
+        if np.any(boxes[:, 2] - boxes[:, 0] < 8) or np.any(boxes[:, 3] - boxes[:, 1] < 8):
+            return Detection("partial", message="a marker's window leaves the image")
+        rows = self._run(img, boxes, pred)
+        missing = [m for m in range(4) if not rows[m][0]]
+        if missing:
+            return Detection("partial", message=f"no marker in the window of marker {', '.join(map(str, missing))}")
+        four = [Candidate(np.array(r[3:5]), int(r[5]), int(r[6]), float(r[7]), tuple(int(v) for v in r[8:12]))
+                for r in rows]
+        t = _as_target(four, self._key_low, self.params)
+        if t is None or any(a is not b for a, b in zip(t[2], four)):
+            return Detection("inconsistent", candidates=four, message="the windows' markers do not form the target in id order")
+        return Detection("ok", np.array([r[1:3] for r in rows]), four, radii=t[1])
+
+    def _run(self, img, boxes, pred) -> list:
+        """Per marker: [found, centre x, y, candidate centre x, y, ring area, hole area, offset,
+        ring box x, y, w, h, pairs] in image pixels (the kernel's row layout)."""
+        windows = [img[y0:y1, x0:x1] for x0, y0, x1, y1 in boxes.tolist()]
+        masks = [self._mask(w) for w in windows]  # OpenCV's threshold on both backends
+        if self.backend == "warp":
+            need = max(w.size for w in windows)
+            if self._plan is None or self._plan.capacity < need:
+                self._plan = self._make_plan(1 << max(need - 1, 1).bit_length())
+            return self._plan.run(windows, masks, boxes, pred).tolist()
+        return [self._window_numpy(w, k, b, p) for w, k, b, p in zip(windows, masks, boxes.tolist(), pred)]
+
+    def _mask(self, window):
+        """:func:`dark_mask` on the numpy backend (OpenCV), called directly: four small windows a
+        frame make the kernel plan's set-up cost more than the threshold."""
+        import cv2
+
+        p = self.params
+        if isinstance(p.threshold, str):
+            return cv2.adaptiveThreshold(window, 1, cv2.ADAPTIVE_THRESH_MEAN_C, cv2.THRESH_BINARY_INV, p.block,
+                                         math.floor(p.offset))
+        return (window <= p.threshold).view(np.uint8)
+
+    def _make_plan(self, capacity: int):
+        from fiducial_nav import _markers_warp
+        from hpec import backends
+
+        p = self.params
+        par = np.array([p.min_ring_area, p.min_hole_area, p.centre_tolerance_px, p.centre_tolerance_rel,
+                        p.area_ratio_range[0], p.area_ratio_range[1], self.reach], np.float64)
+        return _markers_warp.MarkerPlan(backends.get_runtime("warp", "cpu"), par, _row_halfwidths(self.reach), capacity)
+
+    def _window_numpy(self, sub, mask, box, pred) -> list:
+        x0, y0 = box[:2]
+        cands, ld, ll = find_candidates(mask, self.params)
+        h, w = sub.shape
+        inside = [c for c in cands if c.box[0] > 0 and c.box[1] > 0 and c.box[0] + c.box[2] < w and c.box[1] + c.box[3] < h]
+        row = [0.0] * 16
+        row[15] = float(len(inside))
+        if not inside:
+            return row
+        p = np.asarray(pred, np.float64) - (x0, y0)
+        best = min(inside, key=lambda c: float(np.sum((c.centre - p) ** 2)))
+        centre = refine_centre(sub, best, ld, ll, self.reach)
+        bx, by, bw, bh = best.box
+        row[:12] = [1.0, centre[0] + x0, centre[1] + y0, best.centre[0] + x0, best.centre[1] + y0, best.ring_area,
+                    best.hole_area, best.offset, bx + x0, by + y0, bw, bh]
+        return row
+
+
+@functools.lru_cache(maxsize=8)
+def _row_halfwidths(reach: int) -> np.ndarray:
+    """Half-widths of :func:`_disc`'s rows (the element is symmetric and convex, each row one run)."""
+    e = _disc(reach)
+    hw = []
+    for row in e:
+        on = np.flatnonzero(row)
+        assert on.size and on[0] + on[-1] == 2 * reach and on.size == on[-1] - on[0] + 1, e
+        hw.append(reach - int(on[0]))
+    return np.array(hw, np.int32)

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from fiducial_nav.camera import Camera
-from fiducial_nav.detect import DetectParams, detect
+from fiducial_nav.detect import DetectParams, MarkerTracker, detect
 from fiducial_nav.mekf import MEKF, MEKFParams, quaternion_from_matrix
 from fiducial_nav.pose import TrackingPose, estimate_pose
 from fiducial_nav.target import Target
@@ -30,7 +30,8 @@ class FrameResult:
     filter_status: str
     pose: tuple | None  # (R, t) measured, or None
     ms: dict = field(default_factory=dict)  # per stage
-    search: str = "full"  # "roi" (the window around the last detection), "full", or "roi+full"
+    search: str = "full"  # the searches made, joined by "+": "markers" (four marker windows), "roi" (the
+    # window around the last detection), "full" (the whole frame); e.g. "roi", "full", "roi+full"
 
 
 class Tracker:
@@ -38,14 +39,21 @@ class Tracker:
     frame once a pose exists (the thesis ran 2 on the Goggles); the first frame of a track runs
     the full search (10 iterations and the second planar minimum). ``pose_backend`` runs the
     tracking frames' pose (:class:`fiducial_nav.pose.TrackingPose`): numpy, or one compiled Warp
-    kernel on the CPU (the same pose to rounding); a track's first pose is numpy's either way."""
+    kernel on the CPU (the same pose to rounding); a track's first pose is numpy's either way.
+    ``marker_search`` ("numpy" or "warp", default None: off) first looks for the target in four
+    small windows around the last detection's markers (:class:`fiducial_nav.detect.MarkerTracker`,
+    the compiled kernel on "warp"), then, when that fails, in the window around the whole target
+    (``roi_margin``) and then the whole frame; ``FrameResult.search`` names the searches made."""
 
     def __init__(self, camera: Camera, target: Target, *, detect_params: DetectParams = DetectParams(),
                  mekf_params: MEKFParams | None = None, pose_iterations: int = 2, roi_margin: float | None = 0.3,
-                 backend: str = "numpy", device: str = "cpu", pose_backend: str = "numpy"):
+                 backend: str = "numpy", device: str = "cpu", pose_backend: str = "numpy",
+                 marker_search: str | None = None):
         if not isinstance(pose_iterations, int) or pose_iterations < 1:
             raise ValueError(f"pose_iterations must be a positive integer, got {pose_iterations!r}")
         self._pose = TrackingPose(camera, target, max_iterations=pose_iterations, backend=pose_backend)
+        self._markers = None if marker_search is None else MarkerTracker(target, detect_params, backend=marker_search)
+        self._last_detection = None
         if roi_margin is not None and not (isinstance(roi_margin, (int, float)) and 0 <= roi_margin < float("inf")):
             raise ValueError(f"roi_margin must be None or a finite number >= 0, got {roi_margin!r}")
         self.roi_margin = roi_margin
@@ -65,14 +73,19 @@ class Tracker:
             raise ValueError(f"frame times must increase: {t} after {self.last_time}")
         ms = {}
         a = time.perf_counter()
-        d, search = None, "full"
-        if self.roi_margin is not None and self.box is not None:
-            d, search = detect(image, self.target, self.detect_params, roi=self.box, backend=self.backend,
-                               device=self.device), "roi"
+        d, tried = None, []
+        if self._markers is not None and self._last_detection is not None:
+            d = self._markers.detect(image, self._last_detection)
+            tried.append("markers")
+        if (d is None or not d.ok) and self.roi_margin is not None and self.box is not None:
+            d = detect(image, self.target, self.detect_params, roi=self.box, backend=self.backend, device=self.device)
+            tried.append("roi")
         if d is None or not d.ok:  # no window yet, or the target left it: search the whole frame
             d = detect(image, self.target, self.detect_params, backend=self.backend, device=self.device)
-            search = "full" if search == "full" else "roi+full"
+            tried.append("full")
+        search = "+".join(tried)
         self.box = self._window(d, image.shape) if d.ok else None
+        self._last_detection = d if d.ok else None
         b = time.perf_counter()
         ms["detect"] = (b - a) * 1e3
         meas = None

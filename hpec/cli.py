@@ -382,7 +382,7 @@ def _cmd_bench(args) -> int:
 
         # the pipeline (numpy + OpenCV) on the CPU with ArUco beside it; the detector's image
         # kernels (threshold + labelling) on each chosen backend and device
-        groups = [fiducial_bench.cases(max_iterations=args.pose_iterations)
+        groups = [fiducial_bench.cases(max_iterations=args.pose_iterations, compiled="warp" in chosen and device == "cpu")
                   + [c for b in chosen for c in fiducial_bench.kernel_cases(b, device)]]
         shown = ["ms_median", "frames_per_s"]
     elif args.kernel == "stereo":

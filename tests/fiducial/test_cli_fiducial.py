@@ -78,11 +78,13 @@ def test_track_folder_writes_states(goggles_cam, ccc, rng, tmp_path):
     # the compiled pose: the same states to rounding
     out2 = tmp_path / "states_warp.csv"
     assert main(["track", str(folder), "--camera", str(tmp_path / "cam.yaml"), "--pose-backend", "warp",
-                 "-o", str(out2)]) == 0
+                 "--marker-search", "warp", "-o", str(out2)]) == 0
     rows2 = list(csv.DictReader(open(out2)))
     assert [r["status"] for r in rows2] == [r["status"] for r in rows]
-    for a, b in zip(rows, rows2):
-        np.testing.assert_allclose([float(b[f"p{k}"]) for k in "xyz"], [float(a[f"p{k}"]) for k in "xyz"], atol=1e-9)
+    # the black frame: every search tried; the next one starts again from the whole frame
+    assert [r["search"] for r in rows2] == ["full"] + ["markers"] * 4 + ["markers+roi+full", "full"] + ["markers"] * 5
+    for a, b in zip(rows, rows2):  # marker windows threshold a smaller window: centres ~1e-3 px apart
+        np.testing.assert_allclose([float(b[f"p{k}"]) for k in "xyz"], [float(a[f"p{k}"]) for k in "xyz"], atol=1e-4)
 
 
 def test_track_bad_input(tmp_path, goggles_cam, capsys):
@@ -149,3 +151,25 @@ def test_tracker_with_the_compiled_pose_matches_numpy(warp_target, goggles_cam, 
         assert (ra.status, ra.search, ra.filter_status) == (rb.status, rb.search, rb.filter_status)
         np.testing.assert_allclose(rb.pose[1], ra.pose[1], rtol=0, atol=1e-9)
         np.testing.assert_allclose(rb.pose[0], ra.pose[0], rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("backend", ["numpy", "warp"])
+def test_tracker_in_marker_windows(goggles_cam, ccc, rng, backend):
+    """A moving target tracked in the marker windows: the same statuses as the window tracker and
+    poses within a tenth of a millimetre; a jump beyond the windows falls back to the wider search."""
+    from fiducial_nav.track import Tracker
+
+    poses = [look_at([0.1 + 0.01 * i, 0.05, -1.2]) for i in range(6)]
+    imgs = [render_target(goggles_cam, ccc, R, t, imaging=Imaging(blur=1.0, noise=2.0, supersample=2), rng=rng)
+            for R, t in poses]
+    imgs.append(np.roll(imgs[-1], 30, axis=1))  # a 30 px jump: more than the marker windows allow
+    a = Tracker(goggles_cam, ccc)
+    b = Tracker(goggles_cam, ccc, marker_search=backend, pose_backend=backend)
+    searches = []
+    for i, img in enumerate(imgs):
+        ra, rb = a.step(img, 0.1 * i), b.step(img, 0.1 * i)
+        assert ra.status == rb.status == "ok"
+        assert np.linalg.norm(rb.pose[1] - ra.pose[1]) < 1e-4
+        searches.append(rb.search)
+    assert searches[:6] == ["full"] + ["markers"] * 5
+    assert searches[6] == "markers+roi"  # the jump: the marker windows miss, the target's window finds it

@@ -147,3 +147,64 @@ def test_whole_window_light_labelling_finds_the_same(goggles_cam, ccc, rng, monk
     np.testing.assert_array_equal(whole.centres, crops.centres)
     key = lambda c: (c.centre[0], c.centre[1], c.ring_area, c.hole_area)  # noqa: E731
     assert sorted(map(key, whole.candidates)) == sorted(map(key, crops.candidates))
+
+
+@pytest.mark.parametrize("threshold", ["adaptive", 110])
+def test_marker_windows_compiled_agree_with_opencv(warp_target, goggles_cam, ccc, rng, threshold):
+    """MarkerTracker on Warp (one kernel) against its OpenCV path: the same pairs, areas and boxes,
+    centres to rounding; both within a hundredth of a pixel of the window detection's."""
+    from fiducial_nav.detect import MarkerTracker
+    from fiducial_nav.scenarios import random_view
+
+    if warp_target.is_cuda:
+        with pytest.raises(ValueError, match="CPU only"):
+            MarkerTracker(ccc, backend="warp", device=warp_target.device)
+        return
+    params = DetectParams(threshold=threshold)
+    ref, fast = MarkerTracker(ccc, params), MarkerTracker(ccc, params, backend="warp")
+    seen = 0
+    for _ in range(12):
+        R, t = random_view(rng, distance=(0.5, 2.5), off_axis_deg=(-50, 50), camera=goggles_cam, target=ccc)
+        img = render_target(goggles_cam, ccc, R, t, imaging=NOISY, rng=rng)
+        prev = detect(img, ccc, params)
+        if not prev.ok:
+            continue
+        moved = prev.centres + rng.uniform(-3, 3, 2)  # the windows off centre, as after motion
+        a, b = ref.detect(img, prev, moved), fast.detect(img, prev, moved)
+        assert (a.status, a.message) == (b.status, b.message)
+        if not a.ok:
+            continue
+        seen += 1
+        for ca, cb in zip(a.candidates, b.candidates):
+            assert (ca.ring_area, ca.hole_area, ca.box) == (cb.ring_area, cb.hole_area, cb.box)
+            np.testing.assert_allclose(cb.centre, ca.centre, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(b.centres, a.centres, rtol=0, atol=1e-9)
+        assert np.abs(a.centres - prev.centres).max() < 0.05, np.abs(a.centres - prev.centres).max()
+    assert seen >= 8, seen
+
+
+def test_marker_windows_statuses_and_bad_input(goggles_cam, ccc, rng):
+    from fiducial_nav.detect import MarkerTracker
+
+    R, t = view(1.0, 20)
+    img = render_target(goggles_cam, ccc, R, t, imaging=NOISY, rng=rng)
+    prev = detect(img, ccc)
+    mt = MarkerTracker(ccc)
+    assert mt.detect(img, prev).ok
+    assert mt.detect(np.full_like(img, 200), prev).status == "partial"  # blank frame: no marker in the windows
+    shifted = np.roll(img, 60, axis=1)  # the target moved by more than the windows allow
+    assert not mt.detect(shifted, prev).ok
+    swapped = prev.centres[[1, 0, 2, 3]]  # windows' markers out of id order: not the target
+    assert mt.detect(img, prev, swapped).status == "inconsistent"
+    with pytest.raises(ValueError, match="'ok' Detection"):
+        mt.detect(img, detect(np.full_like(img, 200), ccc))
+    with pytest.raises(ValueError, match="4 finite pixel positions"):
+        mt.detect(img, prev, np.full((4, 2), np.nan))
+    with pytest.raises(ValueError, match="Otsu"):
+        MarkerTracker(ccc, DetectParams(threshold="otsu"))
+    with pytest.raises(ValueError, match="marker-window backend"):
+        MarkerTracker(ccc, backend="taichi")
+    with pytest.raises(ValueError, match="motion"):
+        MarkerTracker(ccc, motion=float("nan"))
+    with pytest.raises(TypeError, match="uint8"):
+        mt.detect(img.astype(np.float32), prev)
