@@ -96,6 +96,8 @@ class MEKF:
         self.H = np.zeros((6, 12))
         self.H[:3, :3] = np.eye(3)
         self.H[3:, 6:9] = np.eye(3)
+        self._measured = np.flatnonzero(self.H.any(axis=0))  # H selects these error states (p, dtheta)
+        self._Q = (None, None)  # (dt, Q): a tracker's dt seldom changes
 
     @property
     def q(self) -> np.ndarray:
@@ -121,12 +123,15 @@ class MEKF:
         F[0:3, 3:6] = I3 * dt
         F[6:9, 6:9] = exp_so3(-self.w * dt)
         F[6:9, 9:12] = I3 * dt
-        Q = np.zeros((12, 12))
-        for i, q in ((0, self.params.accel_psd), (6, self.params.angacc_psd)):
-            Q[i : i + 3, i : i + 3] = I3 * q * dt**3 / 3
-            Q[i : i + 3, i + 3 : i + 6] = Q[i + 3 : i + 6, i : i + 3] = I3 * q * dt**2 / 2
-            Q[i + 3 : i + 6, i + 3 : i + 6] = I3 * q * dt
-        return F, Q
+        if self._Q[0] != dt:
+            Q = np.zeros((12, 12))
+            for i, q in ((0, self.params.accel_psd), (6, self.params.angacc_psd)):
+                Q[i : i + 3, i : i + 3] = I3 * q * dt**3 / 3
+                Q[i : i + 3, i + 3 : i + 6] = Q[i + 3 : i + 6, i : i + 3] = I3 * q * dt**2 / 2
+                Q[i + 3 : i + 6, i + 3 : i + 6] = I3 * q * dt
+            Q.flags.writeable = False
+            self._Q = (dt, Q)
+        return F, self._Q[1]
 
     def predict(self, dt: float) -> None:
         if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not math.isfinite(dt) or dt <= 0:
@@ -152,7 +157,10 @@ class MEKF:
             self.initialise(Rm_, tm)
             return UpdateResult("initialised")
         y = np.concatenate([tm - self.p, log_so3(self.R.T @ Rm_)])
-        S = self.H @ self.P @ self.H.T + self.Rm
+        # H only selects states: H P Hᵀ, P Hᵀ and K H by indexing (the same numbers as the products)
+        idx = self._measured
+        PHt = self.P[:, idx]
+        S = PHt[idx] + self.Rm
         Si = np.linalg.inv(S)
         nis = float(y @ Si @ y)
         if nis > self._gate:
@@ -162,9 +170,10 @@ class MEKF:
                 return UpdateResult("restarted", nis)
             return UpdateResult("rejected", nis)
         self.rejections = 0
-        K = self.P @ self.H.T @ Si
+        K = PHt @ Si
         dx = K @ y
-        A = np.eye(12) - K @ self.H
+        A = np.eye(12)
+        A[:, idx] -= K
         P = A @ self.P @ A.T + K @ self.Rm @ K.T
         # reset: fold the error into the state, map the covariance through the reset Jacobian
         self.p = self.p + dx[0:3]

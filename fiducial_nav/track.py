@@ -57,7 +57,6 @@ class Tracker:
         if roi_margin is not None and not (isinstance(roi_margin, (int, float)) and 0 <= roi_margin < float("inf")):
             raise ValueError(f"roi_margin must be None or a finite number >= 0, got {roi_margin!r}")
         self.roi_margin = roi_margin
-        self.box = None
         self.backend, self.device = backend, device  # where detection's threshold and labelling run
         self.camera, self.target, self.detect_params = camera, target, detect_params
         self.filter = MEKF(mekf_params)
@@ -77,14 +76,15 @@ class Tracker:
         if self._markers is not None and self._last_detection is not None:
             d = self._markers.detect(image, self._last_detection)
             tried.append("markers")
-        if (d is None or not d.ok) and self.roi_margin is not None and self.box is not None:
-            d = detect(image, self.target, self.detect_params, roi=self.box, backend=self.backend, device=self.device)
+        if (d is None or not d.ok) and self.roi_margin is not None and self._last_detection is not None:
+            # the window around the last detection, worked out only when needed
+            box = self._window(self._last_detection, image.shape)
+            d = detect(image, self.target, self.detect_params, roi=box, backend=self.backend, device=self.device)
             tried.append("roi")
         if d is None or not d.ok:  # no window yet, or the target left it: search the whole frame
             d = detect(image, self.target, self.detect_params, backend=self.backend, device=self.device)
             tried.append("full")
         search = "+".join(tried)
-        self.box = self._window(d, image.shape) if d.ok else None
         self._last_detection = d if d.ok else None
         b = time.perf_counter()
         ms["detect"] = (b - a) * 1e3
