@@ -64,8 +64,8 @@ def fiducial_frame(rng, camera=None, target=None):
 
 def cases(rng=None, max_iterations: int = 2, compiled: bool = False) -> list[Case]:
     """The pipeline's cases (module docstring) with ArUco; ``compiled`` adds the tracked frame
-    with its detection and pose as compiled Warp CPU kernels (``marker_search`` and
-    ``pose_backend`` "warp"; the MEKF stays numpy), and those two stages on their own."""
+    with its detection, pose and filter step as compiled Warp CPU kernels (``marker_search``,
+    ``pose_backend`` and ``filter_backend`` "warp"), and those three stages on their own."""
     import cv2
 
     from fiducial_nav.detect import detect
@@ -113,8 +113,8 @@ def cases(rng=None, max_iterations: int = 2, compiled: bool = False) -> list[Cas
         if err > 0.005:
             raise AssertionError(f"pose off by {err * 1e3:.1f} mm")
 
-    def filt_prepare():
-        f = MEKF()
+    def filt_prepare(backend="numpy"):
+        f = MEKF(backend=backend)
         f.update(p0.R, p0.t)
         return {"f": f}
 
@@ -179,11 +179,14 @@ def cases(rng=None, max_iterations: int = 2, compiled: bool = False) -> list[Cas
                  fetch=lambda st: st["p"], check=check_pose, label="pose_warp",
                  params={"max_iterations": max_iterations, "warm": True, "second_minimum": False,
                          "kernel": "warp cpu, one thread"}, **warp),
-            Case(impl="frame", prepare=tracker_prepare(0.3, marker_search="warp", pose_backend="warp"),
+            Case(impl="filter", prepare=lambda: filt_prepare("warp"), run=lambda st: st["f"].step(0.1, warm),
+                 fetch=lambda st: st["f"], params={"dt": 0.1, "kernel": "warp cpu, one thread"}, label="filter_warp",
+                 **warp),
+            Case(impl="frame", prepare=tracker_prepare(0.3, marker_search="warp", pose_backend="warp", filter_backend="warp"),
                  run=frame_in_marker_windows,
                  fetch=pose_of, check=check_pose, label="frame_warp",
                  params={"stages": "detect in four marker windows (Warp kernel; the target's window, then the whole "
-                                   "frame, if that fails) + pose (Warp kernel, tracking) + filter (numpy)",
+                                   "frame, if that fails) + pose (Warp kernel, tracking) + filter (Warp kernel)",
                          "max_iterations": max_iterations}, **warp),
         ]
     return out

@@ -22,11 +22,9 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--backend", default="numpy", choices=("numpy", "taichi", "warp"),
                    help="where detection's threshold and labelling run (numpy: OpenCV)")
     t.add_argument("--device", default="cpu")
-    t.add_argument("--pose-backend", default="numpy", choices=("numpy", "warp"),
-                   help="the tracked frames' pose: numpy, or one compiled Warp kernel on the CPU (same pose to rounding)")
-    t.add_argument("--marker-search", default="off", choices=("off", "numpy", "warp"),
-                   help="search a running track's frames first in four windows around the last markers "
-                        "(numpy: OpenCV; warp: one compiled kernel on the CPU); default off")
+    t.add_argument("--compiled", action="store_true",
+                   help="a running track's detection (four marker windows), pose and filter step as compiled Warp "
+                        "kernels on the CPU: the numpy path's results to rounding, ~3.5x faster")
     t.add_argument("-o", "--out", required=True, help="CSV to write")
     s = sub.add_parser("simulate", help="render a scenario, track it, compare with the truth: CSV and plots")
     from fiducial_nav.track import SCENARIOS
@@ -71,8 +69,8 @@ def _run(args) -> int:
 
         cam = Camera.load(args.camera)
         tgt = Target.load(args.target) if args.target else Target.default()
-        tr = Tracker(cam, tgt, backend=args.backend, device=args.device, pose_backend=args.pose_backend,
-                     marker_search=None if args.marker_search == "off" else args.marker_search)
+        compiled = dict(pose_backend="warp", marker_search="warp", filter_backend="warp") if args.compiled else {}
+        tr = Tracker(cam, tgt, backend=args.backend, device=args.device, **compiled)
         rows, ok = [], 0
         for i, (t, img) in enumerate(frames(args.source, args.rate)):
             if img.shape[::-1] != cam.size:

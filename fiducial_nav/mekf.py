@@ -81,8 +81,15 @@ class UpdateResult:
 class MEKF:
     """See the module docstring. ``step(dt, measurement)`` is the per-frame call."""
 
-    def __init__(self, params: MEKFParams | None = None):
+    BACKENDS = ("numpy", "warp")
+
+    def __init__(self, params: MEKFParams | None = None, *, backend: str = "numpy"):
+        """``backend="warp"``: each :meth:`step` of an initialised filter as one compiled kernel on
+        the CPU (:mod:`fiducial_nav._mekf_warp`), the same states to rounding."""
+        if backend not in self.BACKENDS:
+            raise ValueError(f"MEKF backend must be one of {', '.join(self.BACKENDS)}, got {backend!r}")
         self.params = params or MEKFParams()
+        self.backend = backend
         self._gate = self.params.gate
         self.p = np.zeros(3)
         self.v = np.zeros(3)
@@ -98,6 +105,12 @@ class MEKF:
         self.H[3:, 6:9] = np.eye(3)
         self._measured = np.flatnonzero(self.H.any(axis=0))  # H selects these error states (p, dtheta)
         self._Q = (None, None)  # (dt, Q): a tracker's dt seldom changes
+        self._plan = None
+        if backend == "warp":
+            from fiducial_nav import _mekf_warp
+            from hpec import backends
+
+            self._plan = _mekf_warp.StepPlan(backends.get_runtime("warp", "cpu"), np.diag(self.Rm).copy())
 
     @property
     def q(self) -> np.ndarray:
@@ -123,7 +136,11 @@ class MEKF:
         F[0:3, 3:6] = I3 * dt
         F[6:9, 6:9] = exp_so3(-self.w * dt)
         F[6:9, 9:12] = I3 * dt
+        return F, self._process_noise(dt)
+
+    def _process_noise(self, dt: float) -> np.ndarray:
         if self._Q[0] != dt:
+            I3 = np.eye(3)
             Q = np.zeros((12, 12))
             for i, q in ((0, self.params.accel_psd), (6, self.params.angacc_psd)):
                 Q[i : i + 3, i : i + 3] = I3 * q * dt**3 / 3
@@ -131,11 +148,15 @@ class MEKF:
                 Q[i + 3 : i + 6, i + 3 : i + 6] = I3 * q * dt
             Q.flags.writeable = False
             self._Q = (dt, Q)
-        return F, self._Q[1]
+        return self._Q[1]
 
-    def predict(self, dt: float) -> None:
+    @staticmethod
+    def _check_dt(dt) -> None:
         if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not math.isfinite(dt) or dt <= 0:
             raise ValueError(f"dt must be a positive finite number of seconds, got {dt!r}")
+
+    def predict(self, dt: float) -> None:
+        self._check_dt(dt)
         if not self.initialised:
             return
         F, Q = self.transition(dt)
@@ -144,7 +165,8 @@ class MEKF:
         self.P = F @ self.P @ F.T + Q
         self.P = (self.P + self.P.T) / 2
 
-    def update(self, R_meas, t_meas) -> UpdateResult:
+    @staticmethod
+    def _check_measurement(R_meas, t_meas):
         Rm_ = np.asarray(R_meas, np.float64)
         tm = np.asarray(t_meas, np.float64).reshape(-1)
         if Rm_.shape != (3, 3) or tm.shape != (3,):
@@ -153,6 +175,22 @@ class MEKF:
             raise ValueError("measurement must be finite (no NaN or inf)")
         if np.abs(Rm_ @ Rm_.T - np.eye(3)).max() > 1e-6 or np.linalg.det(Rm_) < 0:
             raise ValueError("R_meas must be a rotation matrix")
+        return Rm_, tm
+
+    def _gate_result(self, nis: float, Rm_, tm) -> UpdateResult | None:
+        """The result of a gated-out measurement (counted; a restart after too many), or None
+        when it passes the gate (the rejection count then starts again)."""
+        if nis > self._gate:
+            self.rejections += 1
+            if self.rejections >= self.params.max_rejections:
+                self.initialise(Rm_, tm)
+                return UpdateResult("restarted", nis)
+            return UpdateResult("rejected", nis)
+        self.rejections = 0
+        return None
+
+    def update(self, R_meas, t_meas) -> UpdateResult:
+        Rm_, tm = self._check_measurement(R_meas, t_meas)
         if not self.initialised:
             self.initialise(Rm_, tm)
             return UpdateResult("initialised")
@@ -163,13 +201,9 @@ class MEKF:
         S = PHt[idx] + self.Rm
         Si = np.linalg.inv(S)
         nis = float(y @ Si @ y)
-        if nis > self._gate:
-            self.rejections += 1
-            if self.rejections >= self.params.max_rejections:
-                self.initialise(Rm_, tm)
-                return UpdateResult("restarted", nis)
-            return UpdateResult("rejected", nis)
-        self.rejections = 0
+        gated = self._gate_result(nis, Rm_, tm)
+        if gated is not None:
+            return gated
         K = PHt @ Si
         dx = K @ y
         A = np.eye(12)
@@ -188,10 +222,25 @@ class MEKF:
 
     def step(self, dt: float, measurement=None) -> UpdateResult:
         """Predict over ``dt`` (when initialised) and update with ``measurement`` = (R, t) or None."""
-        self.predict(dt)
-        if measurement is None:
+        if self._plan is None or not self.initialised:
+            self.predict(dt)
+            if measurement is None:
+                return UpdateResult("no_measurement")
+            return self.update(*measurement)
+        from fiducial_nav._mekf_warp import STATE, unpack
+
+        self._check_dt(dt)
+        meas = None if measurement is None else self._check_measurement(*measurement)
+        o = self._plan.run(self.p, self.v, self.R, self.w, self.P, self._process_noise(float(dt)), float(dt), meas)
+        self.p, self.v, self.R, self.w, self.P = unpack(o, 0)  # predicted
+        if meas is None:
             return UpdateResult("no_measurement")
-        return self.update(*measurement)
+        nis = float(o[STATE])
+        gated = self._gate_result(nis, *meas)
+        if gated is not None:
+            return gated
+        self.p, self.v, self.R, self.w, self.P = unpack(o, STATE + 1)
+        return UpdateResult("accepted", nis)
 
     def error_state(self, R_true, p_true, v_true, w_true) -> np.ndarray:
         """The 12-vector by which the truth differs from the estimate (for NEES)."""

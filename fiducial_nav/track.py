@@ -43,12 +43,14 @@ class Tracker:
     ``marker_search`` ("numpy" or "warp", default None: off) first looks for the target in four
     small windows around the last detection's markers (:class:`fiducial_nav.detect.MarkerTracker`,
     the compiled kernel on "warp"), then, when that fails, in the window around the whole target
-    (``roi_margin``) and then the whole frame; ``FrameResult.search`` names the searches made."""
+    (``roi_margin``) and then the whole frame; ``FrameResult.search`` names the searches made.
+    ``filter_backend`` "warp" runs each MEKF step as one compiled kernel on the CPU (the same
+    states to rounding)."""
 
     def __init__(self, camera: Camera, target: Target, *, detect_params: DetectParams = DetectParams(),
                  mekf_params: MEKFParams | None = None, pose_iterations: int = 2, roi_margin: float | None = 0.3,
                  backend: str = "numpy", device: str = "cpu", pose_backend: str = "numpy",
-                 marker_search: str | None = None):
+                 marker_search: str | None = None, filter_backend: str = "numpy"):
         if not isinstance(pose_iterations, int) or pose_iterations < 1:
             raise ValueError(f"pose_iterations must be a positive integer, got {pose_iterations!r}")
         self._pose = TrackingPose(camera, target, max_iterations=pose_iterations, backend=pose_backend)
@@ -59,7 +61,7 @@ class Tracker:
         self.roi_margin = roi_margin
         self.backend, self.device = backend, device  # where detection's threshold and labelling run
         self.camera, self.target, self.detect_params = camera, target, detect_params
-        self.filter = MEKF(mekf_params)
+        self.filter = MEKF(mekf_params, backend=filter_backend)
         self.pose_iterations = pose_iterations
         self.last = None
         self.last_time = None

@@ -75,10 +75,9 @@ def test_track_folder_writes_states(goggles_cam, ccc, rng, tmp_path):
     R, t = look_at([0.21, 0.05, -1.2])
     assert np.linalg.norm([float(rows[-1][f"p{a}"]) for a in "xyz"] - t) < 0.005
     assert float(rows[-1]["sigma_px"]) > 0
-    # the compiled pose: the same states to rounding
+    # the compiled path (marker windows, pose, filter): the same states to rounding
     out2 = tmp_path / "states_warp.csv"
-    assert main(["track", str(folder), "--camera", str(tmp_path / "cam.yaml"), "--pose-backend", "warp",
-                 "--marker-search", "warp", "-o", str(out2)]) == 0
+    assert main(["track", str(folder), "--camera", str(tmp_path / "cam.yaml"), "--compiled", "-o", str(out2)]) == 0
     rows2 = list(csv.DictReader(open(out2)))
     assert [r["status"] for r in rows2] == [r["status"] for r in rows]
     # the black frame: every search tried; the next one starts again from the whole frame
@@ -164,7 +163,7 @@ def test_tracker_in_marker_windows(goggles_cam, ccc, rng, backend):
             for R, t in poses]
     imgs.append(np.roll(imgs[-1], 30, axis=1))  # a 30 px jump: more than the marker windows allow
     a = Tracker(goggles_cam, ccc)
-    b = Tracker(goggles_cam, ccc, marker_search=backend, pose_backend=backend)
+    b = Tracker(goggles_cam, ccc, marker_search=backend, pose_backend=backend, filter_backend=backend)
     searches = []
     for i, img in enumerate(imgs):
         ra, rb = a.step(img, 0.1 * i), b.step(img, 0.1 * i)

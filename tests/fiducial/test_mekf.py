@@ -119,3 +119,35 @@ def test_bad_measurements_leave_the_state_alone():
 def test_bad_params(kw, msg):
     with pytest.raises(ValueError, match=msg):
         MEKFParams(**kw)
+
+
+def test_compiled_step_agrees_with_numpy(warp_target):
+    """MEKF(backend="warp") against numpy through accepted, rejected (a 10 cm outlier), missing
+    and restarted steps: the same statuses, states to rounding."""
+    if warp_target.is_cuda:
+        pytest.skip("the compiled MEKF step runs on the CPU only")
+    rng = np.random.default_rng(3)
+    R, t = exp_so3([0.1, 0.2, 0.3]), np.array([0.1, 0.0, 1.0])
+    meas = [(exp_so3(rng.normal(0, 0.002, 3)) @ R, t + rng.normal(0, 0.002, 3)) for _ in range(120)]
+    meas[30] = (R, t + np.array([0.1, 0.0, 0.0]))
+    meas[40:45] = [None] * 5
+    meas[60:75] = [(R, t + np.array([0.3, 0.0, 0.0]))] * 15  # lost: rejections, then a restart
+    a, b = MEKF(), MEKF(backend="warp")
+    a.update(R, t), b.update(R, t)
+    statuses = set()
+    for m in meas:
+        ra, rb = a.step(0.1, m), b.step(0.1, m)
+        assert ra.status == rb.status
+        statuses.add(ra.status)
+        if np.isfinite(ra.nis):
+            assert rb.nis == pytest.approx(ra.nis, rel=1e-9)
+        for x, y in ((a.p, b.p), (a.v, b.v), (a.R, b.R), (a.w, b.w)):
+            np.testing.assert_allclose(y, x, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(b.P, a.P, rtol=1e-9, atol=1e-18)
+    assert statuses == {"accepted", "rejected", "no_measurement", "restarted"}
+    with pytest.raises(ValueError, match="dt"):
+        b.step(0.0, meas[0])
+    with pytest.raises(ValueError, match="finite"):
+        b.step(0.1, (R, np.array([np.nan, 0, 1.0])))
+    with pytest.raises(ValueError, match="MEKF backend"):
+        MEKF(backend="taichi")
