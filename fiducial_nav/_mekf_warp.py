@@ -9,34 +9,21 @@ the filter's logic (gating, rejections, restarts) stays in Python, shared with n
 
 import numpy as np
 
+from fiducial_nav._math_warp import exp_so3 as _exp_so3
+from fiducial_nav._math_warp import mat66d, pivot_row
+from fiducial_nav._math_warp import skew as _skew
 from hpec.backends import import_warp
 
 wp = import_warp()
 
 mat12 = wp.types.matrix(shape=(12, 12), dtype=wp.float64)
-mat6 = wp.types.matrix(shape=(6, 6), dtype=wp.float64)
+mat6 = mat66d
 mat126 = wp.types.matrix(shape=(12, 6), dtype=wp.float64)
 vec12 = wp.types.vector(length=12, dtype=wp.float64)
 vec6 = wp.types.vector(length=6, dtype=wp.float64)
 
 # state vector layout (in and out): p 3, v 3, R 9 (row-major), w 3, P 144 (row-major)
 STATE = 162
-
-
-@wp.func
-def _skew(w: wp.vec3d):
-    z = wp.float64(0.0)
-    return wp.mat33d(z, -w[2], w[1], w[2], z, -w[0], -w[1], w[0], z)
-
-
-@wp.func
-def _exp_so3(w: wp.vec3d):
-    th = wp.sqrt(wp.dot(w, w))
-    K = _skew(w)
-    I = wp.identity(n=3, dtype=wp.float64)
-    if th < wp.float64(1e-9):
-        return I + K + wp.float64(0.5) * (K @ K)
-    return I + (wp.sin(th) / th) * K + ((wp.float64(1.0) - wp.cos(th)) / (th * th)) * (K @ K)
 
 
 @wp.func
@@ -136,12 +123,7 @@ def mekf_step(state: wp.array(dtype=wp.float64), Q: wp.array2d(dtype=wp.float64)
     A = S
     Si = wp.identity(n=6, dtype=wp.float64)
     for col in range(6):
-        piv = col
-        best = wp.abs(A[col, col])
-        for r in range(col + 1, 6):
-            if wp.abs(A[r, col]) > best:
-                best = wp.abs(A[r, col])
-                piv = r
+        piv = pivot_row(A, col)
         if piv != col:
             for j in range(6):
                 t1 = A[col, j]

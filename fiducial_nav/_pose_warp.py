@@ -10,11 +10,12 @@ the same operations in the same order as the numpy code, so the results agree to
 
 import numpy as np
 
+from fiducial_nav._math_warp import exp_so3 as _exp_so3
+from fiducial_nav._math_warp import mat66d, pivot_row
 from hpec.backends import import_warp
 
 wp = import_warp()
 
-mat66d = wp.types.matrix(shape=(6, 6), dtype=wp.float64)
 vec6d = wp.types.vector(length=6, dtype=wp.float64)
 
 # out[] layout
@@ -47,22 +48,6 @@ def _xform(R: wp.mat33d, t: wp.vec3d, p: wp.vec3d):
     return wp.vec3d(p[0] * R[0, 0] + p[1] * R[0, 1] + p[2] * R[0, 2] + t[0],
                     p[0] * R[1, 0] + p[1] * R[1, 1] + p[2] * R[1, 2] + t[1],
                     p[0] * R[2, 0] + p[1] * R[2, 1] + p[2] * R[2, 2] + t[2])
-
-
-@wp.func
-def _skew(w: wp.vec3d):
-    z = wp.float64(0.0)
-    return wp.mat33d(z, -w[2], w[1], w[2], z, -w[0], -w[1], w[0], z)
-
-
-@wp.func
-def _exp_so3(w: wp.vec3d):
-    th = wp.sqrt(wp.dot(w, w))
-    K = _skew(w)
-    I = wp.identity(n=3, dtype=wp.float64)
-    if th < wp.float64(1e-9):
-        return I + K + wp.float64(0.5) * (K @ K)
-    return I + (wp.sin(th) / th) * K + ((wp.float64(1.0) - wp.cos(th)) / (th * th)) * (K @ K)
 
 
 @wp.func
@@ -242,13 +227,8 @@ def track_pose(centres: wp.array(dtype=wp.vec2d), cam: wp.array(dtype=wp.float64
         b6 = -Jtr
         singular = int(0)
         for col in range(6):
-            piv = col
-            best = wp.abs(A6[col, col])
-            for r in range(col + 1, 6):
-                if wp.abs(A6[r, col]) > best:
-                    best = wp.abs(A6[r, col])
-                    piv = r
-            if best == wp.float64(0.0):
+            piv = pivot_row(A6, col)
+            if A6[piv, col] == wp.float64(0.0):
                 singular = 1
                 break
             if piv != col:
