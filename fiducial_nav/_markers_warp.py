@@ -1,11 +1,11 @@
 """Detection in four marker windows (:class:`fiducial_nav.detect.MarkerTracker`) as one compiled
-Warp kernel on the CPU, one thread a marker: in each window the threshold (OpenCV's adaptive mean
-given (OpenCV's, window by window), the dark (8-connected) and light (4-connected) components by
+Warp kernel on the CPU, one thread a marker. Given each window's pixels and its threshold mask
+(OpenCV's, window by window): the dark (8-connected) and light (4-connected) components by
 union-find over the mask's runs, their statistics, the (ring, hole) tests of
-:func:`fiducial_nav.detect.find_candidates`, the pair nearest the predicted centre and its
+:func:`fiducial_nav.detect.find_candidates`, the pair nearest the predicted centre, and its
 grey-moment centre (:func:`fiducial_nav.detect.refine_centre`: the dilation by the elliptic
-element as intervals row by row, the percentiles from histograms). The numpy path does the same with OpenCV
-and gives the same pairs and areas, and centres to rounding (~1e-12 px).
+element as intervals row by row, the percentiles from histograms). The numpy path does the same
+with OpenCV and gives the same pairs and areas, and centres to rounding (~1e-12 px).
 """
 # No "from __future__ import annotations": the JIT reads kernel annotations as objects.
 
