@@ -383,9 +383,9 @@ class MarkerTracker:
     centre (by default the last detection's), instead of one window around the whole target.
 
     Each window spans the marker's radius times ``1 + motion`` plus the refinement's reach on each
-    side of the prediction. In it: the threshold (``params``' adaptive mean or fixed level, over
-    the window with replicated borders, as :func:`detect` thresholds a ``roi``), the dark and
-    light components, the (ring, hole) tests of :func:`find_candidates`, of which the ring must
+    side of the prediction. In it: the threshold (``params``' adaptive mean or fixed level,
+    computed over the windows' box grown by half the adaptive block, so that inside the windows
+    it is the whole frame's threshold, bit for bit), the dark and light components, the (ring, hole) tests of :func:`find_candidates`, of which the ring must
     lie strictly inside the window (a whole component of the frame) and the pair nearest the
     prediction is taken, and :func:`refine_centre`'s grey-moment centre. The four, in the
     previous detection's id order, must then pass :func:`detect`'s target tests (sizes, the key's
@@ -455,7 +455,15 @@ class MarkerTracker:
         """Per marker: [found, centre x, y, candidate centre x, y, ring area, hole area, offset,
         ring box x, y, w, h, pairs] in image pixels (the kernel's row layout)."""
         windows = [img[y0:y1, x0:x1] for x0, y0, x1, y1 in boxes.tolist()]
-        masks = [self._mask(w) for w in windows]  # OpenCV's threshold on both backends
+        # OpenCV's threshold (both backends) over the windows' box grown by the adaptive block's
+        # half (clipped to the image, whose border OpenCV replicates as it does for the frame):
+        # inside the windows the mask is then the whole frame's, bit for bit
+        g = self.params.block // 2 if isinstance(self.params.threshold, str) else 0
+        H, W = img.shape
+        u0, v0 = max(int(boxes[:, 0].min()) - g, 0), max(int(boxes[:, 1].min()) - g, 0)
+        u1, v1 = min(int(boxes[:, 2].max()) + g, W), min(int(boxes[:, 3].max()) + g, H)
+        frame_mask = self._mask(img[v0:v1, u0:u1])
+        masks = [frame_mask[y0 - v0:y1 - v0, x0 - u0:x1 - u0] for x0, y0, x1, y1 in boxes.tolist()]
         if self.backend == "warp":
             need = max(w.size for w in windows)
             if self._plan is None or self._plan.capacity < need:
@@ -464,8 +472,8 @@ class MarkerTracker:
         return [self._window_numpy(w, k, b, p) for w, k, b, p in zip(windows, masks, boxes.tolist(), pred)]
 
     def _mask(self, window):
-        """:func:`dark_mask` on the numpy backend (OpenCV), called directly: four small windows a
-        frame make the kernel plan's set-up cost more than the threshold."""
+        """:func:`dark_mask` on the numpy backend (OpenCV), called directly: a small window makes
+        the kernel plan's set-up cost more than the threshold."""
         import cv2
 
         p = self.params

@@ -152,7 +152,8 @@ def test_whole_window_light_labelling_finds_the_same(goggles_cam, ccc, rng, monk
 @pytest.mark.parametrize("threshold", ["adaptive", 110])
 def test_marker_windows_compiled_agree_with_opencv(warp_target, goggles_cam, ccc, rng, threshold):
     """MarkerTracker on Warp (one kernel) against its OpenCV path: the same pairs, areas and boxes,
-    centres to rounding; both within a hundredth of a pixel of the window detection's."""
+    centres to rounding; and both give the whole-frame detection's centres (their threshold is
+    the frame's inside the windows), over the detection target's range and angles."""
     from fiducial_nav.detect import MarkerTracker
     from fiducial_nav.scenarios import random_view
 
@@ -164,7 +165,7 @@ def test_marker_windows_compiled_agree_with_opencv(warp_target, goggles_cam, ccc
     ref, fast = MarkerTracker(ccc, params), MarkerTracker(ccc, params, backend="warp")
     seen = 0
     for _ in range(12):
-        R, t = random_view(rng, distance=(0.5, 2.5), off_axis_deg=(-50, 50), camera=goggles_cam, target=ccc)
+        R, t = random_view(rng, distance=(0.3, 3.0), off_axis_deg=(-60, 60), camera=goggles_cam, target=ccc)
         img = render_target(goggles_cam, ccc, R, t, imaging=NOISY, rng=rng)
         prev = detect(img, ccc, params)
         if not prev.ok:
@@ -179,8 +180,8 @@ def test_marker_windows_compiled_agree_with_opencv(warp_target, goggles_cam, ccc
             assert (ca.ring_area, ca.hole_area, ca.box) == (cb.ring_area, cb.hole_area, cb.box)
             np.testing.assert_allclose(cb.centre, ca.centre, rtol=0, atol=1e-9)
         np.testing.assert_allclose(b.centres, a.centres, rtol=0, atol=1e-9)
-        assert np.abs(a.centres - prev.centres).max() < 0.05, np.abs(a.centres - prev.centres).max()
-    assert seen >= 8, seen
+        np.testing.assert_allclose(a.centres, prev.centres, rtol=0, atol=1e-9)
+    assert seen >= 10, seen
 
 
 def test_marker_windows_statuses_and_bad_input(goggles_cam, ccc, rng):
