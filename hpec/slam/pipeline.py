@@ -247,22 +247,29 @@ def _matched_ahead(frames, rectifiers, queues, ms_next):
     pair n + 1 read and its match queued on the side queue (into the other of the two
     ``rectifiers``) before frame n is given, whose match the main queue then waits for. The
     host time of that read and queueing is added to ``ms_next`` (stages "read", "stereo"), which
-    the caller moves into frame n's row: the loop's time while it was spent."""
+    the caller moves into frame n's row: the loop's time while it was spent. A pair that cannot be
+    read or matched raises after frame n is given, as it would matching each pair in its frame."""
     held = None
     while True:
-        r0 = time.perf_counter()
-        nxt = next(frames, None)
-        ms_next["read"] += (time.perf_counter() - r0) * 1e3
-        a = time.perf_counter()
-        if nxt is not None:
-            n, t, images = nxt
-            with queues.side():
-                plan = rectifiers[n % 2].match(*images)
-            nxt = (n, t, images, plan, queues.mark())
+        failed = None
+        r0 = a = time.perf_counter()
+        try:
+            nxt = next(frames, None)
+            ms_next["read"] += (time.perf_counter() - r0) * 1e3
+            a = time.perf_counter()
+            if nxt is not None:
+                n, t, images = nxt
+                with queues.side():
+                    plan = rectifiers[n % 2].match(*images)
+                nxt = (n, t, images, plan, queues.mark())
+        except Exception as e:  # noqa: BLE001 - raised below, once the frame before it is processed
+            failed, nxt = e, None
         ms_next["stereo"] += (time.perf_counter() - a) * 1e3
         if held is not None:
             queues.join(held[4])
             yield held[:4]
+        if failed is not None:
+            raise failed
         if nxt is None:
             return
         held = nxt

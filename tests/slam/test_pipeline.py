@@ -283,3 +283,24 @@ def test_stereo_ahead_choices():
         SlamParams(backend="numpy", stereo_ahead=True)
     with pytest.raises(ValueError, match="stereo_ahead must be"):
         SlamParams(stereo_ahead="yes")
+
+
+def test_stereo_ahead_bad_pair_raises_after_the_frame_before(tmp_path, shared_data, accel_target):
+    """A pair that cannot be read stops the run after the frames before it, with ahead on as off."""
+    import cv2
+
+    from hpec.slam.pipeline import SlamParams, run
+
+    root = tmp_path / "e"
+    left = _euroc_copy(shared_data("euroc_v1_01"), root, frames=3)
+    p = root / "mav0" / "cam1" / "data" / left[2].name
+    cv2.imwrite(str(p), cv2.imread(str(p), cv2.IMREAD_GRAYSCALE)[:-8])
+    done = {}
+    for on in (False, True):
+        seen = []
+        params = SlamParams(backend=accel_target.backend, device=accel_target.device, device_rectify=True,
+                            stereo_ahead=on, paths=4)
+        with pytest.raises(ValueError, match="sizes differ"):
+            run(root, tmp_path / f"o{on}", params, progress=lambda i, n, s: seen.append(i), write=False)
+        done[on] = seen
+    assert done[True] == done[False] == [1, 2]
