@@ -41,7 +41,8 @@ class Tracker:
     tracking frames' pose (:class:`fiducial_nav.pose.TrackingPose`): numpy, or one compiled Warp
     kernel on the CPU (the same pose to rounding); a track's first pose is numpy's either way.
     ``marker_search`` ("numpy" or "warp", default None: off) first looks for the target in four
-    small windows around the last detection's markers (:class:`fiducial_nav.detect.MarkerTracker`,
+    small windows around its markers' predicted centres (moving in the image as between the last
+    two detections) (:class:`fiducial_nav.detect.MarkerTracker`,
     the compiled kernel on "warp"), then, when that fails, in the window around the whole target
     (``roi_margin``) and then the whole frame; ``FrameResult.search`` names the searches made.
     ``filter_backend`` "warp" runs each MEKF step as one compiled kernel on the CPU (the same
@@ -56,6 +57,7 @@ class Tracker:
         self._pose = TrackingPose(camera, target, max_iterations=pose_iterations, backend=pose_backend)
         self._markers = None if marker_search is None else MarkerTracker(target, detect_params, backend=marker_search)
         self._last_detection = None
+        self._seen = []  # (time, centres) of the last two consecutive detections: the image motion
         if roi_margin is not None and not (isinstance(roi_margin, (int, float)) and 0 <= roi_margin < float("inf")):
             raise ValueError(f"roi_margin must be None or a finite number >= 0, got {roi_margin!r}")
         self.roi_margin = roi_margin
@@ -76,7 +78,7 @@ class Tracker:
         a = time.perf_counter()
         d, tried = None, []
         if self._markers is not None and self._last_detection is not None:
-            d = self._markers.detect(image, self._last_detection)
+            d = self._markers.detect(image, self._last_detection, self._predicted_centres(t))
             tried.append("markers")
         if (d is None or not d.ok) and self.roi_margin is not None and self._last_detection is not None:
             # the window around the last detection, worked out only when needed
@@ -88,6 +90,7 @@ class Tracker:
             tried.append("full")
         search = "+".join(tried)
         self._last_detection = d if d.ok else None
+        self._seen = (self._seen[-1:] + [(float(t), d.centres)]) if d.ok else []
         b = time.perf_counter()
         ms["detect"] = (b - a) * 1e3
         meas = None
@@ -111,6 +114,14 @@ class Tracker:
         res = FrameResult(self.index, float(t), d.status, fstat, meas, ms, search)
         self.index += 1
         return res
+
+    def _predicted_centres(self, t: float):
+        """The markers' centres at ``t`` moving as between the last two detections (constant image
+        velocity), or the last centres when there is one detection; the marker windows' centres."""
+        if len(self._seen) < 2:
+            return None
+        (t0, c0), (t1, c1) = self._seen
+        return c1 + (c1 - c0) * ((t - t1) / (t1 - t0))
 
     def _window(self, d, shape):
         """The next frame's search window: the markers' box grown by ``roi_margin`` times its

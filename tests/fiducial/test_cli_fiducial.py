@@ -172,3 +172,15 @@ def test_tracker_in_marker_windows(goggles_cam, ccc, rng, backend):
         searches.append(rb.search)
     assert searches[:6] == ["full"] + ["markers"] * 5
     assert searches[6] == "markers+roi"  # the jump: the marker windows miss, the target's window finds it
+
+
+def test_marker_windows_follow_the_image_motion(goggles_cam, ccc, rng):
+    """A target sliding 15 px a frame (more than the windows' slack of ~0.6 marker radii): the
+    windows are centred where the last two detections say the markers go, so from the third frame
+    on the marker windows alone find it."""
+    from fiducial_nav.track import Tracker
+
+    img = render_target(goggles_cam, ccc, *look_at([0.0, 0.02, -1.2]), imaging=Imaging(blur=1.0, noise=2.0), rng=rng)
+    tr = Tracker(goggles_cam, ccc, marker_search="warp", pose_backend="warp", filter_backend="warp")
+    searches = [tr.step(np.roll(img, 15 * i - 60, axis=1), 0.1 * i).search for i in range(8)]
+    assert searches == ["full", "markers+roi"] + ["markers"] * 6, searches
