@@ -380,8 +380,9 @@ def _cmd_bench(args) -> int:
     elif args.kernel == "fiducial":
         from fiducial_nav import bench as fiducial_bench
 
-        # the pipeline (numpy + OpenCV) on the CPU with ArUco beside it; the detector's image
-        # kernels (threshold + labelling) on each chosen backend and device
+        # the pipeline (numpy + OpenCV) on the CPU with ArUco beside it, and its compiled path
+        # (Warp CPU kernels) when Warp on the CPU is chosen; the detector's image kernels
+        # (threshold + labelling) on each chosen backend and device
         groups = [fiducial_bench.cases(max_iterations=args.pose_iterations, compiled="warp" in chosen and device == "cpu")
                   + [c for b in chosen for c in fiducial_bench.kernel_cases(b, device)]]
         shown = ["ms_median", "frames_per_s"]
