@@ -174,7 +174,7 @@ def cases(rng=None, max_iterations: int = 2, compiled: bool = False) -> list[Cas
             Case(impl="detect_markers", prepare=lambda: {}, run=lambda st: st.__setitem__("d", mt.detect(img, d0)),
                  fetch=lambda st: st["d"], check=check_detection, label="detect_markers_warp",
                  params={"search": "four marker windows around the last detection", "kernel": "warp cpu, one thread",
-                         "threshold": "adaptive (OpenCV, per window)"}, **warp),
+                         "threshold": "adaptive (OpenCV, over the windows' box grown by half the block: the frame's)"}, **warp),
             Case(impl="pose", prepare=lambda: {}, run=lambda st: st.__setitem__("p", tp.solve(d0.centres, warm)),
                  fetch=lambda st: st["p"], check=check_pose, label="pose_warp",
                  params={"max_iterations": max_iterations, "warm": True, "second_minimum": False,

@@ -462,7 +462,7 @@ class MarkerTracker:
         H, W = img.shape
         u0, v0 = max(int(boxes[:, 0].min()) - g, 0), max(int(boxes[:, 1].min()) - g, 0)
         u1, v1 = min(int(boxes[:, 2].max()) + g, W), min(int(boxes[:, 3].max()) + g, H)
-        frame_mask = self._mask(img[v0:v1, u0:u1])
+        frame_mask = dark_mask(img[v0:v1, u0:u1], self.params)
         masks = [frame_mask[y0 - v0:y1 - v0, x0 - u0:x1 - u0] for x0, y0, x1, y1 in boxes.tolist()]
         if self.backend == "warp":
             need = max(w.size for w in windows)
@@ -470,17 +470,6 @@ class MarkerTracker:
                 self._plan = self._make_plan(1 << max(need - 1, 1).bit_length())
             return self._plan.run(windows, masks, boxes, pred).tolist()
         return [self._window_numpy(w, k, b, p) for w, k, b, p in zip(windows, masks, boxes.tolist(), pred)]
-
-    def _mask(self, window):
-        """:func:`dark_mask` on the numpy backend (OpenCV), called directly: a small window makes
-        the kernel plan's set-up cost more than the threshold."""
-        import cv2
-
-        p = self.params
-        if isinstance(p.threshold, str):
-            return cv2.adaptiveThreshold(window, 1, cv2.ADAPTIVE_THRESH_MEAN_C, cv2.THRESH_BINARY_INV, p.block,
-                                         math.floor(p.offset))
-        return (window <= p.threshold).view(np.uint8)
 
     def _make_plan(self, capacity: int):
         from fiducial_nav import _markers_warp

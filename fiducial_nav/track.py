@@ -56,8 +56,7 @@ class Tracker:
             raise ValueError(f"pose_iterations must be a positive integer, got {pose_iterations!r}")
         self._pose = TrackingPose(camera, target, max_iterations=pose_iterations, backend=pose_backend)
         self._markers = None if marker_search is None else MarkerTracker(target, detect_params, backend=marker_search)
-        self._last_detection = None
-        self._seen = []  # (time, centres) of the last two consecutive detections: the image motion
+        self._seen = []  # (time, detection) of the last two consecutive detections: the last one, and the image motion
         if roi_margin is not None and not (isinstance(roi_margin, (int, float)) and 0 <= roi_margin < float("inf")):
             raise ValueError(f"roi_margin must be None or a finite number >= 0, got {roi_margin!r}")
         self.roi_margin = roi_margin
@@ -77,20 +76,20 @@ class Tracker:
         ms = {}
         a = time.perf_counter()
         d, tried = None, []
-        if self._markers is not None and self._last_detection is not None:
-            d = self._markers.detect(image, self._last_detection, self._predicted_centres(t))
+        last = self._seen[-1][1] if self._seen else None
+        if self._markers is not None and last is not None:
+            d = self._markers.detect(image, last, self._predicted_centres(t))
             tried.append("markers")
-        if (d is None or not d.ok) and self.roi_margin is not None and self._last_detection is not None:
+        if (d is None or not d.ok) and self.roi_margin is not None and last is not None:
             # the window around the last detection, worked out only when needed
-            box = self._window(self._last_detection, image.shape)
+            box = self._window(last, image.shape)
             d = detect(image, self.target, self.detect_params, roi=box, backend=self.backend, device=self.device)
             tried.append("roi")
         if d is None or not d.ok:  # no window yet, or the target left it: search the whole frame
             d = detect(image, self.target, self.detect_params, backend=self.backend, device=self.device)
             tried.append("full")
         search = "+".join(tried)
-        self._last_detection = d if d.ok else None
-        self._seen = (self._seen[-1:] + [(float(t), d.centres)]) if d.ok else []
+        self._seen = (self._seen[-1:] + [(float(t), d)]) if d.ok else []
         b = time.perf_counter()
         ms["detect"] = (b - a) * 1e3
         meas = None
@@ -120,8 +119,8 @@ class Tracker:
         velocity), or the last centres when there is one detection; the marker windows' centres."""
         if len(self._seen) < 2:
             return None
-        (t0, c0), (t1, c1) = self._seen
-        return c1 + (c1 - c0) * ((t - t1) / (t1 - t0))
+        (t0, d0), (t1, d1) = self._seen
+        return d1.centres + (d1.centres - d0.centres) * ((t - t1) / (t1 - t0))
 
     def _window(self, d, shape):
         """The next frame's search window: the markers' box grown by ``roi_margin`` times its
