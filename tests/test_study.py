@@ -175,3 +175,31 @@ def test_merge_passes_over_profiles_and_rejects_what_is_not_rows(tmp_path):
     (tmp_path / "other.json").write_text(json.dumps({"register_ms_median": 3.5}))
     with pytest.raises(ValueError, match="other.json: not benchmark rows"):
         merged_rows([str(tmp_path / "*.json")])
+
+
+def test_merge_renames_cpu_rows_measured_on_another_host(tmp_path):
+    """A GPU machine's CPU shares this VM's model name and host name; its CPU rows (OctoMap, the
+    fiducial bench) must not join this machine's empirical roofline or comparison rows: they are
+    renamed from the machine description beside the file, and GPU rows and files without one
+    keep their names."""
+    import json
+
+    from hpec import system
+    from hpec.profiles.study import merged_rows
+
+    cpu = {"kernel": "fiducial", "impl": "frame", "metric": "ms_median", "value": 2.5, "device": "cpu",
+           "device_name": system.cpu_model()}
+    gpu = {**cpu, "device": "cuda:0", "device_name": "GPU X"}
+    d = tmp_path / "gpu"
+    d.mkdir()
+    (d / "fiducial_warp.json").write_text(json.dumps([cpu, gpu]))
+    host = {"cpu_model": system.cpu_model(), "cpu_threads": system.cpu_threads() + 14}
+    (d / "gpu_info.json").write_text(json.dumps({"host": host, "cuda": {"devices": ["GPU X"]}}))
+    got = merged_rows([str(d / "*.json")])
+    assert [r["device_name"] for r in got] == [f"{system.cpu_model()} ({system.cpu_threads() + 14} threads, host of GPU X)",
+                                              "GPU X"]
+    # the same machine kind, or no description: names kept
+    (d / "gpu_info.json").write_text(json.dumps({"host": {**host, "cpu_threads": system.cpu_threads()}}))
+    assert [r["device_name"] for r in merged_rows([str(d / "*.json")])] == [system.cpu_model(), "GPU X"]
+    (d / "gpu_info.json").unlink()
+    assert [r["device_name"] for r in merged_rows([str(d / "*.json")])] == [system.cpu_model(), "GPU X"]

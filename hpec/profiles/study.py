@@ -227,7 +227,38 @@ def measure(opts: StudyOptions, progress=None) -> list[dict]:
 NOT_ROWS = ("memory_", "localise_profile_", "plan_profile_")
 
 
+def _file_host(f: Path) -> dict | None:
+    """The host a results file was measured on, from the machine description written beside it
+    (``<stem>_info.json``, or the folder's ``gpu_info.json``), or None where there is none."""
+    for info in (f.with_name(f.stem + "_info.json"), f.with_name("gpu_info.json")):
+        if info.is_file():
+            try:
+                d = json.loads(info.read_text())
+            except (OSError, ValueError):
+                return None
+            host = d.get("host") if isinstance(d, dict) else None
+            if isinstance(host, dict):
+                gpus = (d.get("cuda") or {}).get("devices") or []
+                return {**host, "gpus": gpus}
+    return None
+
+
+def other_host_cpu(host: dict | None) -> str | None:
+    """The name a merged file's CPU rows get when its host is not this machine: CPU model names
+    repeat between machines (the GPU machines' CPUs and this VM's are both "Intel(R) Xeon(R)
+    Processor", and both hosts are called "vm"), so a CPU measured elsewhere is told apart by its
+    thread count and the GPU it sits beside; None where the host is this machine's kind or unknown."""
+    if not host or not host.get("cpu_model"):
+        return None
+    if host.get("cpu_model") == system.cpu_model() and host.get("cpu_threads") == system.cpu_threads():
+        return None
+    where = f", host of {host['gpus'][0]}" if host.get("gpus") else ""
+    return f"{host['cpu_model']} ({host.get('cpu_threads')} threads{where})"
+
+
 def merged_rows(patterns) -> list[dict]:
+    """Rows of the results files the patterns match; CPU rows measured on another machine are
+    renamed by :func:`other_host_cpu`, so they are not taken for this machine's."""
     rows = []
     for pat in patterns:
         p = Path(pat)
@@ -242,6 +273,9 @@ def merged_rows(patterns) -> list[dict]:
             if not isinstance(got, list) or not all(isinstance(r, dict) and {"kernel", "metric", "value"} <= r.keys()
                                                     for r in got):
                 raise ValueError(f"--merge {f}: not benchmark rows (a list of objects with kernel, metric and value)")
+            cpu = other_host_cpu(_file_host(f))
+            if cpu is not None:
+                got = [{**r, "device_name": cpu} if r.get("device") == "cpu" else r for r in got]
             rows += got
     return rows
 
