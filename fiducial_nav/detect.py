@@ -428,6 +428,17 @@ class MarkerTracker:
         lo, hi = np.maximum(lo, 0), np.minimum(hi, [W, H])
         return np.concatenate([lo, hi], axis=1).astype(np.int32)
 
+    def threshold_box(self, shape, boxes) -> tuple[int, int, int, int]:
+        """(u0, v0, u1, v1): where the threshold is computed for ``boxes`` (:meth:`windows`): their
+        box grown by the adaptive block's half (clipped to the image, whose border OpenCV
+        replicates as it does for the frame), so that inside the windows the mask is the whole
+        frame's, bit for bit."""
+        g = self.params.block // 2 if isinstance(self.params.threshold, str) else 0
+        H, W = shape[:2]
+        b = np.asarray(boxes)
+        return (max(int(b[:, 0].min()) - g, 0), max(int(b[:, 1].min()) - g, 0),
+                min(int(b[:, 2].max()) + g, W), min(int(b[:, 3].max()) + g, H))
+
     def detect(self, image, previous: Detection, predicted=None) -> Detection:
         """The target near ``previous`` (an ``ok`` detection: its radii size the windows);
         ``predicted`` (4, 2) pixels centres the windows instead of the previous centres."""
@@ -455,13 +466,7 @@ class MarkerTracker:
         """Per marker: [found, centre x, y, candidate centre x, y, ring area, hole area, offset,
         ring box x, y, w, h, pairs] in image pixels (the kernel's row layout)."""
         windows = [img[y0:y1, x0:x1] for x0, y0, x1, y1 in boxes.tolist()]
-        # OpenCV's threshold (both backends) over the windows' box grown by the adaptive block's
-        # half (clipped to the image, whose border OpenCV replicates as it does for the frame):
-        # inside the windows the mask is then the whole frame's, bit for bit
-        g = self.params.block // 2 if isinstance(self.params.threshold, str) else 0
-        H, W = img.shape
-        u0, v0 = max(int(boxes[:, 0].min()) - g, 0), max(int(boxes[:, 1].min()) - g, 0)
-        u1, v1 = min(int(boxes[:, 2].max()) + g, W), min(int(boxes[:, 3].max()) + g, H)
+        u0, v0, u1, v1 = self.threshold_box(img.shape, boxes)
         frame_mask = dark_mask(img[v0:v1, u0:u1], self.params)
         masks = [frame_mask[y0 - v0:y1 - v0, x0 - u0:x1 - u0] for x0, y0, x1, y1 in boxes.tolist()]
         if self.backend == "warp":

@@ -41,11 +41,22 @@ GEOMETRIES = {
     "this_vm": {"D1": (49152, 12, 64), "LL": (2097152, 16, 64),
                 "source": "this VM's lscpu: 48 KB L1d, 2 MB L2 per core (12- and 16-way as Intel's Xeon cores)"},
 }
-KERNELS = {"fiducial_frame": 20, "sgm8_numpy_160x120_d32": 2, "sgm8_taichi_160x120_d32": 4}
+KERNELS = {"fiducial_frame": 20, "fiducial_frame_warp": 40, "sgm8_numpy_160x120_d32": 2, "sgm8_taichi_160x120_d32": 4}
+# the compiled fiducial frame's stages alone, for the cost model's check (this VM's geometry only:
+# instruction counts do not depend on the simulated caches): kernel -> (frames, model stages)
+FIDUCIAL_STAGES = {"fiducial_threshold": (40, ("threshold",)),
+                   "fiducial_markers_kernel": (40, ("label", "candidates", "moments")),
+                   "fiducial_pose_kernel": (200, ("bias", "undistort", "haralick", "gauss_newton")),
+                   "fiducial_mekf_kernel": (200, ("mekf",))}
+KERNELS.update({k: n for k, (n, _) in FIDUCIAL_STAGES.items()})
+# Warp's CPU flags for the compiled fiducial kernels under valgrind (the worker's comment says why)
+WARP_FLAGS = "-mllvm=-inline-threshold=9000 -mllvm=-inline-cold-callsite-threshold=3000 -mllvm=-slp-recursion-max-depth=4"
+WARP_CACHE = Path(tempfile.gettempdir()) / "hpec_cachegrind_warp"
 
 WORKER = r'''
 import sys, numpy as np
 kernel, n = sys.argv[1], int(sys.argv[2])
+WARP_FLAGS = sys.argv[3] if len(sys.argv) > 3 else None
 if kernel == "fiducial_frame":
     import cv2
     cv2.setNumThreads(1)
@@ -56,6 +67,51 @@ if kernel == "fiducial_frame":
     tr.step(img, 0.0)
     for i in range(n):
         tr.step(img, 0.1 * (i + 1))
+elif kernel.startswith("fiducial_"):  # the compiled path (Warp CPU kernels, one thread)
+    from hpec.backends import import_warp
+    # Warp's generic x86-64 target (SSE2; Warp's default inlining) instead of -march=native:
+    # valgrind's CPU reports other features, so native objects would be rebuilt under valgrind
+    # (hours); these are built by a first run outside valgrind (see run())
+    import_warp().config.cpu_compiler_flags = WARP_FLAGS
+    import cv2
+    cv2.setNumThreads(1)
+    from fiducial_nav.bench import fiducial_frame
+    from fiducial_nav.detect import MarkerTracker, dark_mask, detect
+    from fiducial_nav.mekf import MEKF
+    from fiducial_nav.pose import TrackingPose, estimate_pose
+    from fiducial_nav.track import Tracker
+    img, cam, tgt, R, t = fiducial_frame(np.random.default_rng(0))
+    d0 = detect(img, tgt)
+    p0 = estimate_pose(d0.centres, cam, tgt)
+    if kernel == "fiducial_frame_warp":
+        tr = Tracker(cam, tgt, marker_search="warp", pose_backend="warp", filter_backend="warp")
+        tr.step(img, 0.0)
+        tr.step(img, 0.1)  # kernels compiled (or loaded) outside the counted difference
+        for i in range(n):
+            r = tr.step(img, 0.1 * (i + 2))
+            assert r.search == "markers", r.search
+    elif kernel == "fiducial_threshold":
+        mt = MarkerTracker(tgt)
+        u0, v0, u1, v1 = mt.threshold_box(img.shape, mt.windows(img.shape, d0.centres, d0.radii))
+        box = img[v0:v1, u0:u1]
+        for _ in range(n):
+            dark_mask(box, mt.params)
+    else:  # one kernel relaunched on the same inputs: the kernel's own instructions and its launch
+        if kernel == "fiducial_markers_kernel":
+            mt = MarkerTracker(tgt, backend="warp")
+            assert mt.detect(img, d0).ok
+            cmd = mt._plan.cmd
+        elif kernel == "fiducial_pose_kernel":
+            tp = TrackingPose(cam, tgt, backend="warp")
+            tp.solve(d0.centres, (p0.R, p0.t))
+            cmd = tp._plan.cmd
+        else:
+            f = MEKF(backend="warp")
+            f.update(p0.R, p0.t)
+            f.step(0.1, (p0.R, p0.t))
+            cmd = f._plan.cmds[True]
+        for _ in range(n):
+            cmd.launch()
 else:
     from hpec.stereo import SGMParams, make_plan
     rng = np.random.default_rng(0)
@@ -77,10 +133,16 @@ def run(kernel, n, geo):
         w = Path(d) / "worker.py"
         w.write_text(WORKER)
         out = Path(d) / "cg.out"
-        cmd = ["valgrind", "--tool=cachegrind", "--cache-sim=yes", f"--cachegrind-out-file={out}",
-               "--D1=%d,%d,%d" % g["D1"], "--LL=%d,%d,%d" % g["LL"], "--I1=32768,8,64",
-               sys.executable, str(w), kernel, str(n)]
+        args = [sys.executable, str(w), kernel, str(n)]
         env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+        if kernel.startswith("fiducial_") and kernel != "fiducial_frame":
+            args.append(WARP_FLAGS)
+            env["HPEC_WARP_CACHE_DIR"] = str(WARP_CACHE)
+            warm = subprocess.run(args[:3] + ["1"] + args[4:], cwd=ROOT, capture_output=True, text=True, env=env)
+            if warm.returncode != 0:  # builds the kernels natively, so valgrind loads them from the cache
+                raise RuntimeError(f"{kernel} failed outside valgrind: {warm.stderr[-800:]}")
+        cmd = ["valgrind", "--tool=cachegrind", "--cache-sim=yes", f"--cachegrind-out-file={out}",
+               "--D1=%d,%d,%d" % g["D1"], "--LL=%d,%d,%d" % g["LL"], "--I1=32768,8,64", *args]
         r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env=env)
         if r.returncode != 0:
             raise RuntimeError(f"cachegrind failed for {kernel} x{n} on {geo}: {r.stderr[-800:]}")
@@ -108,7 +170,15 @@ def marginal(kernel, geo):
 
 
 def model_check(kernel, instructions):
-    """Counted instructions per frame against the cost model's operations (SGM kernels)."""
+    """Counted instructions per frame against the cost model's operations (the SGM kernels, the
+    compiled fiducial frame and its stages)."""
+    if kernel == "fiducial_frame_warp" or kernel in FIDUCIAL_STAGES:
+        from fiducial_nav.cost import bench_frame_work, frame_cost
+
+        stages = frame_cost(bench_frame_work("markers"))
+        names = FIDUCIAL_STAGES[kernel][1] if kernel in FIDUCIAL_STAGES else tuple(stages)
+        ops = sum(stages[k].flops + stages[k].int_ops + stages[k].ops.get("fcmp", 0) for k in names)
+        return {"model_ops_per_frame": ops, "instructions_over_model_ops": instructions / ops}
     if not kernel.startswith("sgm8"):
         return {"model_ops_per_frame": None, "instructions_over_model_ops": None}
     from hpec.kernels.sgm.cost import sgm_cost, total
@@ -130,12 +200,13 @@ if __name__ == "__main__":
         KERNELS["fiducial_frame"] = 3
     rows = []
     for k in kernels:
-        for g in geos:
+        for g in ["this_vm"] if k in FIDUCIAL_STAGES and "this_vm" in geos else geos:
             r = marginal(k, g)
             rows.append(r)
+            ratio = r["instructions_over_model_ops"]
             print(f"{k:24s} {g:10s} Ir/frame {r['instructions_per_frame']:.4g}  D1 miss {r['d1_miss_rate_pct']:.2f} %"
-                  f"  LL miss {r['ll_miss_rate_pct']:.3f} %  ({r['ll_miss_bytes_per_frame'] / 1e6:.3g} MB/frame)",
-                  flush=True)
+                  f"  LL miss {r['ll_miss_rate_pct']:.3f} %  ({r['ll_miss_bytes_per_frame'] / 1e6:.3g} MB/frame)"
+                  + (f"  {ratio:.3g} instructions / model op" if ratio else ""), flush=True)
     if args:  # rows of other kernels already in the file are kept
         old = json.loads(Path(args[0]).read_text()) if Path(args[0]).is_file() else []
         keep = [r for r in old if r["kernel"] not in kernels]

@@ -131,7 +131,7 @@ def test_sgm_rows_are_modelled_in_the_layout_they_ran():
 
 
 def test_study_end_to_end(tmp_path, capsys):
-    assert main(["study", "--quick", "--kernels", "stream,fiducial", "--backends", "numpy", "--merge",
+    assert main(["study", "--quick", "--kernels", "stream,peak,fiducial", "--backends", "numpy", "--merge",
                  "-o", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "fps_per_w" in out and "wrote" in out
@@ -141,10 +141,16 @@ def test_study_end_to_end(tmp_path, capsys):
               "fps_per_watt_sgm8.png", "gflops_per_watt_by_year.png"):
         assert (d / f).stat().st_size > 0, f
     rows = list(csv.DictReader(open(d / "measured_vs_predicted.csv")))
-    assert [r["workload"] for r in rows] == ["fiducial_frame"] and rows[0]["bound"] == "no cost model"
+    # the tracked frame in the window around the target and over the whole frame (numpy) and in
+    # the marker windows (compiled), each against its own cost model
+    assert [(r["workload"], r["backend"]) for r in rows] == [("fiducial_frame_roi", "numpy"), ("fiducial_frame_full", "numpy"),
+                                                             ("fiducial_frame", "warp")]
+    assert all(r["bound"] in ("compute", "memory") and float(r["predicted_ms"]) > 0 for r in rows)
     pred = list(csv.DictReader(open(d / "predictions.csv")))
     sgm = [r for r in pred if r["workload"] == "stereo_sgm8" and r["predicted_ms"]]
     assert len(sgm) >= 15 and all(float(r["predicted_ms"]) > 0 for r in sgm)
+    fid = [r for r in pred if r["workload"] == "fiducial_frame" and r["predicted_ms"]]
+    assert len(fid) == len(sgm) and all(float(r["predicted_ms"]) > 0 for r in fid)
     assert "modelled" in (d / "README.md").read_text()
 
 
@@ -203,3 +209,29 @@ def test_merge_renames_cpu_rows_measured_on_another_host(tmp_path):
     assert [r["device_name"] for r in merged_rows([str(d / "*.json")])] == [system.cpu_model(), "GPU X"]
     (d / "gpu_info.json").unlink()
     assert [r["device_name"] for r in merged_rows([str(d / "*.json")])] == [system.cpu_model(), "GPU X"]
+
+
+def test_cpu_rows_use_the_ceilings_of_their_thread_count():
+    """A one-thread kernel (numpy, Warp CPU) on a 2-thread machine is set against the ceilings
+    measured with one thread; a row whose thread count has no ceilings keeps the machine's best."""
+    from hpec.profiles.study import comparison_table, thread_machines, workload_costs
+
+    cpu = {"device": "cpu", "device_name": "CPU X", "backend": "numpy", "commit": "abc", "repeats": 3}
+    rows = [{**cpu, "kernel": "peak_fma", "metric": "throughput", "value": 10.0, "threads": 1},
+            {**cpu, "kernel": "peak_fma", "metric": "throughput", "value": 20.0, "threads": 2},
+            {**cpu, "kernel": "stream_triad", "metric": "bandwidth", "value": 8.0, "threads": 1},
+            {**cpu, "kernel": "stream_triad", "metric": "bandwidth", "value": 12.0, "threads": 2},
+            {**cpu, "kernel": "fiducial", "impl": "frame", "backend": "warp", "workload": "w", "metric": "ms_median",
+             "value": 0.5, "threads": 1},
+            {**cpu, "kernel": "fiducial", "impl": "frame_full_search", "workload": "w", "metric": "ms_median",
+             "value": 3.0, "threads": 4}]
+    whole = Machine("CPU X", 20.0, None, 12.0, None, "FP32 peak: measured; int32 peak: FP32/2 assumed", True)
+    by = thread_machines(rows, {"CPU X": whole})
+    assert set(by) == {("CPU X", 1), ("CPU X", 2)} and by["CPU X", 1].fp32_gflops == 10.0
+    comp = comparison_table(rows, workload_costs(), {"CPU X": whole}, by)
+    one, four = comp
+    assert one["workload"] == "fiducial_frame" and one["threads"] == 1 and "1 thread" in one["roofline_basis"]
+    assert four["workload"] == "fiducial_frame_full" and four["roofline_basis"] == whole.basis
+    # half the peak: the one-thread prediction of a compute-bound frame is twice the machine's
+    alone = comparison_table(rows, workload_costs(), {"CPU X": whole})[0]
+    assert one["predicted_ms"] == pytest.approx(2 * alone["predicted_ms"])

@@ -39,8 +39,12 @@ WORKLOADS = {
     "stereo_sgm4": "SGM 4 paths, census 9x7, 640x480, D = 128",
     "stereo_bm": "SAD block matching 9x9, 640x480, D = 128",
     "ogrid_insert": "640x480 depth frame (307,200 points) into a 5 cm grid, 5.6 m range",
-    "fiducial_frame": "CCC target: detect + pose + MEKF on one 640x480 frame",
+    "fiducial_frame": "CCC target on a running track, 640x480: detect in four marker windows + pose + MEKF (compiled)",
+    "fiducial_frame_roi": "CCC target on a running track, 640x480: detect in the window around the target + pose + MEKF",
+    "fiducial_frame_full": "CCC target, 640x480: detect over the whole frame (a lost track) + pose + MEKF",
 }
+# fiducial workloads -> the search their frame makes (fiducial_nav.cost.frame_work)
+FIDUCIAL_WORKLOADS = {"fiducial_frame": "markers", "fiducial_frame_roi": "roi", "fiducial_frame_full": "full"}
 DEFAULT_MERGE = ("studies/results/gpu_h200_2026-12-14/*.json", "studies/results/gpu_h100_2026-12-15_7e3c808/*.json",
                  "studies/results/ceilings_h100.json",
                  "studies/results/gpu_stream_variants_h200.json")
@@ -145,6 +149,10 @@ def workload_costs() -> dict:
     flat = np.ravel_multi_index(tuple((rc.unpack(touched) - (klo + 32768)).T), tuple(shape))
     swept = 256 * np.unique(flat // 256).size  # the voxels of the blocks _apply sweeps
     out["ogrid_insert"] = insertion_cost(pts.shape[0], ray_steps(clipped, o, res), box, int(touched.size), swept)
+    from fiducial_nav import cost as fc
+
+    for w, search in FIDUCIAL_WORKLOADS.items():
+        out[w] = fc.total(fc.frame_cost(fc.bench_frame_work(search)))
     return out
 
 
@@ -211,7 +219,7 @@ def measure(opts: StudyOptions, progress=None) -> list[dict]:
         elif k == "fiducial" and opts.device == "cpu":
             from fiducial_nav import bench as fb
 
-            groups.append(("fiducial", lambda: fb.cases()))
+            groups.append(("fiducial", lambda: fb.cases(compiled=True)))
     rows = []
     for i, (name, make) in enumerate(groups):
         if progress:
@@ -282,9 +290,30 @@ def merged_rows(patterns) -> list[dict]:
 
 # --------------------------------------------------------------------------- machines
 
-def _best(rows, device_name, kernel, metric):
-    v = [r["value"] for r in rows if r["device_name"] == device_name and r["kernel"] == kernel and r["metric"] == metric]
+def _best(rows, device_name, kernel, metric, threads=None):
+    v = [r["value"] for r in rows if r["device_name"] == device_name and r["kernel"] == kernel and r["metric"] == metric
+         and (threads is None or r.get("threads") == threads)]
     return max(v) if v else None
+
+
+def thread_machines(rows, machines: dict[str, Machine]) -> dict[tuple[str, int], Machine]:
+    """A measured CPU's roofline at each thread count its rows ran with, where both ceilings were
+    measured with exactly that many threads (numpy and Warp CPU run one thread, so their kernels
+    are set against the one-thread FMA peak and triad, not the whole machine's):
+    ``(device name, threads) -> Machine``."""
+    out = {}
+    for r in rows:
+        dev, t = r.get("device_name"), r.get("threads")
+        if r.get("device") != "cpu" or dev not in machines or not isinstance(t, (int, float)) or t != t:
+            continue
+        t = int(t)
+        F, B = _best(rows, dev, "peak_fma", "throughput", t), _best(rows, dev, "stream_triad", "bandwidth", t)
+        if F is not None and B is not None and (dev, t) not in out:
+            m = machines[dev]
+            out[dev, t] = Machine(f"{dev}, {t} thread{'s' if t > 1 else ''}", F, m.int32_gops, B, m.power_w,
+                                  f"FP32 peak and bandwidth: measured with {t} thread{'s' if t > 1 else ''}; "
+                                  + m.basis.split("; ")[-1], m.int_assumed)
+    return out
 
 
 def measured_machines(rows, catalogue: dict[str, Processor], cpu_power_w=None) -> dict[str, Machine]:
@@ -337,7 +366,9 @@ def _measured_workload(r, metric: str = "ms_median") -> str | None:
             if r["impl"] == "hpec_dense_resident" or (r["impl"] == "hpec_dense" and r["device"] == "cpu"):
                 return "ogrid_insert"
     if r["kernel"] == "fiducial" and r["impl"] == "frame":
-        return "fiducial_frame"
+        return "fiducial_frame" if r["backend"] == "warp" else "fiducial_frame_roi"
+    if r["kernel"] == "fiducial" and r["impl"] == "frame_full_search":
+        return "fiducial_frame_full"
     return None
 
 
@@ -380,20 +411,26 @@ def prediction_table(costs, machines: dict[str, Machine], kind: str, sgm_layouts
     return out
 
 
-def comparison_table(rows, costs, machines: dict[str, Machine]) -> list[dict]:
-    """Measured against predicted on every measured machine (empirical roofline)."""
+def comparison_table(rows, costs, machines: dict[str, Machine], by_threads: dict | None = None) -> list[dict]:
+    """Measured against predicted on every measured machine (empirical roofline); a CPU row is
+    set against the ceilings measured with its own thread count where ``by_threads``
+    (:func:`thread_machines`) has them."""
     out = []
+    by_threads = by_threads or {}
     for r in rows:
         w = _measured_workload(r)
         if w is None or r["device_name"] not in machines:
             continue
-        m = machines[r["device_name"]]
+        t = r.get("threads")
+        m = by_threads.get((r["device_name"], int(t))) if isinstance(t, (int, float)) and t == t else None
+        m = m or machines[r["device_name"]]
         cost, model = _row_cost(r, w, costs)
         pr = predict(cost, m) if cost is not None else None
         ms_pred = pr.seconds * 1e3 if pr is not None and pr.seconds is not None else None
         measured = r["value"]
         energy = m.power_w * measured if m.power_w else None
-        out.append({"workload": w, "machine": m.name, "backend": r["backend"], "impl": r["impl"],
+        out.append({"workload": w, "machine": r["device_name"], "backend": r["backend"], "impl": r["impl"],
+                    "threads": r.get("threads"),
                     "measured_ms": measured, "predicted_ms": ms_pred,
                     "error_pct": 100 * (ms_pred - measured) / measured if ms_pred else None,
                     "measured_over_predicted": measured / ms_pred if ms_pred else None,
@@ -570,7 +607,7 @@ def run(opts: StudyOptions, out_root="results", progress=None) -> tuple[Path, st
     pred = prediction_table(costs, {p.key: catalogue_machine(p) for p in cat}, "catalogue",
                             {p.key: "lanes" if p.cls == "GPU" else "line" for p in cat})
     machines = measured_machines(rows, catalogue_all, opts.cpu_power_w)
-    comp = comparison_table(rows, costs, machines)
+    comp = comparison_table(rows, costs, machines, thread_machines(rows, machines))
     energy = energy_table(rows, machines)
     use_measured_energy(comp, energy)
     tables = {
@@ -578,7 +615,7 @@ def run(opts: StudyOptions, out_root="results", progress=None) -> tuple[Path, st
                               "power_basis", "gflops_per_w", "bandwidth_gbs", "bandwidth_basis", "radiation"]),
         "predictions": (pred, ["workload", "machine", "predicted_ms", "predicted_fps", "bound", "cost_model", "int_peak_assumed",
                                "energy_mj_per_frame", "fps_per_w", "rank_fps_per_w"]),
-        "measured_vs_predicted": (comp, ["workload", "machine", "backend", "measured_ms", "predicted_ms", "error_pct",
+        "measured_vs_predicted": (comp, ["workload", "machine", "backend", "threads", "measured_ms", "predicted_ms", "error_pct",
                                          "measured_over_predicted", "calibrated_ms", "calibrated_error_pct", "bound", "cost_model", "roofline_basis", "energy_mj_per_frame",
                                          "energy_basis", "repeats", "commit"]),
         "energy": (energy, ["workload", "machine", "backend", "impl", "energy_mj_per_frame", "energy_basis",
@@ -602,7 +639,7 @@ def run(opts: StudyOptions, out_root="results", progress=None) -> tuple[Path, st
     head = sorted((r for r in pred if r["workload"] == "stereo_sgm8"), key=lambda r: r.get("rank_fps_per_w") or 999)
     headline = markdown(head, ["machine", "predicted_ms", "predicted_fps", "bound", "cost_model", "energy_mj_per_frame",
                                "fps_per_w", "rank_fps_per_w"])
-    comp_md = markdown(comp, tables["measured_vs_predicted"][1][:11])
+    comp_md = markdown(comp, tables["measured_vs_predicted"][1][:12])
     info = system.describe()
     readme = [f"# Trade study {stamp}", "",
               f"`hpec study` at commit {system.commit()} on {info['host'].get('cpu_model')} "
