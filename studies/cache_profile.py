@@ -52,6 +52,9 @@ KERNELS.update({k: n for k, (n, _) in FIDUCIAL_STAGES.items()})
 # Warp's CPU flags for the compiled fiducial kernels under valgrind (the worker's comment says why)
 WARP_FLAGS = "-mllvm=-inline-threshold=9000 -mllvm=-inline-cold-callsite-threshold=3000 -mllvm=-slp-recursion-max-depth=4"
 WARP_CACHE = Path(tempfile.gettempdir()) / "hpec_cachegrind_warp"
+# valgrind to run: $HPEC_VALGRIND, else the one on PATH. Debian 12's 3.19 cannot decode an AVX
+# instruction (VEX vmovq) in the compiled pose kernel; 3.24, built from Debian's source, can
+VALGRIND = os.environ.get("HPEC_VALGRIND", "valgrind")
 
 WORKER = r'''
 import sys, numpy as np
@@ -69,9 +72,10 @@ if kernel == "fiducial_frame":
         tr.step(img, 0.1 * (i + 1))
 elif kernel.startswith("fiducial_"):  # the compiled path (Warp CPU kernels, one thread)
     from hpec.backends import import_warp
-    # Warp's generic x86-64 target (SSE2; Warp's default inlining) instead of -march=native:
-    # valgrind's CPU reports other features, so native objects would be rebuilt under valgrind
-    # (hours); these are built by a first run outside valgrind (see run())
+    # Warp's default flags less -march=native: its cache key then leaves out the host's ISA
+    # features, which valgrind's CPU reports otherwise (the kernels would be rebuilt under valgrind,
+    # hours), so the objects a first run builds outside valgrind are loaded (see run()); the
+    # code is still built for the host (measured: AVX instructions in the objects either way)
     import_warp().config.cpu_compiler_flags = WARP_FLAGS
     import cv2
     cv2.setNumThreads(1)
@@ -141,7 +145,7 @@ def run(kernel, n, geo):
             warm = subprocess.run(args[:3] + ["1"] + args[4:], cwd=ROOT, capture_output=True, text=True, env=env)
             if warm.returncode != 0:  # builds the kernels natively, so valgrind loads them from the cache
                 raise RuntimeError(f"{kernel} failed outside valgrind: {warm.stderr[-800:]}")
-        cmd = ["valgrind", "--tool=cachegrind", "--cache-sim=yes", f"--cachegrind-out-file={out}",
+        cmd = [VALGRIND, "--tool=cachegrind", "--cache-sim=yes", f"--cachegrind-out-file={out}",
                "--D1=%d,%d,%d" % g["D1"], "--LL=%d,%d,%d" % g["LL"], "--I1=32768,8,64", *args]
         r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env=env)
         if r.returncode != 0:
