@@ -46,6 +46,21 @@ _SVD3 = {"fmul": 24 * 28 + 60, "fma": 24 * 14 + 60, "fadd": 24 * 6 + 30, "fdiv":
 _POINT = {"fmul": 3 + 7, "fma": 6 + 12, "fadd": 3, "fdiv": 2, "fcmp": 1}
 
 
+# how many threads each stage's work can use: the threshold is per pixel; the compiled path
+# labels, tests and refines a marker a thread (OpenCV's labelling is serial too); pose and filter
+# are one chain of dependent steps
+PARALLEL_WIDTH = {"threshold": None, "label": 4, "candidates": 4, "moments": 4, "bias": 1, "undistort": 1,
+                  "haralick": 1, "gauss_newton": 1, "mekf": 1}
+
+
+def narrow_share(stages: dict[str, Cost], width: int = 4) -> float:
+    """Share of the frame's operations in stages that use at most ``width`` threads
+    (:data:`PARALLEL_WIDTH`): the part a roofline over a whole many-core chip does not bound."""
+    ops = {k: c.flops + c.int_ops + c.ops.get("fcmp", 0) for k, c in stages.items()}
+    narrow = sum(v for k, v in ops.items() if PARALLEL_WIDTH.get(k) is not None and PARALLEL_WIDTH[k] <= width)
+    return narrow / sum(ops.values())
+
+
 @dataclass(frozen=True)
 class FrameWork:
     """The data-dependent counts of one frame: pixels thresholded, pixels labelled and their runs

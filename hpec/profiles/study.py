@@ -444,6 +444,18 @@ def comparison_table(rows, costs, machines: dict[str, Machine], by_threads: dict
     return out
 
 
+def fiducial_note() -> str:
+    """What the fiducial rows' predictions mean (the study README's line)."""
+    from fiducial_nav import cost as fc
+
+    share = fc.narrow_share(fc.frame_cost(fc.bench_frame_work("markers")))
+    return (f"{100 * share:.0f} % of the compiled tracked frame's operations run at most four threads wide (labelling, "
+            "candidates and moments a thread a marker; pose and filter one thread, float64, counted at the FP32 "
+            "peak). The roofline spreads them over the whole chip, so its fiducial predictions for GPUs and "
+            "many-core CPUs are far below what this code reaches (the catalogue has no per-core figures to bound "
+            "them); on a measured CPU a one-thread row is set against the one-thread ceilings.")
+
+
 NVML_BASIS = "measured (NVML total energy)"
 
 
@@ -632,7 +644,8 @@ def run(opts: StudyOptions, out_root="results", progress=None) -> tuple[Path, st
     for f in sorted((ROOT / "studies" / "results").glob("cache_*.json")):
         cache_rows += json.loads(f.read_text())
     cache_cols = ["kernel", "geometry", "cache_D1", "cache_LL", "instructions_per_frame", "d1_miss_rate_pct",
-                  "ll_miss_rate_pct", "ll_miss_bytes_per_frame", "commit"]
+                  "ll_miss_rate_pct", "ll_miss_bytes_per_frame", "model_ops_per_frame", "instructions_over_model_ops",
+                  "commit"]
     if cache_rows:
         (out / "cache.md").write_text(CACHE_CAVEATS + "\n" + markdown(cache_rows, cache_cols))
         pd.DataFrame(cache_rows).to_csv(out / "cache.csv", index=False)
@@ -659,6 +672,8 @@ def run(opts: StudyOptions, out_root="results", progress=None) -> tuple[Path, st
               "path's costs apart and sums them once (Warp on CUDA; 1.0 GB). Catalogued GPUs are predicted in the "
               "lanes layout, the other processors in the line layout; a measured row is modelled in the layout it "
               "ran (recorded in its params; \"line (layout not recorded)\" where a row predates that).",
+              "- Fiducial workloads (`fiducial_nav/cost.py`, counts measured on the benchmark frame): "
+              + fiducial_note() + "",
               "- Calibrated times (measured_vs_predicted): the roofline prediction times the same backend's median "
               "measured/predicted ratio on that machine over the other workloads (leave one out): a test of whether an "
               "implementation's efficiency transfers between kernels, the way predictions for unmeasured processors "

@@ -68,3 +68,11 @@ def test_frame_work_measures_the_searched_region(goggles_cam, ccc):
         cost.frame_work(img, d, "everywhere", **kw)
     with pytest.raises(ValueError, match="'ok' Detection"):
         cost.frame_work(img, detect(np.zeros((480, 640), np.uint8), ccc), "full", **kw)
+
+
+def test_narrow_share_counts_the_stages_of_few_threads():
+    st = cost.frame_cost(_work())
+    ops = {k: c.flops + c.int_ops + c.ops.get("fcmp", 0) for k, c in st.items()}
+    assert cost.narrow_share(st) == pytest.approx(1 - ops["threshold"] / sum(ops.values()))
+    assert cost.narrow_share(st, width=1) == pytest.approx(
+        sum(ops[k] for k in ("bias", "undistort", "haralick", "gauss_newton", "mekf")) / sum(ops.values()))
