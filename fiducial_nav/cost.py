@@ -35,7 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hpec.kernels._cost import Cost
+from hpec.kernels._cost import Cost, total  # noqa: F401 (total: the stages summed, for callers)
 
 # float64 wp.svd3: 24 Jacobi conjugations (fmul 28, fma 14, fadd 6, fdiv 3, fsqrt 1, fcmp 1 each,
 # from approximateGivensQuaternion and jacobiConjugation), plus A^T A, the quaternion to matrix,
@@ -144,13 +144,6 @@ def frame_cost(w: FrameWork) -> dict[str, Cost]:
     }
     return stages
 
-
-def total(stages: dict[str, Cost]) -> Cost:
-    ops: dict[str, int] = {}
-    for c in stages.values():
-        for k, v in c.ops.items():
-            ops[k] = ops.get(k, 0) + v
-    return Cost(ops=ops, bytes_min=sum(c.bytes_min for c in stages.values()))
 
 
 def _runs(mask: np.ndarray) -> int:

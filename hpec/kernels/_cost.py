@@ -36,3 +36,12 @@ class Cost:
     def arithmetic_intensity(self) -> float:
         """Floating-point operations per DRAM byte."""
         return self.flops / self.bytes_min if self.bytes_min else float("inf")
+
+
+def total(stages: dict[str, Cost]) -> Cost:
+    """One Cost of a kernel's stages: their operations by type and their bytes summed."""
+    ops: dict[str, int] = {}
+    for c in stages.values():
+        for k, v in c.ops.items():
+            ops[k] = ops.get(k, 0) + v
+    return Cost(ops=ops, bytes_min=sum(c.bytes_min for c in stages.values()))

@@ -5,7 +5,7 @@ in the "lanes" layout)."""
 
 from __future__ import annotations
 
-from hpec.kernels._cost import Cost
+from hpec.kernels._cost import Cost, total  # noqa: F401 (total: the stages summed, for callers)
 from hpec.kernels.sgm.params import PATHS, SGMParams
 
 
@@ -54,10 +54,3 @@ def sgm_cost(h: int, w: int, num_d: int, params: SGMParams, aggregation: str = "
         stages["median"] = Cost(ops={"int_cmp": 162 * px}, bytes_min=4 * px)
     return stages
 
-
-def total(stages: dict[str, Cost]) -> Cost:
-    ops: dict[str, int] = {}
-    for c in stages.values():
-        for k, v in c.ops.items():
-            ops[k] = ops.get(k, 0) + v
-    return Cost(ops=ops, bytes_min=sum(c.bytes_min for c in stages.values()))
