@@ -145,7 +145,6 @@ def frame_cost(w: FrameWork) -> dict[str, Cost]:
     return stages
 
 
-
 def _runs(mask: np.ndarray) -> int:
     """Runs of equal value, row by row (the labelling's unit of work)."""
     m = np.asarray(mask)
@@ -178,12 +177,9 @@ def frame_work(image, detection, search: str, *, camera, target, warm, params=No
         wins = tracker.windows(img.shape, detection.centres, detection.radii).tolist()
         thr = tracker.threshold_box(img.shape, np.asarray(wins))
     elif search == "roi":
-        r = detection.radii[:, None]
-        lo, hi = (detection.centres - r).min(axis=0), (detection.centres + r).max(axis=0)
-        m = roi_margin * (hi - lo)
-        x0, y0 = np.maximum(lo - m, 0).astype(int)
-        x1, y1 = np.minimum(hi + m, [W, H]).astype(int)
-        wins = [(int(x0), int(y0), int(x1), int(y1))]
+        from fiducial_nav.track import search_window
+
+        wins = [search_window(detection, img.shape, roi_margin)]
         thr = wins[0]
     else:
         wins = [(0, 0, W, H)]
@@ -198,7 +194,8 @@ def frame_work(image, detection, search: str, *, camera, target, warm, params=No
              for x, y, w, h in (c.box for c in detection.candidates[:4])]
     refine_px = sum((b[2] - b[0]) * (b[3] - b[1]) for b in boxes)
     refine_rows = sum(b[3] - b[1] for b in boxes)
-    # iteration counts: the smallest count that gives the full run's result, bit for bit
+    # iteration counts: the smallest count that gives the full run's result, bit for bit (the
+    # undistortion of the detected centres: the kernel's bias-corrected ones are within a pixel)
     pixels = detection.centres
     full = camera.undistort(pixels)
     passes = next(k for k in range(1, 101) if np.array_equal(camera.undistort(pixels, iterations=k), full))

@@ -34,6 +34,19 @@ class FrameResult:
     # window around the last detection), "full" (the whole frame); e.g. "roi", "full", "roi+full"
 
 
+def search_window(d, shape, margin: float) -> tuple[int, int, int, int]:
+    """(x0, y0, x1, y1): the window a tracker searches after detection ``d``: the markers' box
+    grown by ``margin`` times its size on every side (so the target may move by about its own
+    size between frames), clipped to an image of ``shape``."""
+    r = d.radii[:, None]
+    lo, hi = (d.centres - r).min(axis=0), (d.centres + r).max(axis=0)
+    m = margin * (hi - lo)
+    H, W = shape[:2]
+    x0, y0 = np.maximum(lo - m, 0).astype(int)
+    x1, y1 = np.minimum(hi + m, [W, H]).astype(int)
+    return (int(x0), int(y0), int(x1), int(y1))
+
+
 class Tracker:
     """detect -> pose -> MEKF, one frame at a time. ``pose_iterations`` Haralick iterations per
     frame once a pose exists (the thesis ran 2 on the Goggles); the first frame of a track runs
@@ -123,18 +136,8 @@ class Tracker:
         return d1.centres + (d1.centres - d0.centres) * ((t - t1) / (t1 - t0))
 
     def _window(self, d, shape):
-        """The next frame's search window: the markers' box grown by ``roi_margin`` times its
-        size on every side (so the target may move by about its own size between frames)."""
-        if self.roi_margin is None:
-            return None
-        r = d.radii[:, None]
-        lo, hi = (d.centres - r).min(axis=0), (d.centres + r).max(axis=0)
-        size = hi - lo
-        m = self.roi_margin * size
-        H, W = shape[:2]
-        x0, y0 = np.maximum(lo - m, 0).astype(int)
-        x1, y1 = np.minimum(hi + m, [W, H]).astype(int)
-        return (x0, y0, x1, y1)
+        """The next frame's search window (:func:`search_window`), None without ``roi_margin``."""
+        return None if self.roi_margin is None else search_window(d, shape, self.roi_margin)
 
     def row(self, res: FrameResult) -> dict:
         """One CSV row: time, status, stage times, the measured pose, the filtered state and
