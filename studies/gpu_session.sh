@@ -29,7 +29,13 @@ for w in $what; do
       for be in ${HPEC_GPU_BACKENDS:-warp taichi}; do
         python3 -m hpec.cli bench fiducial --backend $be --device ${HPEC_GPU_DEVICE:-cuda} --repeats 10 --min-time 1 \
           --json "$out/fiducial_$be.json" || status=1
-      done ;;
+      done
+      # the host CPU's one-thread ceilings, so hpec study can predict its fiducial rows (named by
+      # the folder's gpu_info.json as that host's, not this VM's)
+      python3 -m hpec.cli bench peak --backend numpy --device cpu --repeats 10 --min-time 0.5 \
+        --json "$out/host_peak_numpy.json" || status=1
+      python3 -m hpec.cli bench stream --op triad --backend numpy --device cpu --repeats 5 --min-time 0.5 \
+        --json "$out/host_stream_numpy.json" || status=1 ;;
     memory)
       for be in ${HPEC_GPU_BACKENDS:-warp taichi}; do
         python3 studies/gpu_memory.py $be "$out/memory_$be.json" ${HPEC_GPU_DEVICE:-cuda} || status=1
