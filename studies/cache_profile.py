@@ -18,7 +18,9 @@
 # x86-64 build, not of the modelled processor's ISA.
 #
 # Also the Taichi SGM kernel (compiled; Taichi's threads serialised under valgrind), whose
-# counted instructions per frame are set against the cost model's operations.
+# counted instructions per frame are set against the cost model's operations, and the compiled
+# fiducial frame (marker windows and the pose and MEKF kernels, Warp CPU) with each of its stages
+# alone, against `fiducial_nav/cost.py` (needs valgrind >= 3.24: `HPEC_VALGRIND=/path/valgrind`).
 # Run: `python studies/cache_profile.py [OUT.json] [--quick] [--kernels=a,b]` (quick: the
 # fiducial kernel only, one geometry).
 
