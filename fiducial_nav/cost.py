@@ -31,6 +31,7 @@ runs, the filter's covariance) fits any cache the catalogue lists.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -56,7 +57,7 @@ PARALLEL_WIDTH = {"threshold": None, "label": 4, "candidates": 4, "moments": 4, 
 def narrow_share(stages: dict[str, Cost], width: int = 4) -> float:
     """Share of the frame's operations in stages that use at most ``width`` threads
     (:data:`PARALLEL_WIDTH`): the part a roofline over a whole many-core chip does not bound."""
-    ops = {k: c.flops + c.int_ops + c.ops.get("fcmp", 0) for k, c in stages.items()}
+    ops = {k: c.operations for k, c in stages.items()}
     narrow = sum(v for k, v in ops.items() if PARALLEL_WIDTH.get(k) is not None and PARALLEL_WIDTH[k] <= width)
     return narrow / sum(ops.values())
 
@@ -160,7 +161,7 @@ def frame_work(image, detection, search: str, *, camera, target, warm, params=No
     four marker windows of ``tracker``, a :class:`~fiducial_nav.detect.MarkerTracker`), "roi" (the
     tracker's window around the target, ``roi_margin`` its size on each side) or "full" (the whole
     frame); ``warm`` the previous pose. Iteration counts are the pose's own on these centres."""
-    from fiducial_nav.detect import DetectParams, Detection, MarkerTracker, dark_mask, grey
+    from fiducial_nav.detect import DetectParams, Detection, MarkerTracker, dark_mask, grey, refine_box
     from fiducial_nav.pose import estimate_pose
 
     img = grey(image)
@@ -189,9 +190,7 @@ def frame_work(image, detection, search: str, *, camera, target, warm, params=No
     label_px = sum((x1 - x0) * (y1 - y0) for x0, y0, x1, y1 in wins)
     runs = sum(_runs(mask[y0 - v0:y1 - v0, x0 - u0:x1 - u0]) for x0, y0, x1, y1 in wins)
     rows = sum(y1 - y0 for _, y0, _, y1 in wins)
-    g = reach + 1
-    boxes = [(max(x - g, 0), max(y - g, 0), min(x + w + g, W), min(y + h + g, H))
-             for x, y, w, h in (c.box for c in detection.candidates[:4])]
+    boxes = [refine_box(c.box, reach, img.shape) for c in detection.candidates[:4]]
     refine_px = sum((b[2] - b[0]) * (b[3] - b[1]) for b in boxes)
     refine_rows = sum(b[3] - b[1] for b in boxes)
     # iteration counts: the smallest count that gives the full run's result, bit for bit (the
@@ -207,9 +206,11 @@ def frame_work(image, detection, search: str, *, camera, target, warm, params=No
                      int(passes), int(p_full.iterations), int(gn), reach=reach)
 
 
+@functools.lru_cache(maxsize=None)
 def bench_frame_work(search: str) -> FrameWork:
     """:func:`frame_work` of ``hpec bench fiducial``'s frame on a running track
-    (:func:`fiducial_nav.bench.fiducial_frame`: the target at 1 m, 20 deg off axis)."""
+    (:func:`fiducial_nav.bench.fiducial_frame`: the target at 1 m, 20 deg off axis); computed once
+    a search (the study asks for it per workload and for its README)."""
     from fiducial_nav.bench import fiducial_frame
     from fiducial_nav.detect import detect
     from fiducial_nav.pose import estimate_pose

@@ -249,11 +249,8 @@ def refine_centre(img: np.ndarray, cand: Candidate, dark_labels: np.ndarray, lig
     (an adaptive threshold thins a ring on the side nearer a darker background)."""
     import cv2
 
-    x, y, w, h = cand.box
     d, j = cand.labels
-    H, W = img.shape
-    x0, y0 = max(x - reach - 1, 0), max(y - reach - 1, 0)
-    x1, y1 = min(x + w + reach + 1, W), min(y + h + reach + 1, H)
+    x0, y0, x1, y1 = refine_box(cand.box, reach, img.shape)
     ring = dark_labels[y0:y1, x0:x1] == d
     inner = light_labels[y0:y1, x0:x1] == j
     region = (ring | inner).view(np.uint8)
@@ -270,6 +267,14 @@ def refine_centre(img: np.ndarray, cand: Candidate, dark_labels: np.ndarray, lig
     dk[~grown] = 0.0
     mo = cv2.moments(dk)  # m00 and the first moments, in crop pixels
     return np.array([mo["m10"] / mo["m00"] + x0, mo["m01"] / mo["m00"] + y0])
+
+
+def refine_box(box, reach: int, shape) -> tuple[int, int, int, int]:
+    """(x0, y0, x1, y1): the pixels :func:`refine_centre` reads for a candidate's ring ``box``
+    (x, y, w, h): the box grown by ``reach`` + 1 on every side, clipped to an image of ``shape``."""
+    x, y, w, h = box
+    H, W = shape[:2]
+    return max(x - reach - 1, 0), max(y - reach - 1, 0), min(x + w + reach + 1, W), min(y + h + reach + 1, H)
 
 
 @functools.lru_cache(maxsize=8)
@@ -385,8 +390,8 @@ class MarkerTracker:
     Each window spans the marker's radius times ``1 + motion`` plus the refinement's reach on each
     side of the prediction. In it: the threshold (``params``' adaptive mean or fixed level,
     computed over the windows' box grown by half the adaptive block, so that inside the windows
-    it is the whole frame's threshold, bit for bit), the dark and light components, the (ring, hole) tests of :func:`find_candidates`, of which the ring must
-    lie strictly inside the window (a whole component of the frame) and the pair nearest the
+    it is the whole frame's threshold, bit for bit), the dark and light components, the (ring,
+    hole) tests of :func:`find_candidates`, of which the ring must lie strictly inside the window (a whole component of the frame) and the pair nearest the
     prediction is taken, and :func:`refine_centre`'s grey-moment centre. The four, in the
     previous detection's id order, must then pass :func:`detect`'s target tests (sizes, the key's
     area ratio, a convex quadrilateral in clockwise order from the key, sides of a few radii);

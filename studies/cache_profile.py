@@ -183,7 +183,7 @@ def model_check(kernel, instructions):
 
         stages = frame_cost(bench_frame_work("markers"))
         names = FIDUCIAL_STAGES[kernel][1] if kernel in FIDUCIAL_STAGES else tuple(stages)
-        ops = sum(stages[k].flops + stages[k].int_ops + stages[k].ops.get("fcmp", 0) for k in names)
+        ops = sum(stages[k].operations for k in names)
         return {"model_ops_per_frame": ops, "instructions_over_model_ops": instructions / ops}
     if not kernel.startswith("sgm8"):
         return {"model_ops_per_frame": None, "instructions_over_model_ops": None}
@@ -191,7 +191,7 @@ def model_check(kernel, instructions):
     from hpec.stereo import SGMParams
 
     c = total(sgm_cost(120, 160, 32, SGMParams(paths=8)))
-    ops = c.flops + c.int_ops + c.ops.get("fcmp", 0)
+    ops = c.operations
     return {"model_ops_per_frame": ops, "instructions_over_model_ops": instructions / ops}
 
 

@@ -235,3 +235,17 @@ def test_cpu_rows_use_the_ceilings_of_their_thread_count():
     # half the peak: the one-thread prediction of a compute-bound frame is twice the machine's
     alone = comparison_table(rows, workload_costs(), {"CPU X": whole})[0]
     assert one["predicted_ms"] == pytest.approx(2 * alone["predicted_ms"])
+
+
+def test_merge_rejects_an_unreadable_machine_description(tmp_path):
+    """A results file whose machine description cannot be read stops the merge, naming both,
+    rather than its CPU rows passing for this machine's."""
+    import json
+
+    from hpec.profiles.study import merged_rows
+
+    (tmp_path / "fiducial_warp.json").write_text(json.dumps([{"kernel": "fiducial", "metric": "ms_median",
+                                                                "value": 1.0, "device": "cpu"}]))
+    (tmp_path / "gpu_info.json").write_text("{not json")
+    with pytest.raises(ValueError, match="fiducial_warp.json: its machine description gpu_info.json cannot be read"):
+        merged_rows([str(tmp_path / "*.json")])

@@ -33,6 +33,11 @@ class Cost:
         return sum(v for k, v in self.ops.items() if k not in FLOP_WEIGHTS and k != "fcmp")
 
     @property
+    def operations(self) -> int:
+        """Every operation counted: :attr:`flops` (an FMA two), :attr:`int_ops` and float compares."""
+        return self.flops + self.int_ops + self.ops.get("fcmp", 0)
+
+    @property
     def arithmetic_intensity(self) -> float:
         """Floating-point operations per DRAM byte."""
         return self.flops / self.bytes_min if self.bytes_min else float("inf")

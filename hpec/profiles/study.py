@@ -242,8 +242,8 @@ def _file_host(f: Path) -> dict | None:
         if info.is_file():
             try:
                 d = json.loads(info.read_text())
-            except (OSError, ValueError):
-                return None
+            except (OSError, ValueError) as e:
+                raise ValueError(f"--merge {f}: its machine description {info.name} cannot be read ({e})") from None
             host = d.get("host") if isinstance(d, dict) else None
             if isinstance(host, dict):
                 gpus = (d.get("cuda") or {}).get("devices") or []
@@ -296,19 +296,22 @@ def _best(rows, device_name, kernel, metric, threads=None):
     return max(v) if v else None
 
 
+def _threads(r) -> int | None:
+    """A row's thread count, None where it has none (GPU rows; NaN from a CSV)."""
+    t = r.get("threads")
+    return int(t) if isinstance(t, (int, float)) and t == t else None
+
+
 def thread_machines(rows, machines: dict[str, Machine]) -> dict[tuple[str, int], Machine]:
     """A measured CPU's roofline at each thread count its rows ran with, where both ceilings were
     measured with exactly that many threads (numpy and Warp CPU run one thread, so their kernels
     are set against the one-thread FMA peak and triad, not the whole machine's):
     ``(device name, threads) -> Machine``."""
     out = {}
-    for r in rows:
-        dev, t = r.get("device_name"), r.get("threads")
-        if r.get("device") != "cpu" or dev not in machines or not isinstance(t, (int, float)) or t != t:
-            continue
-        t = int(t)
+    keys = {(r.get("device_name"), _threads(r)) for r in rows if r.get("device") == "cpu"}
+    for dev, t in sorted(k for k in keys if k[0] in machines and k[1] is not None):
         F, B = _best(rows, dev, "peak_fma", "throughput", t), _best(rows, dev, "stream_triad", "bandwidth", t)
-        if F is not None and B is not None and (dev, t) not in out:
+        if F is not None and B is not None:
             m = machines[dev]
             out[dev, t] = Machine(f"{dev}, {t} thread{'s' if t > 1 else ''}", F, m.int32_gops, B, m.power_w,
                                   f"FP32 peak and bandwidth: measured with {t} thread{'s' if t > 1 else ''}; "
@@ -421,9 +424,7 @@ def comparison_table(rows, costs, machines: dict[str, Machine], by_threads: dict
         w = _measured_workload(r)
         if w is None or r["device_name"] not in machines:
             continue
-        t = r.get("threads")
-        m = by_threads.get((r["device_name"], int(t))) if isinstance(t, (int, float)) and t == t else None
-        m = m or machines[r["device_name"]]
+        m = by_threads.get((r["device_name"], _threads(r))) or machines[r["device_name"]]
         cost, model = _row_cost(r, w, costs)
         pr = predict(cost, m) if cost is not None else None
         ms_pred = pr.seconds * 1e3 if pr is not None and pr.seconds is not None else None
@@ -435,7 +436,7 @@ def comparison_table(rows, costs, machines: dict[str, Machine], by_threads: dict
                     "error_pct": 100 * (ms_pred - measured) / measured if ms_pred else None,
                     "measured_over_predicted": measured / ms_pred if ms_pred else None,
                     "bound": pr.bound if pr else "no cost model", "cost_model": model, "roofline_basis": m.basis,
-                    "ops": cost.flops + cost.int_ops + cost.ops.get("fcmp", 0) if cost else None,
+                    "ops": cost.operations if cost else None,
                     "bytes_min": cost.bytes_min if cost else None,
                     "energy_mj_per_frame": energy,
                     "energy_basis": "modelled (power figure x measured time)" if energy else "unknown (no power figure)",
@@ -673,7 +674,7 @@ def run(opts: StudyOptions, out_root="results", progress=None) -> tuple[Path, st
               "lanes layout, the other processors in the line layout; a measured row is modelled in the layout it "
               "ran (recorded in its params; \"line (layout not recorded)\" where a row predates that).",
               "- Fiducial workloads (`fiducial_nav/cost.py`, counts measured on the benchmark frame): "
-              + fiducial_note() + "",
+              + fiducial_note(),
               "- Calibrated times (measured_vs_predicted): the roofline prediction times the same backend's median "
               "measured/predicted ratio on that machine over the other workloads (leave one out): a test of whether an "
               "implementation's efficiency transfers between kernels, the way predictions for unmeasured processors "

@@ -72,7 +72,14 @@ def test_frame_work_measures_the_searched_region(goggles_cam, ccc):
 
 def test_narrow_share_counts_the_stages_of_few_threads():
     st = cost.frame_cost(_work())
-    ops = {k: c.flops + c.int_ops + c.ops.get("fcmp", 0) for k, c in st.items()}
+    ops = {k: c.operations for k, c in st.items()}
     assert cost.narrow_share(st) == pytest.approx(1 - ops["threshold"] / sum(ops.values()))
     assert cost.narrow_share(st, width=1) == pytest.approx(
         sum(ops[k] for k in ("bias", "undistort", "haralick", "gauss_newton", "mekf")) / sum(ops.values()))
+
+
+def test_cost_operations_counts_every_kind():
+    from hpec.kernels._cost import Cost
+
+    c = Cost(ops={"fma": 2, "fadd": 1, "int_add": 3, "int_cmp": 1, "fcmp": 4})
+    assert c.operations == 2 * 2 + 1 + 3 + 1 + 4 == c.flops + c.int_ops + 4
