@@ -34,7 +34,9 @@ def main(backend, path, device="cuda"):
     if backend == "warp" and rt.is_cuda:  # other Warp SGMPlan options, for an A/B in the same run (the graph made no difference, 2026-12-15)
         p8, p4 = SGMParams(paths=8), SGMParams(paths=4)
         # "auto" is shfl on CUDA (since 2026-12-15): the lanes layout it replaced, beside it
-        configs += [("sgm", p8, {"aggregation": "lanes"}), ("sgm", p4, {"aggregation": "lanes"}),
+        # "words" (consecutive disparities a lane as 32-bit words, 2026-12-18) for the A/B against shfl
+        configs += [("sgm", p8, {"aggregation": "words"}), ("sgm", p4, {"aggregation": "words"}),
+                    ("sgm", p8, {"aggregation": "lanes"}), ("sgm", p4, {"aggregation": "lanes"}),
                     ("sgm", p8, {"aggregation": "shfl", "shfl_block": 32}), ("sgm", p8, {"cost_words": False}),
                     ("sgm", p8, {"aggregation": "tile"}), ("sgm", p4, {"aggregation": "tile"})]
     only = [v for v in os.environ.get("HPEC_STEREO_ONLY", "").split(",") if v]  # impl names to keep (all if unset)

@@ -72,7 +72,7 @@ def test_real_pairs(accel_target, scene):
     _assert_stages_equal(ref, _run(left.shape, 0, 64, SGMParams(), left, right, accel_target.backend, accel_target.device))
 
 
-@pytest.mark.parametrize("aggregation", ["tile", "lanes", "shfl"])
+@pytest.mark.parametrize("aggregation", ["tile", "lanes", "shfl", "words"])
 @pytest.mark.parametrize(
     "shape, min_d, num_d, params",
     [((37, 53), 0, 11, SGMParams()), ((29, 61), 3, 40, SGMParams(adaptive_p2=True)), ((20, 25), -2, 33, SGMParams(paths=4)),
@@ -83,12 +83,17 @@ def test_warp_tile_aggregation(warp_target, rng, shape, min_d, num_d, params, ag
     """Warp's block-per-line aggregations equal numpy: "tile" (a lane per disparity), "shfl"
     (CUDA only, its default: the lanes layout by warp intrinsics) and "lanes" (every path in one launch, 32 lanes a line, several disparities a
     lane, each path's costs in uint8 or, for the intensity cost and a large P2, uint16; then the
-    sum, winner and right-view winner in one pass, 32 lanes a pixel). On the CPU they run with
-    Warp's CPU blocks, so they are checked here without a GPU."""
+    sum, winner and right-view winner in one pass, 32 lanes a pixel) and "words" (the lanes layout
+    with consecutive disparities a lane as 32-bit words; a multiple of 4 disparities). On the CPU
+    they run with Warp's CPU blocks, so they are checked here without a GPU."""
     from hpec.kernels.sgm import _warp
 
     if aggregation == "shfl" and not warp_target.is_cuda:  # warp intrinsics: CUDA only
         with pytest.raises(ValueError, match="shfl aggregation needs CUDA"):
+            _warp.SGMPlan(warp_target, shape, min_d, num_d, params, aggregation=aggregation)
+        return
+    if aggregation == "words" and num_d % 4:
+        with pytest.raises(ValueError, match="words aggregation needs num_disparities a multiple of 4"):
             _warp.SGMPlan(warp_target, shape, min_d, num_d, params, aggregation=aggregation)
         return
     left = rng.integers(0, 256, shape).astype(np.uint8)
@@ -100,7 +105,7 @@ def test_warp_tile_aggregation(warp_target, rng, shape, min_d, num_d, params, ag
     assert plan.aggregation == aggregation
     auto = _warp.SGMPlan(warp_target, shape, min_d, num_d, params)
     assert auto.aggregation == ("shfl" if warp_target.is_cuda else "line")
-    if aggregation in ("lanes", "shfl"):
+    if aggregation in ("lanes", "shfl", "words"):
         assert plan.ltype.__name__ == ("uint8" if params.worst_cost + params.p2 <= 255 else "uint16")
     for stage in [st for st in ("selected", "right", "checked", "disparity16", "summed") if st in ref]:  # summed last
         np.testing.assert_array_equal(plan.fetch_stage(stage), ref[stage], err_msg=stage)
@@ -114,19 +119,38 @@ def test_warp_tile_aggregation(warp_target, rng, shape, min_d, num_d, params, ag
     np.testing.assert_array_equal(plan.fetch_stage("summed"), ref2["summed"])
 
 
-def test_warp_lanes_on_a_real_pair(warp_target):
-    """The lanes layout (Warp's CUDA default) on Tsukuba, every stage against numpy (about 10 s
-    on Warp's CPU blocks)."""
+@pytest.mark.parametrize("aggregation", ["lanes", "words"])
+def test_warp_lanes_on_a_real_pair(warp_target, aggregation):
+    """The lanes layouts (shfl, Warp's CUDA default, is lanes by intrinsics) on Tsukuba, every
+    stage against numpy (about 10 s each on Warp's CPU blocks)."""
     from hpec.kernels.sgm import _warp
 
     try:
         left, right, ref = _reference("tsukuba")
     except FileNotFoundError as e:
         pytest.skip(str(e))
-    plan = _warp.SGMPlan(warp_target, left.shape, 0, 64, SGMParams(), aggregation="lanes")
+    plan = _warp.SGMPlan(warp_target, left.shape, 0, 64, SGMParams(), aggregation=aggregation)
     plan.upload(left, right)
     plan.run()
     _assert_stages_equal(ref, {st: plan.fetch_stage(st) for st in ref})
+
+
+@pytest.mark.parametrize("num_d, params", [(260, SGMParams()), (136, SGMParams(p2=250, paths=4))])
+def test_warp_words_several_words_a_lane(warp_target, rng, num_d, params):
+    """The words aggregation with more than 128 disparities (3 and 2 cost words a lane; the
+    second in uint16) equals numpy, and refuses a count that is not a multiple of 4."""
+    from hpec.kernels.sgm import _warp
+
+    shape = (7, num_d + 30)
+    left = rng.integers(0, 256, shape).astype(np.uint8)
+    right = np.roll(left, -5, axis=1)
+    ref = _run(shape, 0, num_d, params, left, right, "numpy", "cpu")
+    plan = _warp.SGMPlan(warp_target, shape, 0, num_d, params, aggregation="words")
+    assert plan.nw == -(-num_d // 128)
+    plan.upload(left, right)
+    plan.run()
+    np.testing.assert_array_equal(plan.fetch(), ref["disparity16"])
+    np.testing.assert_array_equal(plan.fetch_stage("summed"), ref["summed"])
 
 
 @pytest.mark.parametrize("min_d", [0, 5, -3])

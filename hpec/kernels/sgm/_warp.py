@@ -372,6 +372,157 @@ def _lane_aggregate(ch: int, ltype, shfl: bool = False):
     return agg
 
 
+_WORDS: dict = {}
+
+
+# a word of a flat uint32 array by raw pointer (Warp's subscripts add a negative-index wrap and a
+# runtime stride multiply to every access; these indices are never negative and the array is
+# contiguous)
+@wp.func_native("return a.data[i];")
+def _ld32(a: wp.array(dtype=wp.uint32), i: int) -> wp.uint32: ...
+
+
+@wp.func_native("a.data[i] = v;")
+def _st32(a: wp.array(dtype=wp.uint32), i: int, v: wp.uint32): ...
+
+
+def _word_aggregate(nw: int, ltype, shfl: bool = False):
+    """The lanes layout's aggregation with each lane holding *consecutive* disparities: lane l
+    holds the costs of the pixel's 32-bit words l nw .. l nw + nw - 1 (disparities
+    k = 4 (l nw + q) + b, b < 4), so a step loads ``nw`` words a lane (one 128-byte transaction a
+    warp at 128 disparities), finds the k +- 1 neighbours in its own registers except at its two
+    ends (one value from each neighbouring lane: two shuffles a step instead of two a register),
+    and stores its L as whole words (uint8 ``ltype``: 4 a word; uint16: 2). The cost volume and
+    ``lbuf`` are passed as flat uint32 views of the same memory, indexed by a running pixel
+    index instead of 3-D / 4-D subscripts. With ``shfl`` the minimum and neighbours are warp
+    intrinsics (CUDA), without a tile (Warp's CPU blocks too). Needs ``num_d % 4 == 0``; launch
+    with ``dim = lines * 32``. Same arithmetic as the line kernel, same results."""
+    key = (nw, ltype, shfl)
+    if key in _WORDS:
+        return _WORDS[key]
+    g = 4 * nw  # disparities a lane
+    vec = wp.types.vector(length=g, dtype=wp.int32)
+    raw = wp.types.vector(length=nw, dtype=wp.uint32)
+    wide = ltype == wp.uint16
+    lw = 2 if wide else 1  # L words a cost word
+
+    @wp.func
+    def _load(cost: wp.array(dtype=wp.uint32), base: int, w0: int, words: int):
+        r = raw()
+        for q in range(nw):
+            if w0 + q < words:
+                r[q] = _ld32(cost, base + w0 + q)
+        return r
+
+    @wp.func
+    def _store(lbuf: wp.array(dtype=wp.uint32), base: int, w0: int, words: int, v: vec):
+        # v's valid words into lbuf from L word index base (the pixel's first L word)
+        for q in range(nw):
+            if w0 + q < words:
+                if wp.static(wide):
+                    a = base + 2 * (w0 + q)
+                    _st32(lbuf, a, wp.uint32(v[4 * q]) | (wp.uint32(v[4 * q + 1]) << wp.uint32(16)))
+                    _st32(lbuf, a + 1, wp.uint32(v[4 * q + 2]) | (wp.uint32(v[4 * q + 3]) << wp.uint32(16)))
+                else:
+                    _st32(lbuf, base + w0 + q, wp.uint32(v[4 * q]) | (wp.uint32(v[4 * q + 1]) << wp.uint32(8))
+                          | (wp.uint32(v[4 * q + 2]) << wp.uint32(16)) | (wp.uint32(v[4 * q + 3]) << wp.uint32(24)))
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def agg(cost: wp.array(dtype=wp.uint32), img: wp.array2d(dtype=wp.int32), lbuf: wp.array(dtype=wp.uint32),
+            ys: wp.array(dtype=wp.int32), xs: wp.array(dtype=wp.int32), dys: wp.array(dtype=wp.int32),
+            dxs: wp.array(dtype=wp.int32), pis: wp.array(dtype=wp.int32), words: int, p1: int, p2: int,
+            adaptive: int):
+        tid = wp.tid()
+        i = tid // WARP
+        lane = tid - i * WARP
+        h = img.shape[0]
+        w = img.shape[1]
+        y = ys[i]
+        x = xs[i]
+        dy = dys[i]
+        dx = dxs[i]
+        w0 = lane * nw
+        src_up = (lane + WARP - 1) & (WARP - 1)  # the lanes a shuffle reads
+        src_dn = (lane + 1) & (WARP - 1)
+        step = dy * w + dx
+        pix = y * w + x
+        lpix = pis[i] * h * w  # path pis[i]'s pixel 0 in lbuf
+        lwords = words * lw  # L words a pixel
+        v = vec()
+        r = _load(cost, pix * words, w0, words)
+        for q in range(nw):  # the path starts here: L = C (BIG in the words past num_d)
+            for b in range(4):
+                c = int(BIG)
+                if w0 + q < words:
+                    c = int((r[q] >> wp.uint32(8 * b)) & wp.uint32(0xFF))
+                v[4 * q + b] = c
+        _store(lbuf, (lpix + pix) * lwords, w0, words, v)
+        py = y
+        px = x
+        y = y + dy
+        x = x + dx
+        pix = pix + step
+        inside = y >= 0 and y < h and x >= 0 and x < w
+        nxt = raw()
+        if inside:
+            nxt = _load(cost, pix * words, w0, words)
+        # (y, x) is the same in every lane: every lane reaches each intrinsic or tile together
+        while inside:
+            cur = nxt
+            ny = y + dy
+            nx = x + dx
+            ahead = ny >= 0 and ny < h and nx >= 0 and nx < w
+            if ahead:  # prefetch the next pixel's costs
+                nxt = _load(cost, (pix + step) * words, w0, words)
+            minp = int(0)
+            up = int(BIG)  # L(k - 1) of this lane's first disparity
+            dn = int(BIG)  # L(k + 1) of its last
+            if wp.static(shfl):
+                m = v[0]
+                for j in range(g):
+                    m = wp.min(m, v[j])
+                minp = _warp_min(m)
+                su = _shfl_from(v[g - 1], src_up)
+                sd = _shfl_from(v[0], src_dn)
+                if lane > 0:
+                    up = su
+                if lane < WARP - 1:
+                    dn = sd
+            else:
+                t = wp.tile(v)  # shape (g, 32): t[j, l] = L(previous pixel, 4 (l nw) + j)
+                minp = wp.tile_min(t)[0]
+                if lane > 0:
+                    up = wp.tile_extract(t, g - 1, lane - 1)
+                if lane < WARP - 1:
+                    dn = wp.tile_extract(t, 0, lane + 1)
+            p2e = p2
+            if adaptive != 0:
+                p2e = wp.max(p1, p2 // wp.max(wp.abs(img[y, x] - img[py, px]), 1))
+            base = minp + p2e
+            prev = up  # the previous pixel's L(k - 1), before this step overwrites it
+            for q in range(nw):
+                if w0 + q < words:
+                    for b in range(4):
+                        j = 4 * q + b
+                        old = v[j]
+                        ln = dn
+                        if j + 1 < g:
+                            ln = v[wp.min(j + 1, g - 1)]
+                        cand = wp.min(wp.min(old, prev + p1), wp.min(ln + p1, base))
+                        v[j] = int((cur[q] >> wp.uint32(8 * b)) & wp.uint32(0xFF)) + cand - minp
+                        prev = old
+            _store(lbuf, (lpix + pix) * lwords, w0, words, v)
+            py = y
+            px = x
+            y = ny
+            x = nx
+            pix = pix + step
+            inside = ahead
+
+    _WORDS[key] = agg
+    return agg
+
+
 @wp.kernel(enable_backward=False)
 def _sum_paths(lbuf: wp.array4d(dtype=Any), s: wp.array3d(dtype=wp.int32)):
     y, x, k = wp.tid()
@@ -585,7 +736,9 @@ class SGMPlan:
     launch, a 32-lane block per line, each path's costs in its own uint8/uint16 buffer, summed
     after; at most 1024 disparities), ``"shfl"`` (the lanes layout with the step's minimum and
     neighbours by warp intrinsics instead of a tile, the selection likewise, ``shfl_block`` / 32
-    lines or pixels a block; CUDA only) or ``"auto"``: shfl on CUDA (the fastest on the H100,
+    lines or pixels a block; CUDA only), ``"words"`` (the lanes layout with consecutive
+    disparities a lane, loaded and stored as 32-bit words, :func:`_word_aggregate`; warp
+    intrinsics on CUDA, tiles on the CPU; num_disparities a multiple of 4) or ``"auto"``: shfl on CUDA (the fastest on the H100,
     2026-12-15: 1.61 ms a 640x480x128 frame with 8 paths against lanes' 2.02 and tile's 4.82,
     bit-exact with numpy), line on the CPU (where Warp runs one thread and blocks only add
     overhead).
@@ -603,13 +756,16 @@ class SGMPlan:
         self._graph = None
         if aggregation == "auto":
             aggregation = "shfl" if rt.is_cuda and num_d <= MAX_TILE_LANES else "line"
-        if aggregation not in ("line", "tile", "lanes", "shfl"):
-            raise ValueError(f"aggregation must be 'auto', 'line', 'tile', 'lanes' or 'shfl', got {aggregation!r}")
+        if aggregation not in ("line", "tile", "lanes", "shfl", "words"):
+            raise ValueError(f"aggregation must be 'auto', 'line', 'tile', 'lanes', 'shfl' or 'words', got {aggregation!r}")
+        if aggregation == "words" and num_d % 4:
+            raise ValueError(f"words aggregation needs num_disparities a multiple of 4, got {num_d}")
         if aggregation == "shfl" and not rt.is_cuda:
             raise ValueError("shfl aggregation needs CUDA (warp intrinsics); on the CPU use 'lanes' for the same layout")
         if aggregation != "line" and num_d > MAX_TILE_LANES:
             raise ValueError(f"{aggregation} aggregation takes at most {MAX_TILE_LANES} disparities, got {num_d}")
         self.aggregation = aggregation
+        self.is_cuda = rt.is_cuda
         self.lanes = -(-num_d // 32) * 32
         self.dev, self.shape, self.min_d, self.num_d, self.params = dev, shape, min_d, num_d, params
         self.kchunk = 1 if rt.is_cuda else num_d  # disparities a cost thread computes (see _cost)
@@ -633,11 +789,11 @@ class SGMPlan:
         self.cost4 = (wp.array(ptr=self.cost.ptr, dtype=wp.uint32, shape=(h, w, num_d // 4), device=dev, copy=False)
                       if self.cost_words else None)
         # summed costs: the lanes layout never stores them (fetch_stage("summed") sums on demand)
-        self.s = z((h, w, num_d), wp.int32) if aggregation not in ("lanes", "shfl") else None
+        self.s = z((h, w, num_d), wp.int32) if aggregation not in ("lanes", "shfl", "words") else None
         self.k, self.dr = z((h, w), wp.int32), z((h, w), wp.int32)
         self.sel, self.chk, self.out = z((h, w), wp.int16), z((h, w), wp.int16), z((h, w), wp.int16)
         self.lines = []
-        self.lanes_layout = aggregation in ("lanes", "shfl")
+        self.lanes_layout = aggregation in ("lanes", "shfl", "words")
         if self.lanes_layout:  # every path's lines in one launch, each path's L in lbuf[path]
             starts = [(path_starts(h, w, dy, dx), dy, dx) for dy, dx in PATHS[params.paths]]
             cols = [np.concatenate(c).astype(np.int32) for c in zip(*[
@@ -647,6 +803,12 @@ class SGMPlan:
             self.ltype = wp.uint8 if params.path_cost_max <= 255 else wp.uint16
             self.lbuf = z((len(starts), h, w, num_d), self.ltype)
             self.chunks = -(-num_d // WARP)
+            if aggregation == "words":  # flat uint32 views of the cost volume and of lbuf (they own the memory)
+                self.nw = -(-(num_d // 4) // WARP)  # cost words a lane
+                flat = lambda a, nbytes: wp.array(ptr=a.ptr, dtype=wp.uint32, shape=(nbytes // 4,), device=dev,  # noqa: E731
+                                                  copy=False)
+                self.cost_flat = flat(self.cost, h * w * num_d)
+                self.lbuf_flat = flat(self.lbuf, self.lbuf.size * (2 if self.ltype == wp.uint16 else 1))
             self.rpack = z((h, w), wp.int32)  # the right-view winner, packed S * 1024 + k
         for dy, dx in PATHS[params.paths] if not self.lanes_layout else ():
             ys, xs = path_starts(h, w, dy, dx)
@@ -686,12 +848,16 @@ class SGMPlan:
                       inputs=[self.left, self.right, self.cost, self.min_d, int(p.cost == "bt"), self.kchunk], device=dev)
         uniq, lr = wp.int64(p.uniqueness_x10000), p.lr_check
         if self.lanes_layout:
-            args = [self.cost, self.left, self.lbuf, *self.lane_lines, p.p1, p.p2, int(p.adaptive_p2)]
             n = self.lane_lines[0].shape[0]
-            shfl = self.aggregation == "shfl"
+            shfl = self.aggregation == "shfl" or (self.aggregation == "words" and self.is_cuda)
             block = self.shfl_block if shfl else WARP  # the tile kernels are one warp a block
-            wp.launch(_lane_aggregate(self.chunks, self.ltype, shfl), dim=n * WARP, block_dim=block, device=dev,
-                      inputs=args)
+            if self.aggregation == "words":
+                wp.launch(_word_aggregate(self.nw, self.ltype, shfl), dim=n * WARP, block_dim=block, device=dev,
+                          inputs=[self.cost_flat, self.left, self.lbuf_flat, *self.lane_lines, self.num_d // 4, p.p1,
+                                  p.p2, int(p.adaptive_p2)])
+            else:
+                wp.launch(_lane_aggregate(self.chunks, self.ltype, shfl), dim=n * WARP, block_dim=block, device=dev,
+                          inputs=[self.cost, self.left, self.lbuf, *self.lane_lines, p.p1, p.p2, int(p.adaptive_p2)])
             if lr:
                 self.rpack.fill_(NONE)
             sel = _lane_select(self.chunks, self.ltype, shfl)

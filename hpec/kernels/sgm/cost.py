@@ -13,7 +13,8 @@ def sgm_cost(h: int, w: int, num_d: int, params: SGMParams, aggregation: str = "
     """Per stage, for one frame of h x w pixels and num_d disparities (both images' census).
 
     ``aggregation``: "line" (and "tile"): each path adds into S in turn; "lanes" (Warp's CUDA
-    default; "shfl" is the same layout with warp shuffles): each path writes its own L (uint8
+    default; "shfl" and "words" are the same layout with warp shuffles, "words" with consecutive
+    disparities a lane, so the same operations and bytes): each path writes its own L (uint8
     when census bits + P2 <= 255, else uint16) and the select stage sums them without storing S,
     the right view's winner by atomic minima.
     """
@@ -37,7 +38,7 @@ def sgm_cost(h: int, w: int, num_d: int, params: SGMParams, aggregation: str = "
         if params.lr_check:
             stages["lr_check"] = Cost(ops={"int_cmp": cells + 2 * px, "int_add": cells + 2 * px},
                                       bytes_min=4 * cells + 10 * px)
-    elif aggregation in ("lanes", "shfl"):
+    elif aggregation in ("lanes", "shfl", "words"):
         lb = 1 if params.path_cost_max <= 255 else 2
         # C read and L written per path
         stages["aggregate"] = Cost(ops={"int_add": 4 * paths * cells, "int_min": 4 * paths * cells},
@@ -49,7 +50,7 @@ def sgm_cost(h: int, w: int, num_d: int, params: SGMParams, aggregation: str = "
         if params.lr_check:
             stages["lr_check"] = Cost(ops={"atomic_min": cells, "int_cmp": 2 * px, "int_add": 2 * px}, bytes_min=18 * px)
     else:
-        raise ValueError(f"aggregation must be 'line', 'tile', 'lanes' or 'shfl', got {aggregation!r}")
+        raise ValueError(f"aggregation must be 'line', 'tile', 'lanes', 'shfl' or 'words', got {aggregation!r}")
     if params.median:
         stages["median"] = Cost(ops={"int_cmp": 162 * px}, bytes_min=4 * px)
     return stages
