@@ -636,6 +636,148 @@ def _lane_select(ch: int, ltype, shfl: bool = False):
     return sel
 
 
+_WSEL: dict = {}
+
+
+def _word_select(nw: int, ltype, shfl: bool = False):
+    """``_lane_select`` for the words layout (``_word_aggregate``'s lane mapping): lane l sums
+    its words' disparities 4 (l nw + q) + b over every path, a word of L a load (uint8 L: the
+    even and the odd bytes of each word summed in two 16-bit halves, four sums from two adds a
+    path; uint16: two words, two values each); then the same winner, second best, right-view
+    atomic minima and subpixel step as ``_lane_select``, same results. ``lbuf`` is the flat
+    uint32 view. With ``shfl`` launch 1-D (``dim = pixels * 32``), without tiled
+    (``dim = [pixels], block_dim = 32``)."""
+    key = (nw, ltype, shfl)
+    if key in _WSEL:
+        return _WSEL[key]
+    g = 4 * nw
+    vec = wp.types.vector(length=g, dtype=wp.int32)
+    wide = ltype == wp.uint16
+    lw = 2 if wide else 1
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def sel(lbuf: wp.array(dtype=wp.uint32), disp: wp.array2d(dtype=wp.int16), kout: wp.array2d(dtype=wp.int32),
+            rpack: wp.array2d(dtype=wp.int32), paths: int, words: int, min_d: int, uniq: wp.int64, subpixel: int,
+            right: int):
+        i = int(0)
+        lane = int(0)
+        if wp.static(shfl):
+            tid = wp.tid()
+            i = tid // WARP
+            lane = tid - i * WARP
+        else:
+            i, lane = wp.tid()
+        h = disp.shape[0]
+        w = disp.shape[1]
+        nd = 4 * words
+        y = i // w
+        x = i - y * w
+        w0 = lane * nw
+        plane = h * w * words * lw  # L words a path
+        base = i * words * lw  # this pixel's first L word in path 0
+        sv = vec()
+        pk = vec()
+        for q in range(nw):
+            valid = w0 + q < words
+            a0 = int(BIG)
+            a1 = int(BIG)
+            a2 = int(BIG)
+            a3 = int(BIG)
+            if valid:
+                if wp.static(wide):
+                    a0 = int(0)
+                    a1 = int(0)
+                    a2 = int(0)
+                    a3 = int(0)
+                    for p in range(paths):
+                        o = p * plane + base + 2 * (w0 + q)
+                        u = _ld32(lbuf, o)
+                        u2 = _ld32(lbuf, o + 1)
+                        a0 = a0 + int(u & wp.uint32(0xFFFF))
+                        a1 = a1 + int(u >> wp.uint32(16))
+                        a2 = a2 + int(u2 & wp.uint32(0xFFFF))
+                        a3 = a3 + int(u2 >> wp.uint32(16))
+                else:
+                    ev = wp.uint32(0)
+                    od = wp.uint32(0)
+                    for p in range(paths):
+                        u = _ld32(lbuf, p * plane + base + w0 + q)
+                        ev = ev + (u & wp.uint32(0x00FF00FF))
+                        od = od + ((u >> wp.uint32(8)) & wp.uint32(0x00FF00FF))
+                    a0 = int(ev & wp.uint32(0xFFFF))
+                    a1 = int(od & wp.uint32(0xFFFF))
+                    a2 = int(ev >> wp.uint32(16))
+                    a3 = int(od >> wp.uint32(16))
+            sv[4 * q] = a0
+            sv[4 * q + 1] = a1
+            sv[4 * q + 2] = a2
+            sv[4 * q + 3] = a3
+            for b in range(4):
+                code = int(NONE)
+                if valid:
+                    k = 4 * (w0 + q) + b
+                    code = (sv[4 * q + b] << KBITS) | k
+                    xr = x - min_d - k
+                    if right != 0 and xr >= 0 and xr < w:
+                        wp.atomic_min(rpack, y, xr, code)
+                pk[4 * q + b] = code
+        bp = int(0)
+        if wp.static(shfl):
+            m = pk[0]
+            for j in range(g):
+                m = wp.min(m, pk[j])
+            bp = _warp_min(m)
+        else:
+            bp = wp.tile_min(wp.tile(pk))[0]
+        best = bp >> KBITS
+        kb = bp & ((1 << KBITS) - 1)
+        ex = vec()
+        for j in range(g):
+            k = 4 * w0 + j
+            e = int(BIG)
+            if k < nd and (k < kb - 1 or k > kb + 1):
+                e = sv[j]
+            ex[j] = e
+        km = wp.max(kb - 1, 0)
+        kn = wp.min(kb + 1, nd - 1)
+        lm = (km >> 2) // nw  # the lane holding km, and its register
+        jm = km - 4 * nw * lm
+        ln = (kn >> 2) // nw
+        jn = kn - 4 * nw * ln
+        second = int(0)
+        sp = int(0)
+        sn = int(0)
+        if wp.static(shfl):
+            m = ex[0]
+            vp = int(0)
+            vn = int(0)
+            for j in range(g):
+                m = wp.min(m, ex[j])
+                if j == jm:
+                    vp = sv[j]
+                if j == jn:
+                    vn = sv[j]
+            second = _warp_min(m)
+            sp = _shfl_from(vp, lm)
+            sn = _shfl_from(vn, ln)
+        else:
+            second = wp.tile_min(wp.tile(ex))[0]
+            ts = wp.tile(sv)
+            sp = wp.tile_extract(ts, jm, lm)  # every lane, the same index
+            sn = wp.tile_extract(ts, jn, ln)
+        if lane == 0:
+            d16 = (min_d + kb) * SCALE
+            if subpixel != 0 and kb > 0 and kb < nd - 1:
+                d16 = d16 + subpixel_offset16(sp, sn, best)
+            if wp.int64(best) * wp.int64(10000) > wp.int64(second) * uniq:
+                d16 = (min_d - 1) * SCALE
+            disp[y, x] = wp.int16(d16)
+            kout[y, x] = kb
+
+    _WSEL[key] = sel
+    return sel
+
+
 @wp.kernel(enable_backward=False)
 def _unpack_right(rpack: wp.array2d(dtype=wp.int32), dr: wp.array2d(dtype=wp.int32), min_d: int):
     y, xr = wp.tid()
@@ -737,8 +879,9 @@ class SGMPlan:
     after; at most 1024 disparities), ``"shfl"`` (the lanes layout with the step's minimum and
     neighbours by warp intrinsics instead of a tile, the selection likewise, ``shfl_block`` / 32
     lines or pixels a block; CUDA only), ``"words"`` (the lanes layout with consecutive
-    disparities a lane, loaded and stored as 32-bit words, :func:`_word_aggregate`; warp
-    intrinsics on CUDA, tiles on the CPU; num_disparities a multiple of 4) or ``"auto"``: shfl on CUDA (the fastest on the H100,
+    disparities a lane, loaded and stored as 32-bit words, :func:`_word_aggregate` and
+    :func:`_word_select`; warp intrinsics on CUDA, tiles on the CPU; num_disparities a multiple
+    of 4) or ``"auto"``: shfl on CUDA (the fastest on the H100,
     2026-12-15: 1.61 ms a 640x480x128 frame with 8 paths against lanes' 2.02 and tile's 4.82,
     bit-exact with numpy), line on the CPU (where Warp runs one thread and blocks only add
     overhead).
@@ -860,8 +1003,13 @@ class SGMPlan:
                           inputs=[self.cost, self.left, self.lbuf, *self.lane_lines, p.p1, p.p2, int(p.adaptive_p2)])
             if lr:
                 self.rpack.fill_(NONE)
-            sel = _lane_select(self.chunks, self.ltype, shfl)
-            sel_args = [self.lbuf, self.sel, self.k, self.rpack, self.min_d, uniq, int(p.subpixel), int(lr)]
+            if self.aggregation == "words":
+                sel = _word_select(self.nw, self.ltype, shfl)
+                sel_args = [self.lbuf_flat, self.sel, self.k, self.rpack, self.lbuf.shape[0], self.num_d // 4,
+                            self.min_d, uniq, int(p.subpixel), int(lr)]
+            else:
+                sel = _lane_select(self.chunks, self.ltype, shfl)
+                sel_args = [self.lbuf, self.sel, self.k, self.rpack, self.min_d, uniq, int(p.subpixel), int(lr)]
             if shfl:
                 wp.launch(sel, dim=h * w * WARP, block_dim=block, device=dev, inputs=sel_args)
             else:
