@@ -444,36 +444,42 @@ def _word_aggregate(nw: int, ltype, shfl: bool = False):
         w0 = lane * nw
         src_up = (lane + WARP - 1) & (WARP - 1)  # the lanes a shuffle reads
         src_dn = (lane + 1) & (WARP - 1)
+        # the line's pixels, counted once (no bounds test a step)
+        n = h + w
+        if dy > 0:
+            n = wp.min(n, h - y)
+        elif dy < 0:
+            n = wp.min(n, y + 1)
+        if dx > 0:
+            n = wp.min(n, w - x)
+        elif dx < 0:
+            n = wp.min(n, x + 1)
+        lw_ = words * lw  # L words a pixel
         step = dy * w + dx
+        cstep = step * words  # cost words from one pixel to the next
+        lstep = step * lw_
         pix = y * w + x
-        lpix = pis[i] * h * w  # path pis[i]'s pixel 0 in lbuf
-        lwords = words * lw  # L words a pixel
+        co = pix * words  # the pixel's first cost word, and its first L word in path pis[i]
+        lo = (pis[i] * h * w + pix) * lw_
         v = vec()
-        r = _load(cost, pix * words, w0, words)
+        r = _load(cost, co, w0, words)
         for q in range(nw):  # the path starts here: L = C (BIG in the words past num_d)
             for b in range(4):
                 c = int(BIG)
                 if w0 + q < words:
                     c = int((r[q] >> wp.uint32(8 * b)) & wp.uint32(0xFF))
                 v[4 * q + b] = c
-        _store(lbuf, (lpix + pix) * lwords, w0, words, v)
-        py = y
-        px = x
-        y = y + dy
-        x = x + dx
-        pix = pix + step
-        inside = y >= 0 and y < h and x >= 0 and x < w
+        _store(lbuf, lo, w0, words, v)
         nxt = raw()
-        if inside:
-            nxt = _load(cost, pix * words, w0, words)
-        # (y, x) is the same in every lane: every lane reaches each intrinsic or tile together
-        while inside:
+        if n > 1:
+            nxt = _load(cost, co + cstep, w0, words)
+        # every lane of a warp walks the same line: each reaches each intrinsic or tile together
+        for s in range(1, n):
             cur = nxt
-            ny = y + dy
-            nx = x + dx
-            ahead = ny >= 0 and ny < h and nx >= 0 and nx < w
-            if ahead:  # prefetch the next pixel's costs
-                nxt = _load(cost, (pix + step) * words, w0, words)
+            co = co + cstep
+            lo = lo + lstep
+            if s + 1 < n:  # prefetch the next pixel's costs
+                nxt = _load(cost, co + cstep, w0, words)
             minp = int(0)
             up = int(BIG)  # L(k - 1) of this lane's first disparity
             dn = int(BIG)  # L(k + 1) of its last
@@ -489,7 +495,7 @@ def _word_aggregate(nw: int, ltype, shfl: bool = False):
                 if lane < WARP - 1:
                     dn = sd
             else:
-                t = wp.tile(v)  # shape (g, 32): t[j, l] = L(previous pixel, 4 (l nw) + j)
+                t = wp.tile(v)  # shape (g, 32): t[j, l] = L(previous pixel, 4 l nw + j)
                 minp = wp.tile_min(t)[0]
                 if lane > 0:
                     up = wp.tile_extract(t, g - 1, lane - 1)
@@ -497,7 +503,9 @@ def _word_aggregate(nw: int, ltype, shfl: bool = False):
                     dn = wp.tile_extract(t, 0, lane + 1)
             p2e = p2
             if adaptive != 0:
-                p2e = wp.max(p1, p2 // wp.max(wp.abs(img[y, x] - img[py, px]), 1))
+                yy = y + s * dy
+                xx = x + s * dx
+                p2e = wp.max(p1, p2 // wp.max(wp.abs(img[yy, xx] - img[yy - dy, xx - dx]), 1))
             base = minp + p2e
             prev = up  # the previous pixel's L(k - 1), before this step overwrites it
             for q in range(nw):
@@ -511,13 +519,7 @@ def _word_aggregate(nw: int, ltype, shfl: bool = False):
                         cand = wp.min(wp.min(old, prev + p1), wp.min(ln + p1, base))
                         v[j] = int((cur[q] >> wp.uint32(8 * b)) & wp.uint32(0xFF)) + cand - minp
                         prev = old
-            _store(lbuf, (lpix + pix) * lwords, w0, words, v)
-            py = y
-            px = x
-            y = ny
-            x = nx
-            pix = pix + step
-            inside = ahead
+            _store(lbuf, lo, w0, words, v)
 
     _WORDS[key] = agg
     return agg
