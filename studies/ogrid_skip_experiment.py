@@ -89,7 +89,7 @@ def jumpy(U: ti.types.ndarray(), LL: ti.types.ndarray(), stamp: ti.types.ndarray
         j = (c0 * n1 + c1) * n2 + c2
         j0, j1, j2 = s0 * n1 * n2, s1 * n2, s2
         length = LL[i]; n = 0; nj = 0
-        tcap = length - 0.0867 - 1e-7
+        tcap = length - ti.f64(0.0867) - ti.f64(1e-7)
         r0 = 0 if s0 > 0 else 3
         r1 = 0 if s1 > 0 else 3
         r2 = 0 if s2 > 0 else 3
@@ -125,7 +125,7 @@ def jumpy(U: ti.types.ndarray(), LL: ti.types.ndarray(), stamp: ti.types.ndarray
                     if s2 != 0:
                         p = (bb2 + D) * 4 - 1 - c2 if s2 > 0 else c2 - (bb2 - D + 1) * 4
                         T = ti.min(T, t2 + p * d2)
-                    T -= 1e-7
+                    T -= ti.f64(1e-7)
                     if T > ti.min(ti.min(t0, t1), t2):
                         k0, k1, k2 = 0, 0, 0
                         while True:
