@@ -406,7 +406,7 @@ def prediction_table(costs, machines: dict[str, Machine], kind: str, sgm_layouts
                         "predicted_fps": fps, "bound": pr.bound, "cost_model": model, "int_peak_assumed": pr.int_assumed,
                         "energy_mj_per_frame": energy, "energy_basis": "modelled (power x predicted time)" if energy else "",
                         "fps_per_w": fps / m.power_w if (fps and m.power_w) else None,
-                        "ops": c.flops + c.int_ops, "bytes_min": c.bytes_min})
+                        "ops": c.operations, "bytes_min": c.bytes_min})
     for w in costs:
         ranked = sorted((r for r in out if r["workload"] == w and r["fps_per_w"]), key=lambda r: -r["fps_per_w"])
         for i, r in enumerate(ranked, 1):
