@@ -13,8 +13,10 @@ and whether the stamps are equal. Findings in studies/NOTES-ogrid.md.
 
 Run: python studies/ogrid_skip_experiment.py [S]   (Taichi CPU, every hardware thread; S = 4)
 """
-import time, numpy as np, taichi as ti, sys
-ti.init(arch=ti.cpu, log_level=ti.WARN, default_fp=ti.f64)
+import os, sys, time, numpy as np, taichi as ti
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+# its ray set-up and plain walk (ti.init there: float64 literals, every hardware thread)
+from ogrid_walk_experiment import branchy as plain, setup  # noqa: E402
 from hpec.kernels.raycast._taichi import _pick_axis
 from hpec.ogrid.scenes import synthetic_room
 S = int(sys.argv[1]) if len(sys.argv) > 1 else 4
@@ -37,37 +39,6 @@ stamp = ti.ndarray(ti.u8, shape=240 ** 3)
 dist = ti.ndarray(ti.u8, shape=8 * nb ** 3)
 out = ti.ndarray(ti.i64, shape=N)
 skipped = ti.ndarray(ti.i64, shape=N)
-
-@ti.func
-def setup(ux, res):
-    t = ti.f64(1e300); dd = 0.0; s = 0
-    if ux > 0:
-        s, t, dd = 1, 0.5 * res / ux, res / ux
-    elif ux < 0:
-        s, t, dd = -1, -0.5 * res / ux, -res / ux
-    return s, t, dd
-
-@ti.kernel
-def plain(U: ti.types.ndarray(), LL: ti.types.ndarray(), stamp: ti.types.ndarray(), out: ti.types.ndarray(), a: ti.i32, b: ti.i32):
-    for i in range(a, b):
-        s0, t0, d0 = setup(U[i, 0], res); s1, t1, d1 = setup(U[i, 1], res); s2, t2, d2 = setup(U[i, 2], res)
-        j = (120 * n1 + 120) * n2 + 120
-        j0, j1, j2 = s0 * n1 * n2, s1 * n2, s2
-        length = LL[i]; n = 0
-        while True:
-            dim = _pick_axis(t0, t1, t2)
-            if dim == 0:
-                j += j0; t0 += d0
-            elif dim == 1:
-                j += j1; t1 += d1
-            else:
-                j += j2; t2 += d2
-            if ti.min(ti.min(t0, t1), t2) > length:
-                break
-            if stamp[j] == 0:
-                stamp[j] = ti.u8(1)
-            n += 1
-        out[i] = n
 
 @ti.kernel
 def full_blocks(stamp: ti.types.ndarray(), dist: ti.types.ndarray()):

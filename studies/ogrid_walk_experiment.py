@@ -34,8 +34,10 @@ def setup(ux, res):
     return s, t, dd
 
 @ti.kernel
-def branchy(U: ti.types.ndarray(), LL: ti.types.ndarray(), stamp: ti.types.ndarray(), out: ti.types.ndarray()):
-    for i in range(U.shape[0]):
+def branchy(U: ti.types.ndarray(), LL: ti.types.ndarray(), stamp: ti.types.ndarray(), out: ti.types.ndarray(),
+            a: ti.i32, b: ti.i32):
+    # rays a .. b - 1
+    for i in range(a, b):
         s0, t0, d0 = setup(U[i, 0], res)
         s1, t1, d1 = setup(U[i, 1], res)
         s2, t2, d2 = setup(U[i, 2], res)
@@ -96,12 +98,14 @@ def quad(U: ti.types.ndarray(), LL: ti.types.ndarray(), stamp: ti.types.ndarray(
         for r in ti.static(range(4)):
             out[g * 4 + r] = Nn[r]
 
-for name, k in (("branchy", branchy), ("quad", quad), ("branchy", branchy), ("quad", quad)):
-    stamp.fill(0)
-    k(U, LL, stamp, out); ti.sync()
-    ts = []
-    for _ in range(5):
-        stamp.fill(0); ti.sync()
-        a = time.perf_counter(); k(U, LL, stamp, out); ti.sync(); ts.append((time.perf_counter() - a) * 1e3)
-    o_ = out.to_numpy()
-    print(name, "ms", round(float(np.median(ts)), 1), "steps", int(o_.sum()), "stamped", int(stamp.to_numpy().sum()))
+if __name__ == "__main__":
+    walkers = {"branchy": lambda: branchy(U, LL, stamp, out, 0, N), "quad": lambda: quad(U, LL, stamp, out)}
+    for name in ("branchy", "quad", "branchy", "quad"):
+        stamp.fill(0)
+        walkers[name](); ti.sync()
+        ts = []
+        for _ in range(5):
+            stamp.fill(0); ti.sync()
+            a = time.perf_counter(); walkers[name](); ti.sync(); ts.append((time.perf_counter() - a) * 1e3)
+        o_ = out.to_numpy()
+        print(name, "ms", round(float(np.median(ts)), 1), "steps", int(o_.sum()), "stamped", int(stamp.to_numpy().sum()))

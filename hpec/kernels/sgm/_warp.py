@@ -536,6 +536,60 @@ def _sum_paths(lbuf: wp.array4d(dtype=Any), s: wp.array3d(dtype=wp.int32)):
 
 KBITS = wp.constant(10)  # a disparity index below 1024 packed under a summed cost: S * 1024 + k
 _LSEL: dict = {}
+_VOPS: dict = {}
+
+
+def _select_ops(n: int, shfl: bool):
+    """The selection kernels' per-pixel block operations on a lane's ``n`` int32 values: their
+    minimum over the 32 lanes (a warp reduction with ``shfl``, else a tile's), and the values
+    with the winner's k - 1 .. k + 1 (and any k >= nd) set to BIG, the lane's value j being
+    disparity ``k0 + j * ks``."""
+    key = (n, shfl)
+    if key in _VOPS:
+        return _VOPS[key]
+    vec = wp.types.vector(length=n, dtype=wp.int32)
+
+    @wp.func
+    def block_min(v: vec):
+        r = int(0)
+        if wp.static(shfl):
+            m = v[0]
+            for j in range(n):
+                m = wp.min(m, v[j])
+            r = _warp_min(m)
+        else:
+            r = wp.tile_min(wp.tile(v))[0]
+        return r
+
+    @wp.func
+    def excluded(v: vec, k0: int, ks: int, nd: int, kb: int):
+        ex = vec()
+        for j in range(n):
+            k = k0 + j * ks
+            e = int(BIG)
+            if k < nd and (k < kb - 1 or k > kb + 1):
+                e = v[j]
+            ex[j] = e
+        return ex
+
+    _VOPS[key] = (block_min, excluded)
+    return _VOPS[key]
+
+
+@wp.func
+def _emit(disp: wp.array2d(dtype=wp.int16), kout: wp.array2d(dtype=wp.int32), y: int, x: int, min_d: int, nd: int,
+          bp: int, second: int, sp: int, sn: int, uniq: wp.int64, subpixel: int):
+    # the pixel's disparity (x 16) from its packed winner bp = S * 1024 + k, the second best and
+    # the winner's neighbours' sums; invalid (min_d - 1) where not unique
+    best = bp >> KBITS
+    kb = bp & ((1 << KBITS) - 1)
+    d16 = (min_d + kb) * SCALE
+    if subpixel != 0 and kb > 0 and kb < nd - 1:
+        d16 = d16 + subpixel_offset16(sp, sn, best)
+    if wp.int64(best) * wp.int64(10000) > wp.int64(second) * uniq:
+        d16 = (min_d - 1) * SCALE
+    disp[y, x] = wp.int16(d16)
+    kout[y, x] = kb
 
 
 def _lane_select(ch: int, ltype, shfl: bool = False):
@@ -553,6 +607,7 @@ def _lane_select(ch: int, ltype, shfl: bool = False):
     if key in _LSEL:
         return _LSEL[key]
     vec = wp.types.vector(length=ch, dtype=wp.int32)
+    block_min, excluded = _select_ops(ch, shfl)
 
     @wp.kernel(module="unique", enable_backward=False)
     def sel(lbuf: wp.array4d(dtype=ltype), disp: wp.array2d(dtype=wp.int16), kout: wp.array2d(dtype=wp.int32),
@@ -585,54 +640,29 @@ def _lane_select(ch: int, ltype, shfl: bool = False):
                     wp.atomic_min(rpack, y, xr, code)
             sv[j] = acc
             pk[j] = code
-        bp = int(0)
-        if wp.static(shfl):
-            m = pk[0]
-            for j in range(ch):
-                m = wp.min(m, pk[j])
-            bp = _warp_min(m)
-        else:
-            bp = wp.tile_min(wp.tile(pk))[0]
-        best = bp >> KBITS
+        bp = block_min(pk)
         kb = bp & ((1 << KBITS) - 1)
-        ex = vec()
-        for j in range(ch):
-            k = j * WARP + lane
-            e = int(BIG)
-            if k < nd and (k < kb - 1 or k > kb + 1):
-                e = sv[j]
-            ex[j] = e
+        second = block_min(excluded(sv, lane, WARP, nd, kb))
         km = wp.max(kb - 1, 0)
         kn = wp.min(kb + 1, nd - 1)
-        second = int(0)
         sp = int(0)
         sn = int(0)
         if wp.static(shfl):
-            m = ex[0]
             vp = int(0)
             vn = int(0)
             for j in range(ch):
-                m = wp.min(m, ex[j])
                 if j == km // WARP:
                     vp = sv[j]
                 if j == kn // WARP:
                     vn = sv[j]
-            second = _warp_min(m)
             sp = _shfl_from(vp, km % WARP)  # lane km % 32 holds k = km in register km // 32
             sn = _shfl_from(vn, kn % WARP)
         else:
-            second = wp.tile_min(wp.tile(ex))[0]
             ts = wp.tile(sv)
             sp = wp.tile_extract(ts, km // WARP, km % WARP)  # every lane, the same index
             sn = wp.tile_extract(ts, kn // WARP, kn % WARP)
         if lane == 0:
-            d16 = (min_d + kb) * SCALE
-            if subpixel != 0 and kb > 0 and kb < nd - 1:
-                d16 = d16 + subpixel_offset16(sp, sn, best)
-            if wp.int64(best) * wp.int64(10000) > wp.int64(second) * uniq:
-                d16 = (min_d - 1) * SCALE
-            disp[y, x] = wp.int16(d16)
-            kout[y, x] = kb
+            _emit(disp, kout, y, x, min_d, nd, bp, second, sp, sn, uniq, subpixel)
 
     _LSEL[key] = sel
     return sel
@@ -656,6 +686,7 @@ def _word_select(nw: int, ltype, shfl: bool = False):
     vec = wp.types.vector(length=g, dtype=wp.int32)
     wide = ltype == wp.uint16
     lw = 2 if wide else 1
+    block_min, excluded = _select_ops(g, shfl)
 
     @wp.kernel(module="unique", enable_backward=False)
     def sel(lbuf: wp.array(dtype=wp.uint32), disp: wp.array2d(dtype=wp.int16), kout: wp.array2d(dtype=wp.int32),
@@ -723,58 +754,33 @@ def _word_select(nw: int, ltype, shfl: bool = False):
                     if right != 0 and xr >= 0 and xr < w:
                         wp.atomic_min(rpack, y, xr, code)
                 pk[4 * q + b] = code
-        bp = int(0)
-        if wp.static(shfl):
-            m = pk[0]
-            for j in range(g):
-                m = wp.min(m, pk[j])
-            bp = _warp_min(m)
-        else:
-            bp = wp.tile_min(wp.tile(pk))[0]
-        best = bp >> KBITS
+        bp = block_min(pk)
         kb = bp & ((1 << KBITS) - 1)
-        ex = vec()
-        for j in range(g):
-            k = 4 * w0 + j
-            e = int(BIG)
-            if k < nd and (k < kb - 1 or k > kb + 1):
-                e = sv[j]
-            ex[j] = e
+        second = block_min(excluded(sv, 4 * w0, 1, nd, kb))
         km = wp.max(kb - 1, 0)
         kn = wp.min(kb + 1, nd - 1)
         lm = (km >> 2) // nw  # the lane holding km, and its register
         jm = km - 4 * nw * lm
         ln = (kn >> 2) // nw
         jn = kn - 4 * nw * ln
-        second = int(0)
         sp = int(0)
         sn = int(0)
         if wp.static(shfl):
-            m = ex[0]
             vp = int(0)
             vn = int(0)
             for j in range(g):
-                m = wp.min(m, ex[j])
                 if j == jm:
                     vp = sv[j]
                 if j == jn:
                     vn = sv[j]
-            second = _warp_min(m)
             sp = _shfl_from(vp, lm)
             sn = _shfl_from(vn, ln)
         else:
-            second = wp.tile_min(wp.tile(ex))[0]
             ts = wp.tile(sv)
             sp = wp.tile_extract(ts, jm, lm)  # every lane, the same index
             sn = wp.tile_extract(ts, jn, ln)
         if lane == 0:
-            d16 = (min_d + kb) * SCALE
-            if subpixel != 0 and kb > 0 and kb < nd - 1:
-                d16 = d16 + subpixel_offset16(sp, sn, best)
-            if wp.int64(best) * wp.int64(10000) > wp.int64(second) * uniq:
-                d16 = (min_d - 1) * SCALE
-            disp[y, x] = wp.int16(d16)
-            kout[y, x] = kb
+            _emit(disp, kout, y, x, min_d, nd, bp, second, sp, sn, uniq, subpixel)
 
     _WSEL[key] = sel
     return sel
