@@ -138,7 +138,7 @@ def test_warp_lanes_on_a_real_pair(warp_target, aggregation):
 @pytest.mark.parametrize("num_d, params", [(260, SGMParams()), (136, SGMParams(p2=250, paths=4))])
 def test_warp_words_several_words_a_lane(warp_target, rng, num_d, params):
     """The words aggregation with more than 128 disparities (3 and 2 cost words a lane; the
-    second in uint16) equals numpy, and refuses a count that is not a multiple of 4."""
+    second in uint16) equals numpy, and refuses path costs past its int32 word indices."""
     from hpec.kernels.sgm import _warp
 
     shape = (7, num_d + 30)
@@ -151,6 +151,8 @@ def test_warp_words_several_words_a_lane(warp_target, rng, num_d, params):
     plan.run()
     np.testing.assert_array_equal(plan.fetch(), ref["disparity16"])
     np.testing.assert_array_equal(plan.fetch_stage("summed"), ref["summed"])
+    with pytest.raises(ValueError, match="int32 words"):  # refused before anything is allocated
+        _warp.SGMPlan(warp_target, (4096, 4096), 0, 1024, params, aggregation="words")
 
 
 @pytest.mark.parametrize("min_d", [0, 5, -3])

@@ -911,6 +911,11 @@ class SGMPlan:
             raise ValueError(f"aggregation must be 'auto', 'line', 'tile', 'lanes', 'shfl' or 'words', got {aggregation!r}")
         if aggregation == "words" and num_d % 4:
             raise ValueError(f"words aggregation needs num_disparities a multiple of 4, got {num_d}")
+        if aggregation == "words":  # its kernels index the path costs by int32 words
+            lbytes = len(PATHS[params.paths]) * h * w * num_d * (1 if params.path_cost_max <= 255 else 2)
+            if lbytes // 4 > 2**31 - 1:
+                raise ValueError(f"words aggregation indexes the path costs by int32 words: {lbytes} bytes of them "
+                                 f"({h}x{w}, {num_d} disparities, {params.paths} paths) is over 8 GiB; use 'shfl'")
         if aggregation == "shfl" and not rt.is_cuda:
             raise ValueError("shfl aggregation needs CUDA (warp intrinsics); on the CPU use 'lanes' for the same layout")
         if aggregation != "line" and num_d > MAX_TILE_LANES:
