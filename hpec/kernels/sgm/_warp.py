@@ -247,6 +247,14 @@ def _shfl_from(v: int, src: int) -> int: ...
 def _warp_min(v: int) -> int: ...
 
 
+@wp.func
+def _item_lane(tid: int):
+    # (item, lane) of a thread in a launch of 32 threads an item (a line or a pixel), the 32 in
+    # one block or CUDA warp
+    i = tid // WARP
+    return i, tid - i * WARP
+
+
 _LANES: dict = {}
 
 
@@ -269,9 +277,7 @@ def _lane_aggregate(ch: int, ltype, shfl: bool = False):
     def agg(cost: wp.array3d(dtype=wp.uint8), img: wp.array2d(dtype=wp.int32), lbuf: wp.array4d(dtype=ltype),
             ys: wp.array(dtype=wp.int32), xs: wp.array(dtype=wp.int32), dys: wp.array(dtype=wp.int32),
             dxs: wp.array(dtype=wp.int32), pis: wp.array(dtype=wp.int32), p1: int, p2: int, adaptive: int):
-        tid = wp.tid()
-        i = tid // WARP
-        lane = tid - i * WARP
+        i, lane = _item_lane(wp.tid())
         h = cost.shape[0]
         w = cost.shape[1]
         nd = cost.shape[2]
@@ -407,6 +413,11 @@ def _word_aggregate(nw: int, ltype, shfl: bool = False):
     lw = 2 if wide else 1  # L words a cost word
 
     @wp.func
+    def _byte(word: wp.uint32, b: int):
+        # byte b of a cost word: the cost of disparity 4 word + b
+        return int((word >> wp.uint32(8 * b)) & wp.uint32(0xFF))
+
+    @wp.func
     def _load(cost: wp.array(dtype=wp.uint32), base: int, w0: int, words: int):
         r = raw()
         for q in range(nw):
@@ -432,9 +443,7 @@ def _word_aggregate(nw: int, ltype, shfl: bool = False):
             ys: wp.array(dtype=wp.int32), xs: wp.array(dtype=wp.int32), dys: wp.array(dtype=wp.int32),
             dxs: wp.array(dtype=wp.int32), pis: wp.array(dtype=wp.int32), words: int, p1: int, p2: int,
             adaptive: int):
-        tid = wp.tid()
-        i = tid // WARP
-        lane = tid - i * WARP
+        i, lane = _item_lane(wp.tid())
         h = img.shape[0]
         w = img.shape[1]
         y = ys[i]
@@ -454,20 +463,20 @@ def _word_aggregate(nw: int, ltype, shfl: bool = False):
             n = wp.min(n, w - x)
         elif dx < 0:
             n = wp.min(n, x + 1)
-        lw_ = words * lw  # L words a pixel
+        lpix = words * lw  # L words a pixel
         step = dy * w + dx
         cstep = step * words  # cost words from one pixel to the next
-        lstep = step * lw_
+        lstep = step * lpix
         pix = y * w + x
         co = pix * words  # the pixel's first cost word, and its first L word in path pis[i]
-        lo = (pis[i] * h * w + pix) * lw_
+        lo = (pis[i] * h * w + pix) * lpix
         v = vec()
         r = _load(cost, co, w0, words)
         for q in range(nw):  # the path starts here: L = C (BIG in the words past num_d)
             for b in range(4):
                 c = int(BIG)
                 if w0 + q < words:
-                    c = int((r[q] >> wp.uint32(8 * b)) & wp.uint32(0xFF))
+                    c = _byte(r[q], b)
                 v[4 * q + b] = c
         _store(lbuf, lo, w0, words, v)
         nxt = raw()
@@ -517,7 +526,7 @@ def _word_aggregate(nw: int, ltype, shfl: bool = False):
                         if j + 1 < g:
                             ln = v[wp.min(j + 1, g - 1)]
                         cand = wp.min(wp.min(old, prev + p1), wp.min(ln + p1, base))
-                        v[j] = int((cur[q] >> wp.uint32(8 * b)) & wp.uint32(0xFF)) + cand - minp
+                        v[j] = _byte(cur[q], b) + cand - minp
                         prev = old
             _store(lbuf, lo, w0, words, v)
 
@@ -601,8 +610,8 @@ def _lane_select(ch: int, ltype, shfl: bool = False):
     minimum (``rpack``, filled with NONE first), which keeps the lowest k on ties as
     ``_right_winner`` does; ``_unpack_right`` turns it into disparities. With ``shfl`` the two
     minima are warp reductions and the neighbours two shuffles (no tiles, so several pixels a
-    block: launch 1-D with ``dim = pixels * 32`` and any multiple of 32 as the block); without,
-    launch tiled with ``dim = [pixels], block_dim = 32``."""
+    block: any multiple of 32 as the block); without, one pixel a 32-thread block. Launch with
+    ``dim = pixels * 32``."""
     key = (ch, ltype, shfl)
     if key in _LSEL:
         return _LSEL[key]
@@ -612,14 +621,7 @@ def _lane_select(ch: int, ltype, shfl: bool = False):
     @wp.kernel(module="unique", enable_backward=False)
     def sel(lbuf: wp.array4d(dtype=ltype), disp: wp.array2d(dtype=wp.int16), kout: wp.array2d(dtype=wp.int32),
             rpack: wp.array2d(dtype=wp.int32), min_d: int, uniq: wp.int64, subpixel: int, right: int):
-        i = int(0)
-        lane = int(0)
-        if wp.static(shfl):
-            tid = wp.tid()
-            i = tid // WARP
-            lane = tid - i * WARP
-        else:
-            i, lane = wp.tid()
+        i, lane = _item_lane(wp.tid())
         w = lbuf.shape[2]
         nd = lbuf.shape[3]
         y = i // w
@@ -677,8 +679,7 @@ def _word_select(nw: int, ltype, shfl: bool = False):
     even and the odd bytes of each word summed in two 16-bit halves, four sums from two adds a
     path; uint16: two words, two values each); then the same winner, second best, right-view
     atomic minima and subpixel step as ``_lane_select``, same results. ``lbuf`` is the flat
-    uint32 view. With ``shfl`` launch 1-D (``dim = pixels * 32``), without tiled
-    (``dim = [pixels], block_dim = 32``)."""
+    uint32 view. Launched as ``_lane_select``."""
     key = (nw, ltype, shfl)
     if key in _WSEL:
         return _WSEL[key]
@@ -692,14 +693,7 @@ def _word_select(nw: int, ltype, shfl: bool = False):
     def sel(lbuf: wp.array(dtype=wp.uint32), disp: wp.array2d(dtype=wp.int16), kout: wp.array2d(dtype=wp.int32),
             rpack: wp.array2d(dtype=wp.int32), paths: int, words: int, min_d: int, uniq: wp.int64, subpixel: int,
             right: int):
-        i = int(0)
-        lane = int(0)
-        if wp.static(shfl):
-            tid = wp.tid()
-            i = tid // WARP
-            lane = tid - i * WARP
-        else:
-            i, lane = wp.tid()
+        i, lane = _item_lane(wp.tid())
         h = disp.shape[0]
         w = disp.shape[1]
         nd = 4 * words
@@ -1023,10 +1017,7 @@ class SGMPlan:
             else:
                 sel = _lane_select(self.chunks, self.ltype, shfl)
                 sel_args = [self.lbuf, self.sel, self.k, self.rpack, self.min_d, uniq, int(p.subpixel), int(lr)]
-            if shfl:
-                wp.launch(sel, dim=h * w * WARP, block_dim=block, device=dev, inputs=sel_args)
-            else:
-                wp.launch_tiled(sel, dim=[h * w], block_dim=WARP, device=dev, inputs=sel_args)
+            wp.launch(sel, dim=h * w * WARP, block_dim=block, device=dev, inputs=sel_args)
             if lr:
                 wp.launch(_unpack_right, dim=(h, w), inputs=[self.rpack, self.dr, self.min_d], device=dev)
         for n, (dy, dx, ys, xs, buf) in enumerate(self.lines):  # the first path writes S, the others add
