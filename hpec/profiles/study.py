@@ -82,11 +82,11 @@ CACHE_CAVEATS = ("cachegrind's limits: two levels only (first and last level, no
 # --------------------------------------------------------------------------- costs
 
 SGM_WORKLOADS = {"stereo_sgm8": 8, "stereo_sgm4": 4}  # workload -> paths (640x480, D = 128, census 9x7)
-SGM_LAYOUTS = ("line", "tile", "lanes", "shfl", "words")  # the SGM plans' aggregation layouts
+SGM_LAYOUTS = ("line", "tile", "vec", "lanes", "shfl", "words")  # the SGM plans' aggregation layouts
 
 
 def sgm_workload_cost(workload: str, layout: str = "line"):
-    """Cost of an SGM workload in one aggregation layout: "line"/"tile" add each path into S
+    """Cost of an SGM workload in one aggregation layout: "line"/"tile"/"vec" add each path into S
     (how the CPU plans and Taichi run), "lanes"/"shfl"/"words" keep each path's costs apart and sum them
     once (Warp's CUDA default): 3.2 against 1.0 GB a frame at 8 paths."""
     from hpec.kernels.sgm.cost import sgm_cost, total

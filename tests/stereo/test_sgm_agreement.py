@@ -205,7 +205,7 @@ def test_taichi_tile_aggregation(taichi_target, rng, shape, min_d, num_d, params
     if not taichi_target.is_cuda:
         with pytest.raises(ValueError, match="needs CUDA"):
             _taichi.SGMPlan(taichi_target, shape, min_d, num_d, params, aggregation="tile")
-        assert _taichi.SGMPlan(taichi_target, shape, min_d, num_d, params).aggregation == "line"
+        assert _taichi.SGMPlan(taichi_target, shape, min_d, num_d, params).aggregation == "vec"
         return
     left = rng.integers(0, 256, shape).astype(np.uint8)
     right = np.roll(left, -3, axis=1)
@@ -218,6 +218,33 @@ def test_taichi_tile_aggregation(taichi_target, rng, shape, min_d, num_d, params
         np.testing.assert_array_equal(plan.fetch_stage(stage), ref[stage])
 
 
+@pytest.mark.parametrize("aggregation", ["line", "vec"])
+@pytest.mark.parametrize(
+    "shape, min_d, num_d, params",
+    [((21, 70), 0, 32, SGMParams()),  # two whole 16-disparity chunks
+     ((25, 66), -3, 40, SGMParams(adaptive_p2=True, uniqueness=0.8)),  # a ragged third chunk
+     ((19, 40), 2, 16, SGMParams(cost="bt", paths=4, p1=8, p2=96))],
+)
+def test_taichi_cpu_aggregations(taichi_target, rng, aggregation, shape, min_d, num_d, params):
+    """Both CPU layouts of Taichi's SGM (a scalar line walk; 16-disparity vectors, the CPU
+    default) equal numpy at every stage; the vector layout refuses CUDA."""
+    from hpec.kernels.sgm import _taichi
+
+    if taichi_target.is_cuda:
+        if aggregation == "vec":
+            with pytest.raises(ValueError, match="vec aggregation is for the CPU"):
+                _taichi.SGMPlan(taichi_target, shape, min_d, num_d, params, aggregation="vec")
+        return
+    left = rng.integers(0, 256, shape).astype(np.uint8)
+    right = np.clip(np.roll(left, -6, axis=1).astype(int) + rng.integers(-6, 7, shape), 0, 255).astype(np.uint8)
+    ref = _run(shape, min_d, num_d, params, left, right, "numpy", "cpu")
+    plan = _taichi.SGMPlan(taichi_target, shape, min_d, num_d, params, aggregation=aggregation)
+    assert plan.aggregation == aggregation
+    plan.upload(left, right)
+    plan.run()
+    _assert_stages_equal(ref, {st: plan.fetch_stage(st) for st in ref})
+
+
 def test_taichi_cell_parallel_cost_kernel(taichi_target, rng):
     """Taichi's CUDA cost kernel (a thread per cell) equals numpy; run here on any device."""
     from hpec.kernels.sgm import _taichi
@@ -226,7 +253,7 @@ def test_taichi_cell_parallel_cost_kernel(taichi_target, rng):
     left = rng.integers(0, 256, shape).astype(np.uint8)
     right = np.roll(left, -2, axis=1)
     ref = _run(shape, 1, 9, params, left, right, "numpy", "cpu")
-    plan = _taichi.SGMPlan(taichi_target, shape, 1, 9, params)
+    plan = _taichi.SGMPlan(taichi_target, shape, 1, 9, params, aggregation="line")  # the scalar volume layout
     plan._cost_kernel = _taichi._cost_cells
     plan.upload(left, right)
     plan.run()

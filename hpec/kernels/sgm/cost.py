@@ -12,7 +12,8 @@ from hpec.kernels.sgm.params import PATHS, SGMParams
 def sgm_cost(h: int, w: int, num_d: int, params: SGMParams, aggregation: str = "line") -> dict[str, Cost]:
     """Per stage, for one frame of h x w pixels and num_d disparities (both images' census).
 
-    ``aggregation``: "line" (and "tile"): each path adds into S in turn; "lanes" (Warp's CUDA
+    ``aggregation``: "line" (and "tile", and "vec": Taichi's CPU line walk on 16-disparity
+    vectors, the same operations and bytes): each path adds into S in turn; "lanes" (Warp's CUDA
     default; "shfl" and "words" are the same layout with warp shuffles, "words" with consecutive
     disparities a lane, so the same operations and bytes): each path writes its own L (uint8
     when census bits + P2 <= 255, else uint16) and the select stage sums them without storing S,
@@ -27,7 +28,7 @@ def sgm_cost(h: int, w: int, num_d: int, params: SGMParams, aggregation: str = "
         # per cell: xor, popcount, bounds compare; census read once per pixel, cost written
         "cost": Cost(ops={"int_xor": cells, "popcount": cells, "int_cmp": cells}, bytes_min=2 * px * 8 + cells),
     }
-    if aggregation in ("line", "tile"):
+    if aggregation in ("line", "tile", "vec"):
         # per path and cell: 2 adds of P1, 3 mins for the candidate, add C, subtract the
         # previous minimum, 1 min for the next minimum, add into S; C read, S read and written
         stages["aggregate"] = Cost(ops={"int_add": 5 * paths * cells, "int_min": 4 * paths * cells},
@@ -50,7 +51,7 @@ def sgm_cost(h: int, w: int, num_d: int, params: SGMParams, aggregation: str = "
         if params.lr_check:
             stages["lr_check"] = Cost(ops={"atomic_min": cells, "int_cmp": 2 * px, "int_add": 2 * px}, bytes_min=18 * px)
     else:
-        raise ValueError(f"aggregation must be 'line', 'tile', 'lanes', 'shfl' or 'words', got {aggregation!r}")
+        raise ValueError(f"aggregation must be 'line', 'tile', 'vec', 'lanes', 'shfl' or 'words', got {aggregation!r}")
     if params.median:
         stages["median"] = Cost(ops={"int_cmp": 162 * px}, bytes_min=4 * px)
     return stages
