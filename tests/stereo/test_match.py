@@ -152,3 +152,16 @@ def test_cost_model_lanes_layout():
     assert sgm_cost(h, w, nd, SGMParams(cost="ad"), "lanes")["select"].bytes_min == 8 * 2 * cells + 6 * px
     with pytest.raises(ValueError, match="aggregation must be"):
         sgm_cost(h, w, nd, SGMParams(), "warp")
+
+
+def test_cost_model_vec_layout():
+    """The vec layout (Taichi CPU) has the line walk's operations with int16 summed costs where
+    every sum fits (8 paths x (63 + 120) here), int32 past that (8 x (255 + 4000))."""
+    h, w, nd = 480, 640, 64
+    px, cells = h * w, h * w * nd
+    line, vec = sgm_cost(h, w, nd, SGMParams()), sgm_cost(h, w, nd, SGMParams(), "vec")
+    assert total(vec).operations == total(line).operations
+    assert vec["aggregate"].bytes_min == 8 * (cells + 4 * cells) and line["aggregate"].bytes_min == 8 * (cells + 8 * cells)
+    assert vec["select"].bytes_min == 2 * cells + 6 * px
+    wide = SGMParams(cost="ad", p2=4000)
+    assert sgm_cost(h, w, nd, wide, "vec")["aggregate"].bytes_min == sgm_cost(h, w, nd, wide)["aggregate"].bytes_min

@@ -223,7 +223,9 @@ def test_taichi_tile_aggregation(taichi_target, rng, shape, min_d, num_d, params
     "shape, min_d, num_d, params",
     [((21, 70), 0, 32, SGMParams()),  # two whole 16-disparity chunks
      ((25, 66), -3, 40, SGMParams(adaptive_p2=True, uniqueness=0.8)),  # a ragged third chunk
-     ((19, 40), 2, 16, SGMParams(cost="bt", paths=4, p1=8, p2=96))],
+     ((19, 40), 2, 16, SGMParams(cost="bt", paths=4, p1=8, p2=96)),
+     # sums past int16 (8 x (255 + 4000)): an int32 S; every right pixel left of min_d + num_d
+     ((17, 90), -30, 16, SGMParams(cost="ad", p1=20, p2=4000))],
 )
 def test_taichi_cpu_aggregations(taichi_target, rng, aggregation, shape, min_d, num_d, params):
     """Both CPU layouts of Taichi's SGM (a scalar line walk; 16-disparity vectors, the CPU
@@ -240,9 +242,23 @@ def test_taichi_cpu_aggregations(taichi_target, rng, aggregation, shape, min_d, 
     ref = _run(shape, min_d, num_d, params, left, right, "numpy", "cpu")
     plan = _taichi.SGMPlan(taichi_target, shape, min_d, num_d, params, aggregation=aggregation)
     assert plan.aggregation == aggregation
+    if aggregation == "vec":
+        ti = _taichi.ti  # int16 sums where every sum fits, int32 past them
+        assert plan.s.dtype == (ti.i16 if params.summed_cost_max < 2**15 - 1 else ti.i32)
     plan.upload(left, right)
     plan.run()
     _assert_stages_equal(ref, {st: plan.fetch_stage(st) for st in ref})
+
+
+def test_taichi_vec_aggregation_limit(taichi_target):
+    """Past 256 disparities the CPU default is the line walk; asking for vec there is an error."""
+    from hpec.kernels.sgm import _taichi
+
+    if taichi_target.is_cuda:
+        pytest.skip("the CPU layouts")
+    assert _taichi.SGMPlan(taichi_target, (4, 300), 0, 257, SGMParams()).aggregation == "line"
+    with pytest.raises(ValueError, match="at most 256 disparities"):
+        _taichi.SGMPlan(taichi_target, (4, 300), 0, 257, SGMParams(), aggregation="vec")
 
 
 def test_taichi_cell_parallel_cost_kernel(taichi_target, rng):

@@ -4,9 +4,12 @@ Parallelism: census, cost, selection and median per pixel; aggregation per path 
 line walked serially, its previous costs in a scratch row) or, on CUDA, a block per line and a
 lane per disparity (the previous costs in block-shared memory, their minimum by a shared-memory
 tree reduction), as Warp's tiled kernel. On the CPU the default ("vec") stores the cost and
-summed volumes as 16-disparity vectors, which LLVM turns into SSE code (see _aggregate_vec).
+summed volumes as 16-disparity vectors and the census images and codes as 16-pixel groups,
+which LLVM turns into SSE code (see the "vec" layout below).
 """
 # No "from __future__ import annotations": the JIT reads kernel annotations as objects.
+
+import functools
 
 import numpy as np
 
@@ -309,13 +312,22 @@ def _median3(src: _i16_2, dst: _i16_2):
 # Taichi's CPU code is scalar, except that LLVM's SLP vectoriser packs the lanes of a vector
 # value loaded and stored whole: an ndarray of 16-lane vectors (the disparities of a pixel in
 # 16-wide chunks) gets SSE code, and the same loop over scalar elements does not (each scalar
-# store makes LLVM reload the array's pointer and shape, so no two accesses pack). Measured on
-# Motorcycle at 64 disparities (2-core VM, both threads): 8 paths 0.92-1.0 s in the line kernel,
-# 0.18-0.19 s here (each chunk order following the line's direction through memory).
-VEC = 16  # disparities a vector: the widest that stayed fast (8: 0.37 s, 32: 0.34 s)
+# store makes LLVM reload the array's pointer and shape, so no two accesses pack). The line
+# walk keeps the path's previous costs in registers (a local matrix, the chunk count a
+# compile-time constant: at most MAX_VEC_CHUNKS), as int16 (SSE2 has a 16-bit minimum, not a
+# 32-bit one), and S is int16 too when every sum fits. Measured on Motorcycle at 64
+# disparities, 8 paths (2-core VM, both threads): aggregation 0.92-1.0 s in the line kernel,
+# 0.18-0.19 s with int32 chunks in a scratch row, 0.08 s in registers.
+VEC = 16  # disparities a vector: the widest that stayed fast (8: 0.37 s, 32: 0.34 s, scratch-row kernel)
+MAX_VEC_CHUNKS = 16  # 256 disparities: the unrolled line walk's size (compile time grows with it)
+BIG16 = 1 << 14  # "no cost" in a path's int16 costs: above any L (<= 255 + 4000), BIG16 + P1 fits
+TOP16 = 2**15 - 1  # "no sum" in an int16 S, which holds sums below it only
 _vu8_3 = ti.types.ndarray(dtype=ti.types.vector(VEC, ti.u8), ndim=3)
-_vi32_3 = ti.types.ndarray(dtype=ti.types.vector(VEC, ti.i32), ndim=3)
-_vi32_2 = ti.types.ndarray(dtype=ti.types.vector(VEC, ti.i32), ndim=2)
+
+
+def summed_dtype(params: SGMParams):
+    """int16 when every summed cost is below TOP16 (8 paths of census 9x7 with P2 <= 3900), else int32."""
+    return ti.i16 if params.summed_cost_max < TOP16 else ti.i32
 
 
 @ti.func
@@ -324,16 +336,86 @@ def _lanes(c):
     return ti.Vector([c * VEC + lane for lane in ti.static(range(VEC))])
 
 
+_vi32_2 = ti.types.ndarray(dtype=ti.types.vector(VEC, ti.i32), ndim=2)
+_vu64_2 = ti.types.ndarray(dtype=ti.types.vector(VEC, ti.u64), ndim=2)
+# Stores: Taichi computes a lane's address just before storing it, and LLVM, not knowing that
+# the store leaves the array's pointer alone, reloads the pointer for the next lane, so no two
+# stores pack. Reading the destination first has every lane's address computed before the
+# first store; then the stores, and the arithmetic feeding them, pack into SSE code. The read
+# value is kept where ``keep_old`` (always 0; a kernel argument, so that the read stays) says.
+# Measured (Motorcycle, 2-core VM): census 9x7 15-19 -> 5.6 ms an image, cost 31-48 -> 9-12 ms.
+
+
+def grouped(img: np.ndarray) -> np.ndarray:
+    """An (h, w) image as (h, groups + 2, 16): 16-pixel vectors of each row, a group of its
+    first pixel before them and copies of its last pixel after (so a census window within 16
+    columns of either edge reads what clamping the column would)."""
+    h, w = img.shape
+    ng = -(-w // VEC)
+    out = np.empty((h, (ng + 2) * VEC), np.int32)
+    out[:, :VEC] = img[:, :1]
+    out[:, VEC:VEC + w] = img
+    out[:, VEC + w:] = img[:, -1:]
+    return out.reshape(h, ng + 2, VEC)
+
+
 @ti.kernel
-def _cost_vec(cl: _u64_2, cr: _u64_2, cost: _vu8_3, min_d: ti.i32, bits: ti.i32):
-    """_cost into 16-disparity chunks (lanes past num_d hold the costs of the disparities past
-    it: the aggregation masks them)."""
-    h, w, nc = cost.shape[0], cost.shape[1], cost.shape[2]
-    for y, x in ti.ndrange(h, w):
-        c = cl[y, x]
-        for j in range(nc):
-            xr0 = x - (min_d + j * VEC)
-            cost[y, x, j] = ti.Vector([_census_value(c, cr, y, xr0 - lane, bits) for lane in ti.static(range(VEC))], ti.u8)
+def _census_groups(img: _vi32_2, out: _vu64_2, keep_old: ti.i32, rx: ti.template(), ry: ti.template()):
+    """_census on 16 pixels of a row at once (``img`` from grouped()): each neighbour vector a
+    static lane shuffle of three loaded groups; the codes built as two 32-bit halves (SSE2 has
+    32-bit lanes four to a register, 64-bit ones two)."""
+    h, ng = out.shape[0], out.shape[1]
+    nx = ti.static(2 * rx + 1)
+    n_hi = ti.static(nx * (2 * ry + 1) - 1 - 32)  # comparisons in the high half: the first ones
+    for y in range(h):
+        for g in range(ng):
+            c = img[y, g + 1]
+            hi = ti.Vector([0] * VEC, ti.u32)
+            lo = ti.Vector([0] * VEC, ti.u32)
+            for wy in ti.static(range(2 * ry + 1)):
+                yy = ti.min(ti.max(y + wy - ry, 0), h - 1)
+                a, b, e = img[yy, g], img[yy, g + 1], img[yy, g + 2]
+                row = [a[i] for i in ti.static(range(VEC))] + [b[i] for i in ti.static(range(VEC))] + \
+                      [e[i] for i in ti.static(range(VEC))]
+                for wx in ti.static(range(nx)):
+                    if ti.static(wy != ry or wx != rx):
+                        t = ti.static(wy * nx + wx - (1 if wy * nx + wx > ry * nx + rx else 0))  # its bit, from the top
+                        nb = ti.Vector([row[VEC + wx - rx + lane] for lane in ti.static(range(VEC))])
+                        bit = ti.cast(nb < c, ti.u32)
+                        if ti.static(t < n_hi):
+                            hi = (hi << ti.u32(1)) | bit
+                        else:
+                            lo = (lo << ti.u32(1)) | bit
+            old = out[y, g]
+            out[y, g] = ti.select(keep_old != 0, old, (ti.cast(hi, ti.u64) << ti.u64(32)) | ti.cast(lo, ti.u64))
+
+
+@ti.kernel
+def _cost_groups(cl: _vu64_2, cr: _vu64_2, cost: _vu8_3, min_d_groups: ti.i32, bits: ti.i32, keep_old: ti.i32,
+                 nc: ti.template(), min_d_lanes: ti.template()):
+    """_cost from grouped census codes, 16 pixels of a row at once: min_d = 16 min_d_groups +
+    min_d_lanes, so the right codes of each pixel's chunk (columns x - min_d - 16 j - lane) are
+    a static shuffle of three loaded groups; the worst cost where a column leaves the image."""
+    h, w, ng = cost.shape[0], cost.shape[1], cl.shape[1]
+    for y in range(h):
+        for g in range(ng):
+            left = cl[y, g]
+            for j in ti.static(range(nc)):
+                base = g - j - min_d_groups  # the group of column 16 base + o, o in [-32, 16)
+                r = [ti.Vector([0] * VEC, ti.u64) for _ in ti.static(range(3))]
+                for q in ti.static(range(3)):
+                    if 0 <= base - 2 + q < ng:
+                        r[q] = cr[y, base - 2 + q]
+                codes = [r[q][lane] for q in ti.static(range(3)) for lane in ti.static(range(VEC))]
+                for i in ti.static(range(VEC)):
+                    x = g * VEC + i
+                    if x < w:
+                        o = ti.static([i - min_d_lanes - lane for lane in range(VEC)])
+                        rc = ti.Vector([codes[2 * VEC + o[lane]] for lane in ti.static(range(VEC))], ti.u64)
+                        xr = ti.Vector([VEC * base + o[lane] for lane in ti.static(range(VEC))])
+                        v = ti.select((xr >= 0) & (xr < w), ti.cast(ti.math.popcnt(left[i] ^ rc), ti.i32), bits)
+                        old = cost[y, x, j]
+                        cost[y, x, j] = ti.select(keep_old != 0, old, ti.cast(v, ti.u8))
 
 
 @ti.kernel
@@ -346,149 +428,196 @@ def _intensity_cost_vec(left: _i32_2, right: _i32_2, cost: _vu8_3, min_d: ti.i32
                                        for lane in ti.static(range(VEC))], ti.u8)
 
 
-@ti.kernel
-def _aggregate_vec(
-    cost: _vu8_3, img: _i32_2, s: _vi32_3, buf: _vi32_2, ys: _i32_1, xs: _i32_1, nd: ti.i32,
-    dy: ti.i32, dx: ti.i32, p1: ti.i32, p2: ti.i32, adaptive: ti.i32, accumulate: ti.i32,
-    ragged: ti.template(), backward: ti.template(),
-):
-    """_aggregate on 16-disparity chunks: L(p - r, k - 1) and L(p - r, k + 1) are the chunk's
-    previous costs shifted a lane, the shifted-in lanes carried from the neighbouring chunks
-    (BIG past either end). ``ragged`` (num_d not a multiple of 16): lanes past num_d held at BIG
-    in L, so they are never a neighbour's candidate nor a minimum, and 0 in S. ``backward``
-    (a path walking towards lower addresses): the chunks taken last to first, so that every
-    access runs the way the line does (the other order measured 2-3x slower on those paths)."""
-    h, w, nc = cost.shape[0], cost.shape[1], cost.shape[2]
-    for i in range(ys.shape[0]):
-        y = ys[i]
-        x = xs[i]
-        minp = BIG
-        for jj in range(nc):  # the path starts here: L = C
-            j = nc - 1 - jj if ti.static(backward) else jj
-            v = ti.cast(cost[y, x, j], ti.i32)
-            if ti.static(ragged):
-                v = ti.select(_lanes(j) < nd, v, BIG)
-            buf[i, j] = v
-            sv = v + accumulate * s[y, x, j]
-            if ti.static(ragged):
-                sv = ti.select(_lanes(j) < nd, sv, 0)
-            s[y, x, j] = sv
-            minp = ti.min(minp, v.min())
-        py = y
-        px = x
-        y += dy
-        x += dx
-        while 0 <= y < h and 0 <= x < w:
-            p2e = p2
-            if adaptive != 0:
-                p2e = ti.max(p1, p2 // ti.max(ti.abs(img[y, x] - img[py, px]), 1))
-            jump = minp + p2e
-            new_min = BIG
-            carry = BIG  # the chunk taken before's edge lane (its previous cost), BIG at the end
-            cur = buf[i, nc - 1 if ti.static(backward) else 0]
-            for jj in range(nc):
-                j = nc - 1 - jj if ti.static(backward) else jj
-                ahead = j - 1 if ti.static(backward) else j + 1
-                nxt = cur
-                edge = BIG  # the next chunk's edge lane (its previous cost, read before it is overwritten)
-                if 0 <= ahead < nc:
-                    nxt = buf[i, ahead]
-                    edge = nxt[VEC - 1] if ti.static(backward) else nxt[0]
-                below = edge if ti.static(backward) else carry  # L(q, k - 1) of lane 0
-                above = carry if ti.static(backward) else edge  # L(q, k + 1) of the last lane
-                lm = ti.Vector([below] + [cur[lane] for lane in ti.static(range(VEC - 1))])
-                ln = ti.Vector([cur[lane + 1] for lane in ti.static(range(VEC - 1))] + [above])
-                cand = ti.min(ti.min(cur, lm + p1), ti.min(ln + p1, jump))
-                v = ti.cast(cost[y, x, j], ti.i32) + cand - minp
-                if ti.static(ragged):
-                    v = ti.select(_lanes(j) < nd, v, BIG)
-                carry = cur[0] if ti.static(backward) else cur[VEC - 1]
-                buf[i, j] = v
-                sv = v + accumulate * s[y, x, j]
-                if ti.static(ragged):
-                    sv = ti.select(_lanes(j) < nd, sv, 0)
+@functools.lru_cache(maxsize=None)
+def vec_kernels(sdt):
+    """The aggregation, selection and right-view winner on 16-disparity chunks with S of dtype
+    ``sdt`` (ti.i16 or ti.i32). Each takes the chunk count ``nc`` (and whether the last chunk
+    is ragged, num_d not a multiple of 16) as compile-time constants."""
+    top = TOP16 if sdt == ti.i16 else BIG
+    _vs_3 = ti.types.ndarray(dtype=ti.types.vector(VEC, sdt), ndim=3)
+
+    @ti.kernel
+    def aggregate(cost: _vu8_3, img: _i32_2, s: _vs_3, ys: _i32_1, xs: _i32_1, nd: ti.i32, dy: ti.i32, dx: ti.i32,
+                  p1: ti.i32, p2: ti.i32, adaptive: ti.i32, accumulate: ti.i32,
+                  nc: ti.template(), ragged: ti.template(), backward: ti.template()):
+        """_aggregate on 16-disparity chunks: L(p - r, k - 1) and L(p - r, k + 1) are the
+        chunk's previous costs shifted a lane, the shifted-in lanes taken from the neighbouring
+        chunks (BIG16 past either end). ``ragged``: the last chunk's lanes past num_d held at
+        BIG16 in L, so they are never a neighbour's candidate nor a minimum, and 0 in S.
+        ``backward`` (a path walking towards lower addresses): the chunks taken last to first,
+        so that every access runs the way the line does (the other order measured 2-3x slower
+        on those paths)."""
+        h, w = cost.shape[0], cost.shape[1]
+        for i in range(ys.shape[0]):
+            y = ys[i]
+            x = xs[i]
+            big = ti.cast(BIG16, ti.i16)
+            p1v = ti.cast(p1, ti.i16)
+            acc = ti.cast(accumulate, sdt)
+            lp = ti.Matrix([[BIG16] * VEC for _ in ti.static(range(nc))], ti.i16)  # the previous costs
+            mv = ti.Vector([BIG16] * VEC, ti.i16)
+            for jj in ti.static(range(nc)):  # the path starts here: L = C
+                j = ti.static(nc - 1 - jj if backward else jj)
+                v = ti.cast(cost[y, x, j], ti.i16)
+                if ti.static(ragged and j == nc - 1):
+                    v = ti.select(_lanes(j) < nd, v, big)
+                for lane in ti.static(range(VEC)):
+                    lp[j, lane] = v[lane]
+                sv = ti.cast(v, sdt) + acc * s[y, x, j]
+                if ti.static(ragged and j == nc - 1):
+                    sv = ti.select(_lanes(j) < nd, sv, ti.cast(0, sdt))
                 s[y, x, j] = sv
-                new_min = ti.min(new_min, v.min())
-                cur = nxt
-            minp = new_min
+                mv = ti.min(mv, v)
+            minp = ti.cast(mv.min(), ti.i32)
             py = y
             px = x
             y += dy
             x += dx
+            while 0 <= y < h and 0 <= x < w:
+                p2e = p2
+                if adaptive != 0:
+                    p2e = ti.max(p1, p2 // ti.max(ti.abs(img[y, x] - img[py, px]), 1))
+                jump = ti.cast(minp + p2e, ti.i16)
+                m16 = ti.cast(minp, ti.i16)
+                mv = ti.Vector([BIG16] * VEC, ti.i16)
+                carry = big  # the chunk taken before's edge lane (its previous cost), BIG16 at the end
+                for jj in ti.static(range(nc)):
+                    j = ti.static(nc - 1 - jj if backward else jj)
+                    cur = ti.Vector([lp[j, lane] for lane in ti.static(range(VEC))], ti.i16)
+                    edge = big  # the next chunk's edge lane, not yet overwritten
+                    if ti.static(backward):
+                        if ti.static(j > 0):
+                            edge = lp[j - 1, VEC - 1]
+                    else:
+                        if ti.static(j < nc - 1):
+                            edge = lp[j + 1, 0]
+                    below = edge if ti.static(backward) else carry  # L(q, k - 1) of lane 0
+                    above = carry if ti.static(backward) else edge  # L(q, k + 1) of the last lane
+                    lm = ti.Vector([below] + [cur[lane] for lane in ti.static(range(VEC - 1))], ti.i16)
+                    ln = ti.Vector([cur[lane + 1] for lane in ti.static(range(VEC - 1))] + [above], ti.i16)
+                    cand = ti.min(ti.min(cur, lm + p1v), ti.min(ln + p1v, jump))
+                    v = ti.cast(cost[y, x, j], ti.i16) + (cand - m16)
+                    if ti.static(ragged and j == nc - 1):
+                        v = ti.select(_lanes(j) < nd, v, big)
+                    carry = cur[0] if ti.static(backward) else cur[VEC - 1]
+                    for lane in ti.static(range(VEC)):
+                        lp[j, lane] = v[lane]
+                    sv = ti.cast(v, sdt) + acc * s[y, x, j]
+                    if ti.static(ragged and j == nc - 1):
+                        sv = ti.select(_lanes(j) < nd, sv, ti.cast(0, sdt))
+                    s[y, x, j] = sv
+                    mv = ti.min(mv, v)
+                minp = ti.cast(mv.min(), ti.i32)
+                py = y
+                px = x
+                y += dy
+                x += dx
 
+    @ti.kernel
+    def select(s: _vs_3, disp: _i16_2, kout: _i32_2, nd: ti.i32, min_d: ti.i32, uniq: ti.i64, subpixel: ti.i32,
+               nc: ti.template(), ragged: ti.template()):
+        """_select in whole-vector operations: the minimum, the first disparity holding it and
+        the best outside its neighbours, each a minimum over the chunks of a lane-wise select
+        (``top`` where a lane does not qualify); the neighbours' sums loaded by index."""
+        h, w = s.shape[0], s.shape[1]
+        for y in range(h):
+            for x in range(w):
+                none = ti.cast(top, sdt)
+                m = ti.Vector([top] * VEC, sdt)
+                for j in ti.static(range(nc)):
+                    v = s[y, x, j]
+                    if ti.static(ragged and j == nc - 1):
+                        v = ti.select(_lanes(j) < nd, v, none)
+                    m = ti.min(m, v)
+                best = m.min()
+                kv = ti.Vector([top] * VEC, sdt)
+                for j in ti.static(range(nc)):  # a ragged lane (S 0) can equal best only after a real one
+                    kv = ti.min(kv, ti.select(s[y, x, j] == best, ti.cast(_lanes(j), sdt), none))
+                kb = ti.cast(kv.min(), ti.i32)
+                kbv = ti.Vector([kb] * VEC, sdt)
+                sec = ti.Vector([top] * VEC, sdt)
+                for j in ti.static(range(nc)):
+                    d = ti.cast(_lanes(j), sdt) - kbv
+                    outside = (d > 1) | (d < -1)
+                    if ti.static(ragged and j == nc - 1):
+                        outside = outside & (_lanes(j) < nd)
+                    sec = ti.min(sec, ti.select(outside, s[y, x, j], none))
+                second = ti.cast(sec.min(), ti.i32)
+                if second == top:
+                    second = BIG
+                best32 = ti.cast(best, ti.i32)
+                d16 = (min_d + kb) * DISP_SCALE
+                if subpixel != 0 and 0 < kb < nd - 1:
+                    sp = ti.cast(s[y, x, (kb - 1) // VEC][(kb - 1) % VEC], ti.i32)
+                    sn = ti.cast(s[y, x, (kb + 1) // VEC][(kb + 1) % VEC], ti.i32)
+                    d16 += subpixel_offset16(sp, sn, best32)
+                if ti.cast(best32, ti.i64) * 10000 > ti.cast(second, ti.i64) * uniq:
+                    d16 = (min_d - 1) * DISP_SCALE
+                disp[y, x] = ti.cast(d16, ti.i16)
+                kout[y, x] = kb
 
-@ti.kernel
-def _select_vec(s: _vi32_3, disp: _i16_2, kout: _i32_2, nd: ti.i32, min_d: ti.i32, uniq: ti.i64, subpixel: ti.i32):
-    """_select over 16-disparity chunks in whole-vector operations: the minimum, the first
-    disparity holding it, its neighbours' sums and the best outside them, each a minimum over
-    the chunks of a lane-wise select (BIG where a lane does not qualify)."""
-    h, w, nc = s.shape[0], s.shape[1], s.shape[2]
-    for y, x in ti.ndrange(h, w):
-        m = ti.Vector([BIG] * VEC)
-        for j in range(nc):
-            m = ti.min(m, ti.select(_lanes(j) < nd, s[y, x, j], BIG))
-        best = m.min()
-        kv = ti.Vector([BIG] * VEC)
-        for j in range(nc):
-            k = _lanes(j)
-            kv = ti.min(kv, ti.select((k < nd) & (s[y, x, j] == best), k, BIG))
-        kb = kv.min()
-        sp = ti.Vector([BIG] * VEC)
-        sn = ti.Vector([BIG] * VEC)
-        sec = ti.Vector([BIG] * VEC)
-        for j in range(nc):
-            k = _lanes(j)
-            v = s[y, x, j]
-            sp = ti.min(sp, ti.select(k == kb - 1, v, BIG))
-            sn = ti.min(sn, ti.select(k == kb + 1, v, BIG))
-            sec = ti.min(sec, ti.select((k < nd) & ((k < kb - 1) | (k > kb + 1)), v, BIG))
-        second = sec.min()
-        d16 = (min_d + kb) * DISP_SCALE
-        if subpixel != 0 and 0 < kb < nd - 1:
-            d16 += subpixel_offset16(sp.min(), sn.min(), best)
-        if ti.cast(best, ti.i64) * 10000 > ti.cast(second, ti.i64) * uniq:
-            d16 = (min_d - 1) * DISP_SCALE
-        disp[y, x] = ti.cast(d16, ti.i16)
-        kout[y, x] = kb
+    @ti.kernel
+    def right_winner(s: _vs_3, dr: _i32_2, nd: ti.i32, min_d: ti.i32, nc: ti.template(), ragged: ti.template()):
+        """_right_winner streamed along each row: after left pixel x, lane k of the running
+        minima (and their disparities) belongs to right pixel x - min_d - k, so every lane
+        compares with the pixel's chunk at once; then the top lane's right pixel is done and
+        the lanes move up one (lanes past num_d never take a value, so they only pass theirs
+        on). Disparities are met in increasing order, so a strict < keeps the first minimum,
+        as the scalar kernel does."""
+        h, w = s.shape[0], s.shape[1]
+        top_lane = nc * VEC - 1
+        for y in range(h):
+            best = [ti.Vector([top] * VEC, sdt) for _ in ti.static(range(nc))]
+            arg = [ti.Vector([0] * VEC, sdt) for _ in ti.static(range(nc))]
+            for x in range(min_d, w + min_d + top_lane):
+                if 0 <= x < w:
+                    for j in ti.static(range(nc)):
+                        v = s[y, x, j]
+                        if ti.static(ragged and j == nc - 1):
+                            v = ti.select(_lanes(j) < nd, v, ti.cast(top, sdt))
+                        better = v < best[j]
+                        best[j] = ti.select(better, v, best[j])
+                        arg[j] = ti.select(better, ti.cast(_lanes(j), sdt), arg[j])
+                xr = x - min_d - top_lane
+                if xr >= 0:
+                    dr[y, xr] = min_d + ti.cast(arg[nc - 1][VEC - 1], ti.i32)
+                for jj in ti.static(range(nc)):  # every lane up one, the last chunk first
+                    j = ti.static(nc - 1 - jj)
+                    b_in = ti.cast(top, sdt)
+                    k_in = ti.cast(0, sdt)
+                    if ti.static(j > 0):
+                        b_in = best[j - 1][VEC - 1]
+                        k_in = arg[j - 1][VEC - 1]
+                    best[j] = ti.Vector([b_in] + [best[j][lane] for lane in ti.static(range(VEC - 1))], sdt)
+                    arg[j] = ti.Vector([k_in] + [arg[j][lane] for lane in ti.static(range(VEC - 1))], sdt)
 
-
-@ti.kernel
-def _right_winner_vec(s: _vi32_3, dr: _i32_2, nd: ti.i32, min_d: ti.i32):
-    h, w, nc = s.shape[0], s.shape[1], s.shape[2]
-    for y, xr in ti.ndrange(h, w):
-        best = NONE
-        kb = 0
-        for j in range(nc):
-            for lane in ti.static(range(VEC)):
-                k = j * VEC + lane
-                x = xr + min_d + k
-                if k < nd and 0 <= x < w:
-                    v = s[y, x, j][lane]
-                    if v < best:
-                        best = v
-                        kb = k
-        dr[y, xr] = min_d + kb
+    return aggregate, select, right_winner
 
 
 class SGMPlan:
     """Device buffers for one image size and disparity range; ``run`` launches every stage.
 
-    ``aggregation``: ``"line"`` (one thread walks each path line), ``"vec"`` (CPU only: the
-    line walk on 16-disparity vectors, the cost and summed volumes stored as such), ``"tile"``
-    (CUDA only: a block per line, a lane per disparity, at most 1024 disparities) or
-    ``"auto"``: tile on CUDA, vec on the CPU.
+    ``aggregation``: ``"line"`` (one thread walks each path line), ``"vec"`` (CPU only, at most
+    256 disparities: the line walk on 16-disparity vectors, the cost and summed volumes stored
+    as such), ``"tile"`` (CUDA only: a block per line, a lane per disparity, at most 1024
+    disparities) or ``"auto"``: tile on CUDA, vec on the CPU (line past their limits).
     """
 
     def __init__(self, rt, shape, min_d: int, num_d: int, params: SGMParams, aggregation: str = "auto"):
         h, w = shape
         if aggregation == "auto":
-            aggregation = ("tile" if num_d <= MAX_TILE_LANES else "line") if rt.is_cuda else "vec"
+            if rt.is_cuda:
+                aggregation = "tile" if num_d <= MAX_TILE_LANES else "line"
+            else:
+                aggregation = "vec" if num_d <= MAX_VEC_CHUNKS * VEC else "line"
         if aggregation not in ("line", "vec", "tile"):
             raise ValueError(f"aggregation must be 'auto', 'line', 'vec' or 'tile', got {aggregation!r}")
         if aggregation == "tile" and not rt.is_cuda:
             raise ValueError("tile aggregation needs CUDA: Taichi has block-shared arrays on CUDA only")
         if aggregation == "vec" and rt.is_cuda:
             raise ValueError("vec aggregation is for the CPU (LLVM's SSE vectoriser): on CUDA use 'tile' or 'line'")
+        if aggregation == "vec" and num_d > MAX_VEC_CHUNKS * VEC:
+            raise ValueError(f"vec aggregation takes at most {MAX_VEC_CHUNKS * VEC} disparities, got {num_d}")
         if aggregation == "tile" and num_d > MAX_TILE_LANES:
             raise ValueError(f"tile aggregation takes at most {MAX_TILE_LANES} disparities, got {num_d}")
         self.aggregation = aggregation
@@ -498,13 +627,23 @@ class SGMPlan:
         nd = num_d
         self.left = ti.ndarray(ti.i32, shape=(h, w))
         self.right = ti.ndarray(ti.i32, shape=(h, w))
-        self.cl = ti.ndarray(ti.u64, shape=(h, w))
-        self.cr = ti.ndarray(ti.u64, shape=(h, w))
         self.vec = aggregation == "vec"
+        self.census_groups = self.vec and params.cost == "census"
+        if self.census_groups:  # the images and codes as 16-pixel groups
+            ng = -(-w // VEC)
+            self.left16 = ti.ndarray(ti.types.vector(VEC, ti.i32), shape=(h, ng + 2))
+            self.right16 = ti.ndarray(ti.types.vector(VEC, ti.i32), shape=(h, ng + 2))
+            self.cl = ti.ndarray(ti.types.vector(VEC, ti.u64), shape=(h, ng))
+            self.cr = ti.ndarray(ti.types.vector(VEC, ti.u64), shape=(h, ng))
+        else:
+            self.cl = ti.ndarray(ti.u64, shape=(h, w))
+            self.cr = ti.ndarray(ti.u64, shape=(h, w))
         if self.vec:
-            nc = -(-nd // VEC)
+            self.chunks = nc = -(-nd // VEC)
+            sdt = summed_dtype(params)
+            self._vec = vec_kernels(sdt)
             self.cost = ti.ndarray(ti.types.vector(VEC, ti.u8), shape=(h, w, nc))
-            self.s = ti.ndarray(ti.types.vector(VEC, ti.i32), shape=(h, w, nc))
+            self.s = ti.ndarray(ti.types.vector(VEC, sdt), shape=(h, w, nc))
         else:
             self.cost = ti.ndarray(ti.u8, shape=(h, w, nd))
             self.s = ti.ndarray(ti.i32, shape=(h, w, nd))
@@ -522,21 +661,28 @@ class SGMPlan:
             buf = None  # the line scratch: each line's previous costs
             if aggregation == "line":
                 buf = ti.ndarray(ti.i32, shape=(ys.shape[0], nd))
-            elif self.vec:
-                buf = ti.ndarray(ti.types.vector(VEC, ti.i32), shape=(ys.shape[0], nc))
             self.lines.append((dy, dx, tys, txs, buf))
 
     def upload(self, left: np.ndarray, right: np.ndarray) -> None:
         self.left.from_numpy(left.astype(np.int32))
         self.right.from_numpy(right.astype(np.int32))
+        if self.census_groups:
+            self.left16.from_numpy(grouped(left))
+            self.right16.from_numpy(grouped(right))
 
     def run(self) -> None:
         p, nd, vec, w = self.params, self.num_d, self.vec, self.shape[1]
         if p.cost == "census":
             rx, ry = p.census_width // 2, p.census_height // 2
-            _census(self.left, self.cl, rx, ry)
-            _census(self.right, self.cr, rx, ry)
-            (_cost_vec if vec else self._cost_kernel)(self.cl, self.cr, self.cost, self.min_d, p.census_bits)
+            if self.census_groups:
+                _census_groups(self.left16, self.cl, 0, rx, ry)
+                _census_groups(self.right16, self.cr, 0, rx, ry)
+                _cost_groups(self.cl, self.cr, self.cost, self.min_d // VEC, p.census_bits, 0, self.chunks,
+                             self.min_d % VEC)
+            else:
+                _census(self.left, self.cl, rx, ry)
+                _census(self.right, self.cr, rx, ry)
+                self._cost_kernel(self.cl, self.cr, self.cost, self.min_d, p.census_bits)
         else:
             (_intensity_cost_vec if vec else _intensity_cost)(self.left, self.right, self.cost, self.min_d,
                                                               int(p.cost == "bt"))
@@ -545,19 +691,20 @@ class SGMPlan:
                 _tiled_aggregate(self.lanes)(self.cost, self.left, self.s, ys, xs, dy, dx, p.p1, p.p2,
                                              int(p.adaptive_p2), int(n > 0))
             elif vec:
-                _aggregate_vec(self.cost, self.left, self.s, buf, ys, xs, nd, dy, dx, p.p1, p.p2, int(p.adaptive_p2),
-                               int(n > 0), nd % VEC != 0, dy * w + dx < 0)
+                self._vec[0](self.cost, self.left, self.s, ys, xs, nd, dy, dx, p.p1, p.p2, int(p.adaptive_p2),
+                             int(n > 0), self.chunks, nd % VEC != 0, dy * w + dx < 0)
             else:
                 _aggregate(self.cost, self.left, self.s, buf, ys, xs, dy, dx, p.p1, p.p2, int(p.adaptive_p2),
                            int(n > 0))
         if vec:
-            _select_vec(self.s, self.sel, self.k, nd, self.min_d, p.uniqueness_x10000, int(p.subpixel))
+            self._vec[1](self.s, self.sel, self.k, nd, self.min_d, p.uniqueness_x10000, int(p.subpixel), self.chunks,
+                         nd % VEC != 0)
         else:
             _select(self.s, self.sel, self.k, self.min_d, p.uniqueness_x10000, int(p.subpixel))
         last = self.sel
         if p.lr_check:
             if vec:
-                _right_winner_vec(self.s, self.dr, nd, self.min_d)
+                self._vec[2](self.s, self.dr, nd, self.min_d, self.chunks, nd % VEC != 0)
             else:
                 _right_winner(self.s, self.dr, self.min_d)
             _lr_check(self.sel, self.chk, self.k, self.dr, self.min_d, p.lr_max_diff)
@@ -579,6 +726,8 @@ class SGMPlan:
                  "selected": self.sel, "right": self.dr, "checked": self.chk if self.params.lr_check else self.sel,
                  "disparity16": self._last}
         out = table[name].to_numpy()
+        if self.census_groups and name in ("census_left", "census_right"):  # (h, groups, 16) -> (h, w)
+            out = np.ascontiguousarray(out.reshape(out.shape[0], -1)[:, :self.shape[1]])
         if self.vec and name in ("cost", "summed"):  # (h, w, chunks, 16) -> (h, w, num_d)
-            out = np.ascontiguousarray(out.reshape(*out.shape[:2], -1)[:, :, :self.num_d])
+            out = np.ascontiguousarray(out.reshape(*out.shape[:2], -1)[:, :, :self.num_d], dtype=np.int32 if name == "summed" else None)
         return out

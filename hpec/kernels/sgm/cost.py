@@ -13,7 +13,8 @@ def sgm_cost(h: int, w: int, num_d: int, params: SGMParams, aggregation: str = "
     """Per stage, for one frame of h x w pixels and num_d disparities (both images' census).
 
     ``aggregation``: "line" (and "tile", and "vec": Taichi's CPU line walk on 16-disparity
-    vectors, the same operations and bytes): each path adds into S in turn; "lanes" (Warp's CUDA
+    vectors, the same operations, S int16 where every sum fits): each path adds into S in
+    turn; "lanes" (Warp's CUDA
     default; "shfl" and "words" are the same layout with warp shuffles, "words" with consecutive
     disparities a lane, so the same operations and bytes): each path writes its own L (uint8
     when census bits + P2 <= 255, else uint16) and the select stage sums them without storing S,
@@ -29,16 +30,17 @@ def sgm_cost(h: int, w: int, num_d: int, params: SGMParams, aggregation: str = "
         "cost": Cost(ops={"int_xor": cells, "popcount": cells, "int_cmp": cells}, bytes_min=2 * px * 8 + cells),
     }
     if aggregation in ("line", "tile", "vec"):
+        sb = 2 if aggregation == "vec" and params.summed_cost_max < 2**15 - 1 else 4  # bytes of a summed cost
         # per path and cell: 2 adds of P1, 3 mins for the candidate, add C, subtract the
         # previous minimum, 1 min for the next minimum, add into S; C read, S read and written
         stages["aggregate"] = Cost(ops={"int_add": 5 * paths * cells, "int_min": 4 * paths * cells},
-                                   bytes_min=paths * (cells + 8 * cells))
+                                   bytes_min=paths * (cells + 2 * sb * cells))
         # two passes over the cell's summed costs (winner, second best), subpixel per pixel
         stages["select"] = Cost(ops={"int_cmp": 2 * cells, "int_add": 8 * px, "int_div": px},
-                                bytes_min=4 * cells + 2 * px + 4 * px)
+                                bytes_min=sb * cells + 2 * px + 4 * px)
         if params.lr_check:
             stages["lr_check"] = Cost(ops={"int_cmp": cells + 2 * px, "int_add": cells + 2 * px},
-                                      bytes_min=4 * cells + 10 * px)
+                                      bytes_min=sb * cells + 10 * px)
     elif aggregation in ("lanes", "shfl", "words"):
         lb = 1 if params.path_cost_max <= 255 else 2
         # C read and L written per path

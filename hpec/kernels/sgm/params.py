@@ -84,6 +84,12 @@ class SGMParams:
         return self.worst_cost + self.p2
 
     @property
+    def summed_cost_max(self) -> int:
+        """The largest summed cost, every path at its largest (8 paths of census 9x7 at the
+        default P2: 1,464, an int16 holds it)."""
+        return len(PATHS[self.paths]) * self.path_cost_max
+
+    @property
     def uniqueness_x10000(self) -> int:
         """The ratio as an integer, so every backend takes the same decision."""
         return int(round(self.uniqueness * 10000))
