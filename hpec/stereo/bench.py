@@ -3,6 +3,10 @@ pair and disparity range, timed interleaved, every one scored against the ground
 
 OpenCV settings are those of ``../shared/ANCHORS.md``: grey by RGB2GRAY, ``cv2.setNumThreads(2)``,
 disparity = output / 16, invalid where output <= 0.
+
+What is timed: OpenCV's ``compute`` (host images in, host disparity out); the project on the CPU
+the same (upload, run, fetch); on a GPU the run alone, the images and disparity staying on the
+device, as libSGM's figures are taken.
 """
 
 from __future__ import annotations
@@ -82,10 +86,20 @@ def project_case(method: str, backend: str, device: str, pair: StereoPair, num_d
         plan.upload(left, right)
         return plan
 
+    def run(plan):
+        if host:  # as OpenCV's compute: the images in and the disparity out are host arrays
+            plan.upload(left, right)
+            plan.run()
+            plan.fetch()
+        else:
+            plan.run()
+
+    host = not rt.is_cuda
     return Case(kernel="stereo", impl=impl, backend=rt.backend, device=rt.device,
-                device_name=rt.device_name, workload=workload, prepare=prepare, run=lambda plan: plan.run(),
+                device_name=rt.device_name, workload=workload, prepare=prepare, run=run,
                 sync=rt.synchronize, fetch=lambda plan: disparity_from_fixed(plan.fetch(), 0), score=_score(pair.gt),
                 params={"method": method, "num_disparities": num_d,
+                        "timed": "upload, run and fetch (host arrays, as OpenCV)" if host else "run (device-resident)",
                         **dataclasses.asdict(params), **rt.notes},
                 threads=rt.threads, versions=versions_for(rt.backend), init_s=rt.init_s, label=f"{rt.backend}_{impl}")
 

@@ -390,6 +390,31 @@ def _census_groups(img: _vi32_2, out: _vu64_2, keep_old: ti.i32, rx: ti.template
             out[y, g] = ti.select(keep_old != 0, old, (ti.cast(hi, ti.u64) << ti.u64(32)) | ti.cast(lo, ti.u64))
 
 
+@ti.func
+def first_minimum(vol: ti.template(), y, x, nd, top: ti.template(), sdt: ti.template(), nc: ti.template(),
+                  ragged: ti.template()):
+    """The smallest of vol[y, x]'s num_d sums (16-disparity chunks; every sum below ``top``) and
+    the first disparity holding it: each chunk's minimum, the first chunk reaching the least,
+    then the first lane there equal to it. (The lane-wise select over every chunk, then one
+    minimum, stays scalar code: LLVM vectorises minima of loaded values, not of the lane
+    numbers.)"""
+    best = ti.cast(top, sdt)
+    jb = 0
+    for jj in ti.static(range(nc)):
+        j = ti.static(nc - 1 - jj)  # last first, so that the first chunk wins ties
+        v = vol[y, x, j]
+        if ti.static(ragged and j == nc - 1):
+            v = ti.select(_lanes(j) < nd, v, ti.cast(top, sdt))
+        mj = v.min()
+        if mj <= best:
+            best = mj
+            jb = j
+    # a ragged chunk's lanes past num_d come after the lane holding its minimum
+    eq = vol[y, x, jb] == ti.Vector([best] * VEC, sdt)
+    lane = ti.select(eq, ti.Vector([i for i in ti.static(range(VEC))], sdt), ti.Vector([VEC] * VEC, sdt)).min()
+    return best, jb * VEC + ti.cast(lane, ti.i32)
+
+
 @ti.kernel
 def _cost_groups(cl: _vu64_2, cr: _vu64_2, cost: _vu8_3, min_d_groups: ti.i32, bits: ti.i32, keep_old: ti.i32,
                  nc: ti.template(), min_d_lanes: ti.template()):
@@ -426,6 +451,49 @@ def _intensity_cost_vec(left: _i32_2, right: _i32_2, cost: _vu8_3, min_d: ti.i32
             xr0 = x - (min_d + j * VEC)
             cost[y, x, j] = ti.Vector([_intensity_value(left, right, y, x, xr0 - lane, bt)
                                        for lane in ti.static(range(VEC))], ti.u8)
+
+
+@functools.lru_cache(maxsize=None)
+def vec_right_winner(sdt, top: int):
+    """The right view's winner over a volume of 16-disparity chunks of dtype ``sdt``, every sum
+    below ``top`` (SGM's summed costs, block matching's window sums)."""
+    _vs_3 = ti.types.ndarray(dtype=ti.types.vector(VEC, sdt), ndim=3)
+
+    @ti.kernel
+    def right_winner(s: _vs_3, dr: _i32_2, nd: ti.i32, min_d: ti.i32, nc: ti.template(), ragged: ti.template()):
+        """_right_winner streamed along each row: after left pixel x, lane k of the running
+        minima (and their disparities) belongs to right pixel x - min_d - k, so every lane
+        compares with the pixel's chunk at once; then the top lane's right pixel is done and
+        the lanes move up one (lanes past num_d never take a value, so they only pass theirs
+        on). Disparities are met in increasing order, so a strict < keeps the first minimum,
+        as the scalar kernel does."""
+        h, w = s.shape[0], s.shape[1]
+        top_lane = nc * VEC - 1
+        for y in range(h):
+            best = [ti.Vector([top] * VEC, sdt) for _ in ti.static(range(nc))]
+            arg = [ti.Vector([0] * VEC, sdt) for _ in ti.static(range(nc))]
+            for x in range(min_d, w + min_d + top_lane):
+                if 0 <= x < w:
+                    for j in ti.static(range(nc)):
+                        v = s[y, x, j]
+                        if ti.static(ragged and j == nc - 1):
+                            v = ti.select(_lanes(j) < nd, v, ti.cast(top, sdt))
+                        better = v < best[j]
+                        best[j] = ti.select(better, v, best[j])
+                        arg[j] = ti.select(better, ti.cast(_lanes(j), sdt), arg[j])
+                xr = x - min_d - top_lane
+                if xr >= 0:
+                    dr[y, xr] = min_d + ti.cast(arg[nc - 1][VEC - 1], ti.i32)
+                for jj in ti.static(range(nc)):  # every lane up one, the last chunk first
+                    j = ti.static(nc - 1 - jj)
+                    b_in = ti.cast(top, sdt)
+                    k_in = ti.cast(0, sdt)
+                    if ti.static(j > 0):
+                        b_in = best[j - 1][VEC - 1]
+                        k_in = arg[j - 1][VEC - 1]
+                    best[j] = ti.Vector([b_in] + [best[j][lane] for lane in ti.static(range(VEC - 1))], sdt)
+                    arg[j] = ti.Vector([k_in] + [arg[j][lane] for lane in ti.static(range(VEC - 1))], sdt)
+    return right_winner
 
 
 @functools.lru_cache(maxsize=None)
@@ -523,17 +591,7 @@ def vec_kernels(sdt):
         for y in range(h):
             for x in range(w):
                 none = ti.cast(top, sdt)
-                m = ti.Vector([top] * VEC, sdt)
-                for j in ti.static(range(nc)):
-                    v = s[y, x, j]
-                    if ti.static(ragged and j == nc - 1):
-                        v = ti.select(_lanes(j) < nd, v, none)
-                    m = ti.min(m, v)
-                best = m.min()
-                kv = ti.Vector([top] * VEC, sdt)
-                for j in ti.static(range(nc)):  # a ragged lane (S 0) can equal best only after a real one
-                    kv = ti.min(kv, ti.select(s[y, x, j] == best, ti.cast(_lanes(j), sdt), none))
-                kb = ti.cast(kv.min(), ti.i32)
+                best, kb = first_minimum(s, y, x, nd, top, sdt, nc, ragged)
                 kbv = ti.Vector([kb] * VEC, sdt)
                 sec = ti.Vector([top] * VEC, sdt)
                 for j in ti.static(range(nc)):
@@ -556,42 +614,7 @@ def vec_kernels(sdt):
                 disp[y, x] = ti.cast(d16, ti.i16)
                 kout[y, x] = kb
 
-    @ti.kernel
-    def right_winner(s: _vs_3, dr: _i32_2, nd: ti.i32, min_d: ti.i32, nc: ti.template(), ragged: ti.template()):
-        """_right_winner streamed along each row: after left pixel x, lane k of the running
-        minima (and their disparities) belongs to right pixel x - min_d - k, so every lane
-        compares with the pixel's chunk at once; then the top lane's right pixel is done and
-        the lanes move up one (lanes past num_d never take a value, so they only pass theirs
-        on). Disparities are met in increasing order, so a strict < keeps the first minimum,
-        as the scalar kernel does."""
-        h, w = s.shape[0], s.shape[1]
-        top_lane = nc * VEC - 1
-        for y in range(h):
-            best = [ti.Vector([top] * VEC, sdt) for _ in ti.static(range(nc))]
-            arg = [ti.Vector([0] * VEC, sdt) for _ in ti.static(range(nc))]
-            for x in range(min_d, w + min_d + top_lane):
-                if 0 <= x < w:
-                    for j in ti.static(range(nc)):
-                        v = s[y, x, j]
-                        if ti.static(ragged and j == nc - 1):
-                            v = ti.select(_lanes(j) < nd, v, ti.cast(top, sdt))
-                        better = v < best[j]
-                        best[j] = ti.select(better, v, best[j])
-                        arg[j] = ti.select(better, ti.cast(_lanes(j), sdt), arg[j])
-                xr = x - min_d - top_lane
-                if xr >= 0:
-                    dr[y, xr] = min_d + ti.cast(arg[nc - 1][VEC - 1], ti.i32)
-                for jj in ti.static(range(nc)):  # every lane up one, the last chunk first
-                    j = ti.static(nc - 1 - jj)
-                    b_in = ti.cast(top, sdt)
-                    k_in = ti.cast(0, sdt)
-                    if ti.static(j > 0):
-                        b_in = best[j - 1][VEC - 1]
-                        k_in = arg[j - 1][VEC - 1]
-                    best[j] = ti.Vector([b_in] + [best[j][lane] for lane in ti.static(range(VEC - 1))], sdt)
-                    arg[j] = ti.Vector([k_in] + [arg[j][lane] for lane in ti.static(range(VEC - 1))], sdt)
-
-    return aggregate, select, right_winner
+    return aggregate, select, vec_right_winner(sdt, top)
 
 
 class SGMPlan:
@@ -664,11 +687,12 @@ class SGMPlan:
             self.lines.append((dy, dx, tys, txs, buf))
 
     def upload(self, left: np.ndarray, right: np.ndarray) -> None:
-        self.left.from_numpy(left.astype(np.int32))
-        self.right.from_numpy(right.astype(np.int32))
         if self.census_groups:
             self.left16.from_numpy(grouped(left))
             self.right16.from_numpy(grouped(right))
+        if not self.census_groups or self.params.adaptive_p2:  # else nothing reads them (4.5 ms an image)
+            self.left.from_numpy(left.astype(np.int32))
+            self.right.from_numpy(right.astype(np.int32))
 
     def run(self) -> None:
         p, nd, vec, w = self.params, self.num_d, self.vec, self.shape[1]
