@@ -130,6 +130,24 @@ def test_sgm_rows_are_modelled_in_the_layout_they_ran():
     assert by["stereo_bm", "gpu"]["cost_model"] == ""
 
 
+def test_cpu_vec_rows_are_modelled_in_the_vec_layout():
+    """Taichi's CPU SGM and BM rows (layout "vec") get the vec cost models: the same operations,
+    int16 S for SGM, no volumes for BM."""
+    from hpec.profiles.study import bm_workload_cost, comparison_table, sgm_workload_cost, workload_costs
+
+    costs = workload_costs()
+    m = Machine("CPU X", 100.0, 100.0, 20.0, 65.0, "test", False)
+    base = {"device_name": "CPU X", "backend": "taichi", "commit": "abc", "kernel": "stereo",
+            "workload": "euroc 640x480 D=128", "metric": "ms_median", "value": 100.0, "repeats": 10}
+    rows = [{**base, "impl": "hpec_sgm8", "params": json.dumps({"layout": "vec"})},
+            {**base, "impl": "hpec_bm", "params": json.dumps({"layout": "vec"})},
+            {**base, "impl": "hpec_bm", "backend": "warp", "params": json.dumps({})}]
+    comp = comparison_table(rows, costs, {"CPU X": m})
+    assert [r["cost_model"] for r in comp] == ["vec", "vec", ""]
+    assert comp[0]["bytes_min"] == sgm_workload_cost("stereo_sgm8", "vec").bytes_min < costs["stereo_sgm8"].bytes_min
+    assert comp[1]["bytes_min"] == bm_workload_cost("vec").bytes_min < comp[2]["bytes_min"] == costs["stereo_bm"].bytes_min
+
+
 def test_study_end_to_end(tmp_path, capsys):
     assert main(["study", "--quick", "--kernels", "stream,peak,fiducial", "--backends", "numpy", "--merge",
                  "-o", str(tmp_path)]) == 0

@@ -95,6 +95,16 @@ def sgm_workload_cost(workload: str, layout: str = "line"):
     return total(sgm_cost(480, 640, 128, SGMParams(paths=SGM_WORKLOADS[workload]), layout))
 
 
+def bm_workload_cost(layout: str = "scalar"):
+    """Cost of the BM workload (block 9, 640x480, D = 128) in one layout: "scalar" through two
+    int32 volumes, "vec" (Taichi's CPU bands) with only images and outputs in DRAM."""
+    from hpec.kernels.bm.cost import bm_cost
+    from hpec.kernels.sgm.cost import total
+    from hpec.stereo import BMParams
+
+    return total(bm_cost(480, 640, 128, BMParams(block_size=9), layout))
+
+
 def sgm_layout(r) -> str | None:
     """The aggregation layout an SGM row ran: its params' ``layout`` (the plan's, recorded by the
     stereo cases) or an explicitly asked ``aggregation``; None where only "auto" was recorded."""
@@ -108,34 +118,35 @@ def sgm_layout(r) -> str | None:
 def record_layout(params: dict, plan) -> None:
     """Write the layout a stereo plan resolved (its ``aggregation``: "auto" picks one per device)
     into a case's ``params``, which become the row's: prepare calls it, before rows are made."""
-    layout = getattr(plan, "aggregation", None)
+    layout = getattr(plan, "aggregation", None) or getattr(plan, "layout", None)  # SGM's, BM's
     if layout is not None:
         params["layout"] = layout
 
 
 def _row_cost(r, workload: str, costs):
-    """(cost, cost model) of a measured row's workload: an SGM row is modelled in the layout it
-    ran (the line model where the layout was not recorded, and the row says so)."""
+    """(cost, cost model) of a measured row's workload: an SGM or BM row is modelled in the layout
+    it ran (SGM: the line model where the layout was not recorded, and the row says so)."""
     if workload in SGM_WORKLOADS:
         layout = sgm_layout(r)
         if layout in ("lanes", "shfl", "words"):
             return sgm_workload_cost(workload, "lanes"), "lanes"
+        if layout == "vec":
+            return sgm_workload_cost(workload, "vec"), "vec"
         return costs.get(workload), "line" if layout else "line (layout not recorded)"
+    if workload == "stereo_bm" and _params(r).get("layout") == "vec":
+        return bm_workload_cost("vec"), "vec"
     return costs.get(workload), ""
 
 
 def workload_costs() -> dict:
     """Cost (ops by type, minimum bytes) of each predicted workload, from the kernels' models."""
-    from hpec.kernels.bm.cost import bm_cost
     from hpec.kernels.raycast import _numpy as rc
     from hpec.kernels.raycast.cost import insertion_cost, ray_steps
-    from hpec.kernels.sgm.cost import total
     from hpec.ogrid.bench import scan_bounds
     from hpec.ogrid.scenes import synthetic_room
-    from hpec.stereo import BMParams
 
     out = {w: sgm_workload_cost(w) for w in SGM_WORKLOADS}
-    out["stereo_bm"] = total(bm_cost(480, 640, 128, BMParams(block_size=9)))
+    out["stereo_bm"] = bm_workload_cost()
     pts, o = synthetic_room()
     res, rng = 0.05, 5.6
     d = np.linalg.norm(pts - o, axis=1, keepdims=True)

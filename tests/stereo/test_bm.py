@@ -126,3 +126,18 @@ def test_window_sums_past_two_to_the_thirty(accel_target):
     big = ref["sad"].min(axis=2) > 2**30  # pixels whose whole window lies inside the image
     assert (ref["sad"].argmin(axis=2)[big] != 0).any()  # where a sentinel-seeded argmin would go wrong
     _assert_equal(ref, _run((h, w), 0, nd, params, left, right, accel_target.backend, accel_target.device))
+
+
+def test_cost_model_vec_layout():
+    """The vec layout (Taichi's CPU bands) has the scalar layout's operations; only images,
+    texture and outputs reach DRAM, no volume."""
+    from hpec.kernels.bm.cost import bm_cost
+
+    h, w, nd = 480, 640, 128
+    px, cells = h * w, h * w * nd
+    scalar, vec = bm_cost(h, w, nd, BMParams(block_size=9)), bm_cost(h, w, nd, BMParams(block_size=9), "vec")
+    assert total(vec).operations == total(scalar).operations
+    assert vec["row_sums"].bytes_min == 0 and vec["select"].bytes_min == 10 * px
+    assert total(scalar).bytes_min - total(vec).bytes_min == 16 * cells - 12 * px  # two volumes written, read
+    with pytest.raises(ValueError, match="layout must be"):
+        bm_cost(h, w, nd, BMParams(), "lanes")

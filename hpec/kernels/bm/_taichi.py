@@ -233,7 +233,7 @@ def vec_kernel(sdt):
     def bands(lp: sgm._vi32_2, rp: sgm._vi32_2, tex: _i32_2, cb: _vs_3, row: _vs_3, sad: _vs_3, disp: _i16_2,
               kout: _i32_2, nd: ti.i32, min_d: ti.i32, min_d_groups: ti.i32, r: ti.i32, worst: ti.i32,
               band_rows: ti.i32, uniq: ti.i32, tex_thresh: ti.i32, subpixel: ti.i32, keep_old: ti.i32,
-              nc: ti.template(), min_d_lanes: ti.template(), ragged: ti.template(), store: ti.template()):
+              store: ti.i32, nc: ti.template(), min_d_lanes: ti.template(), ragged: ti.template()):
         """Rows [b band_rows, (b + 1) band_rows) of band b, in order. ``cb[b, r + 1 + x, j]``:
         the column sums of pixel x (rows y - r .. y + r within the image), zero columns either
         side so that the row's running sum needs no bounds test; ``row[b, x, j]``: the row's
@@ -266,7 +266,7 @@ def vec_kernel(sdt):
                             break
                         li = ti.cast(lp[yi, g], sdt)
                         lo = ti.cast(lp[yo, g], sdt)
-                        for j in ti.static(range(nc)):
+                        for j in range(nc):  # a runtime loop: the shuffles depend on the pixel only (compile time)
                             base = g - j - min_d_groups  # the group of right column 16 base + o, o in [-32, 16)
                             ri = [ti.Vector([0] * VEC, sdt) for _ in ti.static(range(3))]
                             ro = [ti.Vector([0] * VEC, sdt) for _ in ti.static(range(3))]
@@ -298,7 +298,7 @@ def vec_kernel(sdt):
                         acc[j] += cb[b, 2 * r + 1 + x, j] - cb[b, x, j]
                         old = row[b, x, j]
                         row[b, x, j] = ti.select(keep_old != 0, old, acc[j])
-                        if ti.static(store):
+                        if store != 0:
                             old_s = sad[y, x, j]
                             sad[y, x, j] = ti.select(keep_old != 0, old_s, acc[j])
                 # the selection, as _select
@@ -406,8 +406,8 @@ class BMPlan:
         tex_thresh = p.texture_threshold if xs else 0
         self._bands_kernel(self.lp16, self.rp16, self.tex, self.cb, self.row, self._no_vol if vol is None else vol,
                            self.sel, self.k, nd, self.min_d, self.min_d // VEC, p.radius, self.worst, self.band_rows,
-                           p.uniqueness_ratio, tex_thresh, int(p.subpixel), 0, self.chunks, self.min_d % VEC,
-                           nd % VEC != 0, vol is not None)
+                           p.uniqueness_ratio, tex_thresh, int(p.subpixel), 0, int(vol is not None), self.chunks,
+                           self.min_d % VEC, nd % VEC != 0)
         self._last = self.sel
         if p.lr_max_diff >= 0:
             top = TOP16 if self._sdt == ti.i16 else NONE

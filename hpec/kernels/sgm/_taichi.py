@@ -417,15 +417,15 @@ def first_minimum(vol: ti.template(), y, x, nd, top: ti.template(), sdt: ti.temp
 
 @ti.kernel
 def _cost_groups(cl: _vu64_2, cr: _vu64_2, cost: _vu8_3, min_d_groups: ti.i32, bits: ti.i32, keep_old: ti.i32,
-                 nc: ti.template(), min_d_lanes: ti.template()):
+                 min_d_lanes: ti.template()):
     """_cost from grouped census codes, 16 pixels of a row at once: min_d = 16 min_d_groups +
     min_d_lanes, so the right codes of each pixel's chunk (columns x - min_d - 16 j - lane) are
     a static shuffle of three loaded groups; the worst cost where a column leaves the image."""
-    h, w, ng = cost.shape[0], cost.shape[1], cl.shape[1]
+    h, w, nc, ng = cost.shape[0], cost.shape[1], cost.shape[2], cl.shape[1]
     for y in range(h):
         for g in range(ng):
             left = cl[y, g]
-            for j in ti.static(range(nc)):
+            for j in range(nc):  # a runtime loop: the shuffles depend on the pixel only (compile time)
                 base = g - j - min_d_groups  # the group of column 16 base + o, o in [-32, 16)
                 r = [ti.Vector([0] * VEC, ti.u64) for _ in ti.static(range(3))]
                 for q in ti.static(range(3)):
@@ -701,8 +701,7 @@ class SGMPlan:
             if self.census_groups:
                 _census_groups(self.left16, self.cl, 0, rx, ry)
                 _census_groups(self.right16, self.cr, 0, rx, ry)
-                _cost_groups(self.cl, self.cr, self.cost, self.min_d // VEC, p.census_bits, 0, self.chunks,
-                             self.min_d % VEC)
+                _cost_groups(self.cl, self.cr, self.cost, self.min_d // VEC, p.census_bits, 0, self.min_d % VEC)
             else:
                 _census(self.left, self.cl, rx, ry)
                 _census(self.right, self.cr, rx, ry)
