@@ -141,3 +141,30 @@ def test_cost_model_vec_layout():
     assert total(scalar).bytes_min - total(vec).bytes_min == 16 * cells - 12 * px  # two volumes written, read
     with pytest.raises(ValueError, match="layout must be"):
         bm_cost(h, w, nd, BMParams(), "lanes")
+
+
+@pytest.mark.parametrize("layout", ["scalar", "vec"])
+@pytest.mark.parametrize("params", [BMParams(block_size=5), BMParams(block_size=7, lr_max_diff=1, uniqueness_ratio=5)])
+def test_taichi_cpu_layouts(taichi_target, rng, layout, params):
+    """Both CPU layouts of Taichi's BM (volumes; fused bands, the CPU default up to 256
+    disparities) equal numpy at every stage; the vec layout refuses CUDA and more disparities."""
+    from hpec.kernels.bm import _taichi
+
+    shape, min_d, num_d = (31, 47), 1, 13
+    if taichi_target.is_cuda:
+        if layout == "vec":
+            with pytest.raises(ValueError, match="for the CPU"):
+                _taichi.BMPlan(taichi_target, shape, min_d, num_d, params, layout="vec")
+        return
+    assert _taichi.BMPlan(taichi_target, (4, 300), 0, 257, params).layout == "scalar"
+    with pytest.raises(ValueError, match="at most 256 disparities"):
+        _taichi.BMPlan(taichi_target, (4, 300), 0, 257, params, layout="vec")
+    left = rng.integers(0, 256, shape).astype(np.uint8)
+    right = np.roll(left, -3, axis=1)
+    ref = _run(shape, min_d, num_d, params, left, right, "numpy", "cpu")
+    plan = _taichi.BMPlan(taichi_target, shape, min_d, num_d, params, layout=layout)
+    assert plan.layout == layout
+    plan.upload(left, right)
+    plan.run()
+    names = STAGES + (("right",) if params.lr_max_diff >= 0 else ())
+    _assert_equal(ref, {s: plan.fetch_stage(s) for s in names})

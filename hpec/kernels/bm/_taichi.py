@@ -85,20 +85,28 @@ def _texture(lp: _i32_2, tex: _i32_2, r: ti.i32, cap: ti.i32):
         tex[y, x] = acc
 
 
+@ti.func
+def _column_texture(lp: ti.template(), tmp: ti.template(), x, r, cap, keep_old):
+    """Running sums of |L' - cap| down column x (a pixel, or a 16-pixel group) over the clipped
+    window; the destination read first (see the vec layout), kept where ``keep_old``."""
+    h = lp.shape[0]
+    acc = lp[0, x] * 0
+    for yy in range(ti.min(r, h)):
+        acc += ti.abs(lp[yy, x] - cap)
+    for y in range(h):
+        if y + r < h:
+            acc += ti.abs(lp[y + r, x] - cap)
+        if y - r - 1 >= 0:
+            acc -= ti.abs(lp[y - r - 1, x] - cap)
+        old = tmp[y, x]
+        tmp[y, x] = ti.select(keep_old != 0, old, acc)
+
+
 @ti.kernel
 def _texture_cols(lp: _i32_2, tmp: _i32_2, r: ti.i32, cap: ti.i32):
     # the CPU's texture, pass 1: running sums of |L' - cap| down each column over the clipped window
-    h, w = lp.shape[0], lp.shape[1]
-    for x in range(w):
-        acc = 0
-        for yy in range(ti.min(r, h)):
-            acc += ti.abs(lp[yy, x] - cap)
-        for y in range(h):
-            if y + r < h:
-                acc += ti.abs(lp[y + r, x] - cap)
-            if y - r - 1 >= 0:
-                acc -= ti.abs(lp[y - r - 1, x] - cap)
-            tmp[y, x] = acc
+    for x in range(lp.shape[1]):
+        _column_texture(lp, tmp, x, r, cap, 0)
 
 
 @ti.kernel
@@ -187,18 +195,8 @@ def _prefilter_groups(img: sgm._vi32_2, out: sgm._vi32_2, cap: ti.i32, xsobel: t
 @ti.kernel
 def _texture_cols_groups(lp: sgm._vi32_2, tmp: sgm._vi32_2, r: ti.i32, cap: ti.i32, keep_old: ti.i32):
     """_texture_cols on 16-column groups."""
-    h, ng = lp.shape[0], lp.shape[1]
-    for g in range(ng):
-        acc = ti.Vector([0] * VEC)
-        for yy in range(ti.min(r, h)):
-            acc += ti.abs(lp[yy, g] - cap)
-        for y in range(h):
-            if y + r < h:
-                acc += ti.abs(lp[y + r, g] - cap)
-            if y - r - 1 >= 0:
-                acc -= ti.abs(lp[y - r - 1, g] - cap)
-            old = tmp[y, g]
-            tmp[y, g] = ti.select(keep_old != 0, old, acc)
+    for g in range(lp.shape[1]):
+        _column_texture(lp, tmp, g, r, cap, keep_old)
 
 
 @ti.kernel

@@ -114,6 +114,15 @@ def _intensity_cost(left: _i32_2, right: _i32_2, cost: _u8_3, min_d: ti.i32, bt:
         cost[y, x, k] = ti.cast(_intensity_value(left, right, y, x, x - (min_d + k), bt), ti.u8)
 
 
+@ti.func
+def _step_p2(img: ti.template(), y, x, py, px, p1, p2, adaptive):
+    """P2 for the step from (py, px) to (y, x): divided by the intensity step when adaptive."""
+    p2e = p2
+    if adaptive != 0:
+        p2e = ti.max(p1, p2 // ti.max(ti.abs(img[y, x] - img[py, px]), 1))
+    return p2e
+
+
 @ti.kernel
 def _aggregate(
     cost: _u8_3, img: _i32_2, s: _i32_3, buf: _i32_2, ys: _i32_1, xs: _i32_1,
@@ -129,14 +138,10 @@ def _aggregate(
             buf[i, k] = v
             s[y, x, k] = v + accumulate * s[y, x, k]
             minp = v if k == 0 else ti.min(minp, v)
-        py = y
-        px = x
-        y += dy
-        x += dx
+        py, px = y, x  # the step: from (py, px) to (y, x)
+        y, x = y + dy, x + dx
         while 0 <= y < h and 0 <= x < w:
-            p2e = p2
-            if adaptive != 0:
-                p2e = ti.max(p1, p2 // ti.max(ti.abs(img[y, x] - img[py, px]), 1))
+            p2e = _step_p2(img, y, x, py, px, p1, p2, adaptive)
             prev_dm1 = BIG  # L(q, k - 1) before this pixel overwrote it
             new_min = BIG
             for k in range(nd):
@@ -153,10 +158,8 @@ def _aggregate(
                 s[y, x, k] = v + accumulate * s[y, x, k]
                 new_min = ti.min(new_min, v)
             minp = new_min
-            py = y
-            px = x
-            y += dy
-            x += dx
+            py, px = y, x  # the step: from (py, px) to (y, x)
+            y, x = y + dy, x + dx
 
 
 MAX_TILE_LANES = 1024
@@ -187,10 +190,8 @@ def _tiled_aggregate(lanes: int):
             if k < nd:
                 v = ti.cast(cost[y, x, k], ti.i32)
                 s[y, x, k] = v + accumulate * s[y, x, k]
-            py = y
-            px = x
-            y += dy
-            x += dx
+            py, px = y, x  # the step: from (py, px) to (y, x)
+            y, x = y + dy, x + dx
             while 0 <= y < h and 0 <= x < w:
                 prev[k] = v
                 red[k] = v
@@ -208,18 +209,14 @@ def _tiled_aggregate(lanes: int):
                     lm = prev[k - 1]
                 if k + 1 < nd:
                     ln = prev[k + 1]
-                p2e = p2
-                if adaptive != 0:
-                    p2e = ti.max(p1, p2 // ti.max(ti.abs(img[y, x] - img[py, px]), 1))
+                p2e = _step_p2(img, y, x, py, px, p1, p2, adaptive)
                 if k < nd:
                     cand = ti.min(ti.min(v, lm + p1), ti.min(ln + p1, minp + p2e))
                     v = ti.cast(cost[y, x, k], ti.i32) + cand - minp
                     s[y, x, k] = v + accumulate * s[y, x, k]
                 ti.simt.block.sync()  # every lane has read prev and red[0] before the next step writes them
-                py = y
-                px = x
-                y += dy
-                x += dx
+                py, px = y, x  # the step: from (py, px) to (y, x)
+                y, x = y + dy, x + dx
 
     _TILED[lanes] = agg
     return agg
@@ -496,6 +493,22 @@ def vec_right_winner(sdt, top: int):
     return right_winner
 
 
+@ti.func
+def _put_chunk(lp: ti.template(), s: ti.template(), y, x, v, acc, nd, sdt: ti.template(), j: ti.template(),
+               nc: ti.template(), ragged: ti.template()):
+    """Chunk j of the path's new costs ``v``: kept as the next step's previous costs (lanes past
+    num_d at BIG16) and added into S (0 there); returns them."""
+    if ti.static(ragged and j == nc - 1):
+        v = ti.select(_lanes(j) < nd, v, ti.cast(BIG16, ti.i16))
+    for lane in ti.static(range(VEC)):
+        lp[j, lane] = v[lane]
+    sv = ti.cast(v, sdt) + acc * s[y, x, j]
+    if ti.static(ragged and j == nc - 1):
+        sv = ti.select(_lanes(j) < nd, sv, ti.cast(0, sdt))
+    s[y, x, j] = sv
+    return v
+
+
 @functools.lru_cache(maxsize=None)
 def vec_kernels(sdt):
     """The aggregation, selection and right-view winner on 16-disparity chunks with S of dtype
@@ -526,25 +539,12 @@ def vec_kernels(sdt):
             mv = ti.Vector([BIG16] * VEC, ti.i16)
             for jj in ti.static(range(nc)):  # the path starts here: L = C
                 j = ti.static(nc - 1 - jj if backward else jj)
-                v = ti.cast(cost[y, x, j], ti.i16)
-                if ti.static(ragged and j == nc - 1):
-                    v = ti.select(_lanes(j) < nd, v, big)
-                for lane in ti.static(range(VEC)):
-                    lp[j, lane] = v[lane]
-                sv = ti.cast(v, sdt) + acc * s[y, x, j]
-                if ti.static(ragged and j == nc - 1):
-                    sv = ti.select(_lanes(j) < nd, sv, ti.cast(0, sdt))
-                s[y, x, j] = sv
-                mv = ti.min(mv, v)
+                mv = ti.min(mv, _put_chunk(lp, s, y, x, ti.cast(cost[y, x, j], ti.i16), acc, nd, sdt, j, nc, ragged))
             minp = ti.cast(mv.min(), ti.i32)
-            py = y
-            px = x
-            y += dy
-            x += dx
+            py, px = y, x  # the step: from (py, px) to (y, x)
+            y, x = y + dy, x + dx
             while 0 <= y < h and 0 <= x < w:
-                p2e = p2
-                if adaptive != 0:
-                    p2e = ti.max(p1, p2 // ti.max(ti.abs(img[y, x] - img[py, px]), 1))
+                p2e = _step_p2(img, y, x, py, px, p1, p2, adaptive)
                 jump = ti.cast(minp + p2e, ti.i16)
                 m16 = ti.cast(minp, ti.i16)
                 mv = ti.Vector([BIG16] * VEC, ti.i16)
@@ -564,22 +564,12 @@ def vec_kernels(sdt):
                     lm = ti.Vector([below] + [cur[lane] for lane in ti.static(range(VEC - 1))], ti.i16)
                     ln = ti.Vector([cur[lane + 1] for lane in ti.static(range(VEC - 1))] + [above], ti.i16)
                     cand = ti.min(ti.min(cur, lm + p1v), ti.min(ln + p1v, jump))
-                    v = ti.cast(cost[y, x, j], ti.i16) + (cand - m16)
-                    if ti.static(ragged and j == nc - 1):
-                        v = ti.select(_lanes(j) < nd, v, big)
                     carry = cur[0] if ti.static(backward) else cur[VEC - 1]
-                    for lane in ti.static(range(VEC)):
-                        lp[j, lane] = v[lane]
-                    sv = ti.cast(v, sdt) + acc * s[y, x, j]
-                    if ti.static(ragged and j == nc - 1):
-                        sv = ti.select(_lanes(j) < nd, sv, ti.cast(0, sdt))
-                    s[y, x, j] = sv
-                    mv = ti.min(mv, v)
+                    v = ti.cast(cost[y, x, j], ti.i16) + (cand - m16)
+                    mv = ti.min(mv, _put_chunk(lp, s, y, x, v, acc, nd, sdt, j, nc, ragged))
                 minp = ti.cast(mv.min(), ti.i32)
-                py = y
-                px = x
-                y += dy
-                x += dx
+                py, px = y, x  # the step: from (py, px) to (y, x)
+                y, x = y + dy, x + dx
 
     @ti.kernel
     def select(s: _vs_3, disp: _i16_2, kout: _i32_2, nd: ti.i32, min_d: ti.i32, uniq: ti.i64, subpixel: ti.i32,
