@@ -274,3 +274,20 @@ def test_taichi_cell_parallel_cost_kernel(taichi_target, rng):
     plan.upload(left, right)
     plan.run()
     np.testing.assert_array_equal(plan.fetch_stage("cost"), ref["cost"])
+
+
+@pytest.mark.parametrize("shape", [(23, 31), (1, 1), (2, 5), (6, 1)])
+def test_taichi_median_kernels(taichi_target, rng, shape):
+    """Both Taichi 3x3 medians (a thread a pixel for GPUs, a row a thread for the CPU; a
+    median-of-9 network) equal numpy's sort, invalid pixels taking part."""
+    from hpec.kernels.sgm import _numpy, _taichi
+
+    ti = _taichi.ti
+    a = rng.integers(-40, 1100, shape).astype(np.int16)
+    a[rng.random(shape) < 0.2] = -16
+    src, dst = ti.ndarray(ti.i16, shape=shape), ti.ndarray(ti.i16, shape=shape)
+    src.from_numpy(a)
+    for kernel in (_taichi._median3, _taichi._median3_rows):
+        dst.from_numpy(np.zeros(shape, np.int16))
+        kernel(src, dst)
+        np.testing.assert_array_equal(dst.to_numpy(), _numpy.median3(a))
