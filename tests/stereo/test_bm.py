@@ -36,6 +36,7 @@ def _assert_equal(ref, got):
         ((40, 33), -4, 9, BMParams(block_size=3, prefilter="none", texture_threshold=0), np.uint8),
         ((20, 30), -2, 7, BMParams(block_size=7, prefilter="none", subpixel=False, uniqueness_ratio=0), np.uint16),
         ((11, 13), 0, 3, BMParams(block_size=21), np.uint8),  # window larger than the image
+        ((12, 7), -1, 4, BMParams(block_size=5), np.uint8),  # narrower than one 16-pixel group
     ],
 )
 def test_random_images(accel_target, rng, shape, min_d, num_d, params, dtype):

@@ -38,6 +38,7 @@ def _assert_stages_equal(ref, got):
         ((16, 20), 0, 1, SGMParams(census_width=3, census_height=3)),
         ((31, 47), 0, 13, SGMParams(cost="ad", p1=8, p2=96)),
         ((33, 41), 2, 9, SGMParams(cost="bt", p1=8, p2=96, adaptive_p2=True, paths=4)),
+        ((12, 7), -1, 4, SGMParams()),  # narrower than the census window and than one 16-pixel group
     ],
 )
 def test_random_images(accel_target, rng, shape, min_d, num_d, params):
