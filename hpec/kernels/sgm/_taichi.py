@@ -326,7 +326,7 @@ def _median3_rows(src: _i16_2, dst: _i16_2):
 # compile-time constant: at most MAX_VEC_CHUNKS), as int16 (SSE2 has a 16-bit minimum, not a
 # 32-bit one), and S is int16 too when every sum fits. Measured on Motorcycle at 64
 # disparities, 8 paths (2-core VM, both threads): aggregation 0.92-1.0 s in the line kernel,
-# 0.18-0.19 s with int32 chunks in a scratch row, 0.08 s in registers.
+# 0.18-0.19 s with int32 chunks in a scratch row, 0.036-0.085 s in registers (the VM drifts).
 VEC = 16  # disparities a vector: the widest that stayed fast (8: 0.37 s, 32: 0.34 s, scratch-row kernel)
 MAX_VEC_CHUNKS = 16  # 256 disparities: the unrolled line walk's size (compile time grows with it)
 BIG16 = 1 << 14  # "no cost" in a path's int16 costs: above any L (<= 255 + 4000), BIG16 + P1 fits
