@@ -292,3 +292,23 @@ def test_taichi_median_kernels(taichi_target, rng, shape):
         dst.from_numpy(np.zeros(shape, np.int16))
         kernel(src, dst)
         np.testing.assert_array_equal(dst.to_numpy(), _numpy.median3(a))
+
+
+def test_images_written_on_the_device(accel_target, rng):
+    """A producer writing the plan's int32 input buffers on the device (as a remap plan does)
+    instead of upload() gets the same disparity: Taichi's CPU layout rebuilds its pixel groups."""
+    shape, params = (21, 45), SGMParams()
+    left = rng.integers(0, 256, shape).astype(np.uint8)
+    right = np.roll(left, -4, axis=1)
+    ref = _run(shape, 0, 12, params, left, right, "numpy", "cpu")
+    plan = make_plan(shape, 0, 12, params, backend=accel_target.backend, device=accel_target.device)
+    plan.upload(np.zeros(shape, np.uint8), np.zeros(shape, np.uint8))  # stale content, then written directly
+    for buf, img in ((plan.left, left), (plan.right, right)):
+        if accel_target.backend == "taichi":
+            buf.from_numpy(img.astype(np.int32))
+        else:
+            import warp as wp
+
+            wp.copy(buf, wp.array(img.astype(np.int32), dtype=wp.int32, device=buf.device))
+    plan.run()
+    np.testing.assert_array_equal(plan.fetch(), ref["disparity16"])

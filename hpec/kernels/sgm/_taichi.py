@@ -369,6 +369,17 @@ def grouped(img: np.ndarray) -> np.ndarray:
 
 
 @ti.kernel
+def _to_groups(img: _i32_2, out: _vi32_2, keep_old: ti.i32):
+    """grouped() on the device: each row's 16-pixel groups with its edge pixels repeated either side."""
+    h, w = img.shape[0], img.shape[1]
+    for y in range(h):
+        for g in range(out.shape[1]):
+            v = ti.Vector([img[y, ti.min(ti.max((g - 1) * VEC + lane, 0), w - 1)] for lane in ti.static(range(VEC))])
+            old = out[y, g]
+            out[y, g] = ti.select(keep_old != 0, old, v)
+
+
+@ti.kernel
 def _census_groups(img: _vi32_2, out: _vu64_2, keep_old: ti.i32, rx: ti.template(), ry: ti.template()):
     """_census on 16 pixels of a row at once (``img`` from grouped()): each neighbour vector a
     static lane shuffle of three loaded groups; the codes built as two 32-bit halves (SSE2 has
@@ -651,10 +662,11 @@ class SGMPlan:
         self.is_cuda = rt.is_cuda
         self._cost_kernel = _cost_cells if rt.is_cuda else _cost
         nd = num_d
-        self.left = ti.ndarray(ti.i32, shape=(h, w))
-        self.right = ti.ndarray(ti.i32, shape=(h, w))
+        self._left = ti.ndarray(ti.i32, shape=(h, w))
+        self._right = ti.ndarray(ti.i32, shape=(h, w))
         self.vec = aggregation == "vec"
         self.census_groups = self.vec and params.cost == "census"
+        self._stale_groups = False
         if self.census_groups:  # the images and codes as 16-pixel groups
             ng = -(-w // VEC)
             self.left16 = ti.ndarray(ti.types.vector(VEC, ti.i32), shape=(h, ng + 2))
@@ -689,38 +701,57 @@ class SGMPlan:
                 buf = ti.ndarray(ti.i32, shape=(ys.shape[0], nd))
             self.lines.append((dy, dx, tys, txs, buf))
 
+    @property
+    def left(self):
+        """The left image's int32 (h, w) device buffer, for a producer on the device to write
+        (e.g. ``remap`` ``run(dst=plan.left)``): handing it out marks the 16-pixel groups the
+        vec layout reads as stale, so the next run() builds them from it."""
+        self._stale_groups = True
+        return self._left
+
+    @property
+    def right(self):
+        """The right image's buffer, as ``left``."""
+        self._stale_groups = True
+        return self._right
+
     def upload(self, left: np.ndarray, right: np.ndarray) -> None:
         if self.census_groups:
             self.left16.from_numpy(grouped(left))
             self.right16.from_numpy(grouped(right))
         if not self.census_groups or self.params.adaptive_p2:  # else nothing reads them (4.5 ms an image)
-            self.left.from_numpy(left.astype(np.int32))
-            self.right.from_numpy(right.astype(np.int32))
+            self._left.from_numpy(left.astype(np.int32))
+            self._right.from_numpy(right.astype(np.int32))
+        self._stale_groups = False
 
     def run(self) -> None:
         p, nd, vec, w = self.params, self.num_d, self.vec, self.shape[1]
         if p.cost == "census":
             rx, ry = p.census_width // 2, p.census_height // 2
+            if self.census_groups and self._stale_groups:  # the images were written on the device
+                _to_groups(self._left, self.left16, 0)
+                _to_groups(self._right, self.right16, 0)
+                self._stale_groups = False
             if self.census_groups:
                 _census_groups(self.left16, self.cl, 0, rx, ry)
                 _census_groups(self.right16, self.cr, 0, rx, ry)
                 _cost_groups(self.cl, self.cr, self.cost, self.min_d // VEC, p.census_bits, 0, self.min_d % VEC)
             else:
-                _census(self.left, self.cl, rx, ry)
-                _census(self.right, self.cr, rx, ry)
+                _census(self._left, self.cl, rx, ry)
+                _census(self._right, self.cr, rx, ry)
                 self._cost_kernel(self.cl, self.cr, self.cost, self.min_d, p.census_bits)
         else:
-            (_intensity_cost_vec if vec else _intensity_cost)(self.left, self.right, self.cost, self.min_d,
+            (_intensity_cost_vec if vec else _intensity_cost)(self._left, self._right, self.cost, self.min_d,
                                                               int(p.cost == "bt"))
         for n, (dy, dx, ys, xs, buf) in enumerate(self.lines):  # the first path writes S, the others add
             if self.aggregation == "tile":
-                _tiled_aggregate(self.lanes)(self.cost, self.left, self.s, ys, xs, dy, dx, p.p1, p.p2,
+                _tiled_aggregate(self.lanes)(self.cost, self._left, self.s, ys, xs, dy, dx, p.p1, p.p2,
                                              int(p.adaptive_p2), int(n > 0))
             elif vec:
-                self._vec[0](self.cost, self.left, self.s, ys, xs, nd, dy, dx, p.p1, p.p2, int(p.adaptive_p2),
+                self._vec[0](self.cost, self._left, self.s, ys, xs, nd, dy, dx, p.p1, p.p2, int(p.adaptive_p2),
                              int(n > 0), self.chunks, nd % VEC != 0, dy * w + dx < 0)
             else:
-                _aggregate(self.cost, self.left, self.s, buf, ys, xs, dy, dx, p.p1, p.p2, int(p.adaptive_p2),
+                _aggregate(self.cost, self._left, self.s, buf, ys, xs, dy, dx, p.p1, p.p2, int(p.adaptive_p2),
                            int(n > 0))
         if vec:
             self._vec[1](self.s, self.sel, self.k, nd, self.min_d, p.uniqueness_x10000, int(p.subpixel), self.chunks,
