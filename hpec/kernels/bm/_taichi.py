@@ -307,16 +307,15 @@ def vec_kernel(sdt):
                     if uniq > 0:
                         thresh = best64 + (best64 * uniq) // 100
                         kbv = ti.Vector([kb] * VEC, sdt)
-                        close = ti.Vector([0] * VEC, sdt)
-                        # every sum is below top, so comparing in the sums' dtype with thresh capped there is exact
-                        th = ti.Vector([ti.cast(ti.min(thresh, ti.cast(top, ti.i64)), sdt)] * VEC, sdt)
+                        sec = ti.Vector([top] * VEC, sdt)  # the least sum away from the winner +-1
                         for j in ti.static(range(nc)):
                             d = ti.cast(sgm._lanes(j), sdt) - kbv
                             away = (d > 1) | (d < -1)
                             if ti.static(ragged and j == nc - 1):
                                 away = away & (sgm._lanes(j) < nd)
-                            close = ti.min(close, ti.select(away & (row[b, x, j] <= th), ti.cast(-1, sdt), ti.cast(0, sdt)))
-                        if close.min() != 0:
+                            sec = ti.min(sec, ti.select(away, row[b, x, j], ti.cast(top, sdt)))
+                        second = sec.min()
+                        if second != top and ti.cast(second, ti.i64) <= thresh:  # every real sum is below top
                             ok = False
                     d16 = (min_d + kb) * DISP_SCALE
                     if subpixel != 0 and 0 < kb < nd - 1:
