@@ -597,9 +597,10 @@ def vec_kernels(sdt):
     @ti.kernel
     def select(s: _vs_3, disp: _i16_2, kout: _i32_2, nd: ti.i32, min_d: ti.i32, uniq: ti.i64, subpixel: ti.i32,
                nc: ti.template(), ragged: ti.template()):
-        """_select in whole-vector operations: the minimum, the first disparity holding it and
-        the best outside its neighbours, each a minimum over the chunks of a lane-wise select
-        (``top`` where a lane does not qualify); the neighbours' sums loaded by index."""
+        """_select in whole-vector operations: the minimum and the first disparity holding it
+        (first_minimum), the best outside its neighbours a minimum over the chunks of a
+        lane-wise select of the sums (``top`` where a lane does not qualify); the neighbours'
+        sums loaded by index."""
         h, w = s.shape[0], s.shape[1]
         for y in range(h):
             for x in range(w):
