@@ -166,6 +166,16 @@ def nvml_info() -> dict[str, Any]:
 # ----------------------------------------------------------------------------- imports
 
 
+# Taichi 1.7 on the CPU hands an outermost loop's iterations to its threads in blocks of at
+# least 512 consecutive ones (fixed in its code generator; ``ti.loop_config(block_dim=...)`` and
+# ``cpu_block_dim_adaptive`` do not change it), so a loop of 512 or fewer iterations runs on one
+# thread (measured on the 2-core VM: a loop over Motorcycle's 500 rows used one core). A kernel
+# whose work comes in fewer, larger units (rows, path lines, passes) loops over
+# ``units * TAICHI_CPU_TASK`` iterations and does unit ``i // TAICHI_CPU_TASK`` where
+# ``i % TAICHI_CPU_TASK == 0``: every unit is then a block of its own.
+TAICHI_CPU_TASK = 512
+
+
 def import_taichi():
     """Import taichi without its start-up banner on stdout (the library never prints)."""
     os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "0")

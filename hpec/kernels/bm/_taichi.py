@@ -6,7 +6,7 @@ import functools
 
 import numpy as np
 
-from hpec.backends import import_taichi
+from hpec.backends import TAICHI_CPU_TASK as TASK, import_taichi
 from hpec.kernels.bm._numpy import worst_term
 from hpec.kernels.bm.params import BMParams
 from hpec.kernels.sgm import _taichi as sgm
@@ -105,24 +105,28 @@ def _column_texture(lp: ti.template(), tmp: ti.template(), x, r, cap, keep_old):
 @ti.kernel
 def _texture_cols(lp: _i32_2, tmp: _i32_2, r: ti.i32, cap: ti.i32):
     # the CPU's texture, pass 1: running sums of |L' - cap| down each column over the clipped window
-    for x in range(lp.shape[1]):
-        _column_texture(lp, tmp, x, r, cap, 0)
+    for t_ in range((lp.shape[1]) * TASK):  # a column a block (see TASK)
+        if t_ % TASK == 0:
+            x = t_ // TASK
+            _column_texture(lp, tmp, x, r, cap, 0)
 
 
 @ti.kernel
 def _texture_rows(tmp: _i32_2, tex: _i32_2, r: ti.i32):
     # pass 2: running sums along each row; integer sums, so equal to _texture's
     h, w = tmp.shape[0], tmp.shape[1]
-    for y in range(h):
-        acc = 0
-        for xx in range(ti.min(r, w)):
-            acc += tmp[y, xx]
-        for x in range(w):
-            if x + r < w:
-                acc += tmp[y, x + r]
-            if x - r - 1 >= 0:
-                acc -= tmp[y, x - r - 1]
-            tex[y, x] = acc
+    for t_ in range((h) * TASK):  # a row a block (see TASK)
+        if t_ % TASK == 0:
+            y = t_ // TASK
+            acc = 0
+            for xx in range(ti.min(r, w)):
+                acc += tmp[y, xx]
+            for x in range(w):
+                if x + r < w:
+                    acc += tmp[y, x + r]
+                if x - r - 1 >= 0:
+                    acc -= tmp[y, x - r - 1]
+                tex[y, x] = acc
 
 
 @ti.kernel
@@ -174,45 +178,51 @@ def window_dtype(params: BMParams, worst: int):
 def _prefilter_groups(img: sgm._vi32_2, out: sgm._vi32_2, cap: ti.i32, xsobel: ti.i32, keep_old: ti.i32):
     """_prefilter on 16-pixel groups (``img`` from sgm.grouped(): an edge copy either side)."""
     h, ng = out.shape[0], out.shape[1]
-    for y in range(h):
-        for g in range(ng):
-            v = img[y, g + 1]
-            if xsobel != 0:
-                sob = ti.Vector([0] * VEC)
-                for wy in ti.static(range(3)):
-                    yy = ti.min(ti.max(y + wy - 1, 0), h - 1)
-                    a, b, e = img[yy, g], img[yy, g + 1], img[yy, g + 2]
-                    row = [a[i] for i in ti.static(range(VEC))] + [b[i] for i in ti.static(range(VEC))] + \
-                          [e[i] for i in ti.static(range(VEC))]
-                    right = ti.Vector([row[VEC + 1 + lane] for lane in ti.static(range(VEC))])
-                    left = ti.Vector([row[VEC - 1 + lane] for lane in ti.static(range(VEC))])
-                    sob += (2 if ti.static(wy == 1) else 1) * (right - left)
-                v = ti.min(ti.max(sob, -cap), cap) + cap
-            old = out[y, g]
-            out[y, g] = ti.select(keep_old != 0, old, v)
+    for t_ in range((h) * TASK):  # a row a block (see TASK)
+        if t_ % TASK == 0:
+            y = t_ // TASK
+            for g in range(ng):
+                v = img[y, g + 1]
+                if xsobel != 0:
+                    sob = ti.Vector([0] * VEC)
+                    for wy in ti.static(range(3)):
+                        yy = ti.min(ti.max(y + wy - 1, 0), h - 1)
+                        a, b, e = img[yy, g], img[yy, g + 1], img[yy, g + 2]
+                        row = [a[i] for i in ti.static(range(VEC))] + [b[i] for i in ti.static(range(VEC))] + \
+                              [e[i] for i in ti.static(range(VEC))]
+                        right = ti.Vector([row[VEC + 1 + lane] for lane in ti.static(range(VEC))])
+                        left = ti.Vector([row[VEC - 1 + lane] for lane in ti.static(range(VEC))])
+                        sob += (2 if ti.static(wy == 1) else 1) * (right - left)
+                    v = ti.min(ti.max(sob, -cap), cap) + cap
+                old = out[y, g]
+                out[y, g] = ti.select(keep_old != 0, old, v)
 
 
 @ti.kernel
 def _texture_cols_groups(lp: sgm._vi32_2, tmp: sgm._vi32_2, r: ti.i32, cap: ti.i32, keep_old: ti.i32):
     """_texture_cols on 16-column groups."""
-    for g in range(lp.shape[1]):
-        _column_texture(lp, tmp, g, r, cap, keep_old)
+    for t_ in range((lp.shape[1]) * TASK):  # a group of columns a block (see TASK)
+        if t_ % TASK == 0:
+            g = t_ // TASK
+            _column_texture(lp, tmp, g, r, cap, keep_old)
 
 
 @ti.kernel
 def _texture_rows_groups(tmp: sgm._vi32_2, tex: _i32_2, r: ti.i32):
     """_texture_rows reading the grouped column sums."""
     h, w = tex.shape[0], tex.shape[1]
-    for y in range(h):
-        acc = 0
-        for xx in range(ti.min(r, w)):
-            acc += tmp[y, xx // VEC][xx % VEC]
-        for x in range(w):
-            if x + r < w:
-                acc += tmp[y, (x + r) // VEC][(x + r) % VEC]
-            if x - r - 1 >= 0:
-                acc -= tmp[y, (x - r - 1) // VEC][(x - r - 1) % VEC]
-            tex[y, x] = acc
+    for t_ in range((h) * TASK):  # a row a block (see TASK)
+        if t_ % TASK == 0:
+            y = t_ // TASK
+            acc = 0
+            for xx in range(ti.min(r, w)):
+                acc += tmp[y, xx // VEC][xx % VEC]
+            for x in range(w):
+                if x + r < w:
+                    acc += tmp[y, (x + r) // VEC][(x + r) % VEC]
+                if x - r - 1 >= 0:
+                    acc -= tmp[y, (x - r - 1) // VEC][(x - r - 1) % VEC]
+                tex[y, x] = acc
 
 
 @ti.func
@@ -238,6 +248,9 @@ def vec_kernel(sdt):
         window sums; ``sad``: the volume, written when ``store``."""
         h, w, ng = disp.shape[0], disp.shape[1], lp.shape[1]
         nb = cb.shape[0]
+        # bands one a block (the TASK pattern of the other kernels) would run in parallel, but the
+        # kernel so compiled ran 3-5x slower on one thread (a band's code inside the block test;
+        # not run down), so the bands share one task: this kernel uses one thread
         for b in range(nb):
             y0 = b * band_rows
             y1 = ti.min(h, y0 + band_rows)
@@ -358,7 +371,8 @@ class BMPlan:
             v32 = ti.types.vector(VEC, ti.i32)
             self.left16, self.right16 = mk(v32, (h, ng + 2)), mk(v32, (h, ng + 2))
             self.lp16, self.rp16, self.tmp16 = mk(v32, (h, ng)), mk(v32, (h, ng)), mk(v32, (h, ng))
-            # bands of rows in parallel, two a thread (each band's first window is summed whole)
+            # bands of rows, two a thread (each band's first window is summed whole); they run in
+            # one task for now (see the bands kernel), so on one thread
             bands = max(1, min(h, 2 * (rt.threads or 1)))
             self.band_rows = -(-h // bands)
             self.bands = -(-h // self.band_rows)

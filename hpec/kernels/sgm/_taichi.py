@@ -13,7 +13,7 @@ import functools
 
 import numpy as np
 
-from hpec.backends import import_taichi
+from hpec.backends import TAICHI_CPU_TASK as TASK, import_taichi
 from hpec.kernels.sgm._lines import path_starts
 from hpec.kernels.sgm.params import DISP_SCALE, PATHS, SGMParams
 
@@ -310,11 +310,13 @@ def _median3(src: _i16_2, dst: _i16_2):
 
 @ti.kernel
 def _median3_rows(src: _i16_2, dst: _i16_2):
-    """The 3x3 median a row a thread (the CPU: 4.8 ms against 8.5 for the flattened loop's
-    divisions, Motorcycle)."""
-    for y in range(src.shape[0]):
-        for x in range(src.shape[1]):
-            _median_at(src, dst, y, x)
+    """The 3x3 median a row a block (see TASK; the CPU: the flattened loop's divisions cost
+    more, 8.5 ms against 4.8 on one thread, Motorcycle)."""
+    for i in range(src.shape[0] * TASK):
+        if i % TASK == 0:
+            y = i // TASK
+            for x in range(src.shape[1]):
+                _median_at(src, dst, y, x)
 
 
 # ------------------------------------------------------------------ the "vec" layout (CPU)
@@ -372,11 +374,13 @@ def grouped(img: np.ndarray) -> np.ndarray:
 def _to_groups(img: _i32_2, out: _vi32_2, keep_old: ti.i32):
     """grouped() on the device: each row's 16-pixel groups with its edge pixels repeated either side."""
     h, w = img.shape[0], img.shape[1]
-    for y in range(h):
-        for g in range(out.shape[1]):
-            v = ti.Vector([img[y, ti.min(ti.max((g - 1) * VEC + lane, 0), w - 1)] for lane in ti.static(range(VEC))])
-            old = out[y, g]
-            out[y, g] = ti.select(keep_old != 0, old, v)
+    for t_ in range((h) * TASK):  # a row a block (see TASK)
+        if t_ % TASK == 0:
+            y = t_ // TASK
+            for g in range(out.shape[1]):
+                v = ti.Vector([img[y, ti.min(ti.max((g - 1) * VEC + lane, 0), w - 1)] for lane in ti.static(range(VEC))])
+                old = out[y, g]
+                out[y, g] = ti.select(keep_old != 0, old, v)
 
 
 @ti.kernel
@@ -387,27 +391,29 @@ def _census_groups(img: _vi32_2, out: _vu64_2, keep_old: ti.i32, rx: ti.template
     h, ng = out.shape[0], out.shape[1]
     nx = ti.static(2 * rx + 1)
     n_hi = ti.static(nx * (2 * ry + 1) - 1 - 32)  # comparisons in the high half: the first ones
-    for y in range(h):
-        for g in range(ng):
-            c = img[y, g + 1]
-            hi = ti.Vector([0] * VEC, ti.u32)
-            lo = ti.Vector([0] * VEC, ti.u32)
-            for wy in ti.static(range(2 * ry + 1)):
-                yy = ti.min(ti.max(y + wy - ry, 0), h - 1)
-                a, b, e = img[yy, g], img[yy, g + 1], img[yy, g + 2]
-                row = [a[i] for i in ti.static(range(VEC))] + [b[i] for i in ti.static(range(VEC))] + \
-                      [e[i] for i in ti.static(range(VEC))]
-                for wx in ti.static(range(nx)):
-                    if ti.static(wy != ry or wx != rx):
-                        t = ti.static(wy * nx + wx - (1 if wy * nx + wx > ry * nx + rx else 0))  # its bit, from the top
-                        nb = ti.Vector([row[VEC + wx - rx + lane] for lane in ti.static(range(VEC))])
-                        bit = ti.cast(nb < c, ti.u32)
-                        if ti.static(t < n_hi):
-                            hi = (hi << ti.u32(1)) | bit
-                        else:
-                            lo = (lo << ti.u32(1)) | bit
-            old = out[y, g]
-            out[y, g] = ti.select(keep_old != 0, old, (ti.cast(hi, ti.u64) << ti.u64(32)) | ti.cast(lo, ti.u64))
+    for t_ in range((h) * TASK):  # a row a block (see TASK)
+        if t_ % TASK == 0:
+            y = t_ // TASK
+            for g in range(ng):
+                c = img[y, g + 1]
+                hi = ti.Vector([0] * VEC, ti.u32)
+                lo = ti.Vector([0] * VEC, ti.u32)
+                for wy in ti.static(range(2 * ry + 1)):
+                    yy = ti.min(ti.max(y + wy - ry, 0), h - 1)
+                    a, b, e = img[yy, g], img[yy, g + 1], img[yy, g + 2]
+                    row = [a[i] for i in ti.static(range(VEC))] + [b[i] for i in ti.static(range(VEC))] + \
+                          [e[i] for i in ti.static(range(VEC))]
+                    for wx in ti.static(range(nx)):
+                        if ti.static(wy != ry or wx != rx):
+                            t = ti.static(wy * nx + wx - (1 if wy * nx + wx > ry * nx + rx else 0))  # its bit, from the top
+                            nb = ti.Vector([row[VEC + wx - rx + lane] for lane in ti.static(range(VEC))])
+                            bit = ti.cast(nb < c, ti.u32)
+                            if ti.static(t < n_hi):
+                                hi = (hi << ti.u32(1)) | bit
+                            else:
+                                lo = (lo << ti.u32(1)) | bit
+                old = out[y, g]
+                out[y, g] = ti.select(keep_old != 0, old, (ti.cast(hi, ti.u64) << ti.u64(32)) | ti.cast(lo, ti.u64))
 
 
 @ti.func
@@ -442,25 +448,27 @@ def _cost_groups(cl: _vu64_2, cr: _vu64_2, cost: _vu8_3, min_d_groups: ti.i32, b
     min_d_lanes, so the right codes of each pixel's chunk (columns x - min_d - 16 j - lane) are
     a static shuffle of three loaded groups; the worst cost where a column leaves the image."""
     h, w, nc, ng = cost.shape[0], cost.shape[1], cost.shape[2], cl.shape[1]
-    for y in range(h):
-        for g in range(ng):
-            left = cl[y, g]
-            for j in range(nc):  # a runtime loop: the shuffles depend on the pixel only (compile time)
-                base = g - j - min_d_groups  # the group of column 16 base + o, o in [-32, 16)
-                r = [ti.Vector([0] * VEC, ti.u64) for _ in ti.static(range(3))]
-                for q in ti.static(range(3)):
-                    if 0 <= base - 2 + q < ng:
-                        r[q] = cr[y, base - 2 + q]
-                codes = [r[q][lane] for q in ti.static(range(3)) for lane in ti.static(range(VEC))]
-                for i in ti.static(range(VEC)):
-                    x = g * VEC + i
-                    if x < w:
-                        o = ti.static([i - min_d_lanes - lane for lane in range(VEC)])
-                        rc = ti.Vector([codes[2 * VEC + o[lane]] for lane in ti.static(range(VEC))], ti.u64)
-                        xr = ti.Vector([VEC * base + o[lane] for lane in ti.static(range(VEC))])
-                        v = ti.select((xr >= 0) & (xr < w), ti.cast(ti.math.popcnt(left[i] ^ rc), ti.i32), bits)
-                        old = cost[y, x, j]
-                        cost[y, x, j] = ti.select(keep_old != 0, old, ti.cast(v, ti.u8))
+    for t_ in range((h) * TASK):  # a row a block (see TASK)
+        if t_ % TASK == 0:
+            y = t_ // TASK
+            for g in range(ng):
+                left = cl[y, g]
+                for j in range(nc):  # a runtime loop: the shuffles depend on the pixel only (compile time)
+                    base = g - j - min_d_groups  # the group of column 16 base + o, o in [-32, 16)
+                    r = [ti.Vector([0] * VEC, ti.u64) for _ in ti.static(range(3))]
+                    for q in ti.static(range(3)):
+                        if 0 <= base - 2 + q < ng:
+                            r[q] = cr[y, base - 2 + q]
+                    codes = [r[q][lane] for q in ti.static(range(3)) for lane in ti.static(range(VEC))]
+                    for i in ti.static(range(VEC)):
+                        x = g * VEC + i
+                        if x < w:
+                            o = ti.static([i - min_d_lanes - lane for lane in range(VEC)])
+                            rc = ti.Vector([codes[2 * VEC + o[lane]] for lane in ti.static(range(VEC))], ti.u64)
+                            xr = ti.Vector([VEC * base + o[lane] for lane in ti.static(range(VEC))])
+                            v = ti.select((xr >= 0) & (xr < w), ti.cast(ti.math.popcnt(left[i] ^ rc), ti.i32), bits)
+                            old = cost[y, x, j]
+                            cost[y, x, j] = ti.select(keep_old != 0, old, ti.cast(v, ti.u8))
 
 
 @ti.kernel
@@ -489,30 +497,32 @@ def vec_right_winner(sdt, top: int):
         as the scalar kernel does."""
         h, w = s.shape[0], s.shape[1]
         top_lane = nc * VEC - 1
-        for y in range(h):
-            best = [ti.Vector([top] * VEC, sdt) for _ in ti.static(range(nc))]
-            arg = [ti.Vector([0] * VEC, sdt) for _ in ti.static(range(nc))]
-            for x in range(min_d, w + min_d + top_lane):
-                if 0 <= x < w:
-                    for j in ti.static(range(nc)):
-                        v = s[y, x, j]
-                        if ti.static(ragged and j == nc - 1):
-                            v = ti.select(_lanes(j) < nd, v, ti.cast(top, sdt))
-                        better = v < best[j]
-                        best[j] = ti.select(better, v, best[j])
-                        arg[j] = ti.select(better, ti.cast(_lanes(j), sdt), arg[j])
-                xr = x - min_d - top_lane
-                if xr >= 0:
-                    dr[y, xr] = min_d + ti.cast(arg[nc - 1][VEC - 1], ti.i32)
-                for jj in ti.static(range(nc)):  # every lane up one, the last chunk first
-                    j = ti.static(nc - 1 - jj)
-                    b_in = ti.cast(top, sdt)
-                    k_in = ti.cast(0, sdt)
-                    if ti.static(j > 0):
-                        b_in = best[j - 1][VEC - 1]
-                        k_in = arg[j - 1][VEC - 1]
-                    best[j] = ti.Vector([b_in] + [best[j][lane] for lane in ti.static(range(VEC - 1))], sdt)
-                    arg[j] = ti.Vector([k_in] + [arg[j][lane] for lane in ti.static(range(VEC - 1))], sdt)
+        for t_ in range((h) * TASK):  # a row a block (see TASK)
+            if t_ % TASK == 0:
+                y = t_ // TASK
+                best = [ti.Vector([top] * VEC, sdt) for _ in ti.static(range(nc))]
+                arg = [ti.Vector([0] * VEC, sdt) for _ in ti.static(range(nc))]
+                for x in range(min_d, w + min_d + top_lane):
+                    if 0 <= x < w:
+                        for j in ti.static(range(nc)):
+                            v = s[y, x, j]
+                            if ti.static(ragged and j == nc - 1):
+                                v = ti.select(_lanes(j) < nd, v, ti.cast(top, sdt))
+                            better = v < best[j]
+                            best[j] = ti.select(better, v, best[j])
+                            arg[j] = ti.select(better, ti.cast(_lanes(j), sdt), arg[j])
+                    xr = x - min_d - top_lane
+                    if xr >= 0:
+                        dr[y, xr] = min_d + ti.cast(arg[nc - 1][VEC - 1], ti.i32)
+                    for jj in ti.static(range(nc)):  # every lane up one, the last chunk first
+                        j = ti.static(nc - 1 - jj)
+                        b_in = ti.cast(top, sdt)
+                        k_in = ti.cast(0, sdt)
+                        if ti.static(j > 0):
+                            b_in = best[j - 1][VEC - 1]
+                            k_in = arg[j - 1][VEC - 1]
+                        best[j] = ti.Vector([b_in] + [best[j][lane] for lane in ti.static(range(VEC - 1))], sdt)
+                        arg[j] = ti.Vector([k_in] + [arg[j][lane] for lane in ti.static(range(VEC - 1))], sdt)
     return right_winner
 
 
@@ -552,47 +562,49 @@ def vec_kernels(sdt):
         so that every access runs the way the line does (the other order measured 2-3x slower
         on those paths)."""
         h, w = cost.shape[0], cost.shape[1]
-        for i in range(ys.shape[0]):
-            y = ys[i]
-            x = xs[i]
-            big = ti.cast(BIG16, ti.i16)
-            p1v = ti.cast(p1, ti.i16)
-            acc = ti.cast(accumulate, sdt)
-            lp = ti.Matrix([[BIG16] * VEC for _ in ti.static(range(nc))], ti.i16)  # the previous costs
-            mv = ti.Vector([BIG16] * VEC, ti.i16)
-            for jj in ti.static(range(nc)):  # the path starts here: L = C
-                j = ti.static(nc - 1 - jj if backward else jj)
-                mv = ti.min(mv, _put_chunk(lp, s, y, x, ti.cast(cost[y, x, j], ti.i16), acc, nd, sdt, j, nc, ragged))
-            minp = ti.cast(mv.min(), ti.i32)
-            py, px = y, x  # the step: from (py, px) to (y, x)
-            y, x = y + dy, x + dx
-            while 0 <= y < h and 0 <= x < w:
-                p2e = _step_p2(img, y, x, py, px, p1, p2, adaptive)
-                jump = ti.cast(minp + p2e, ti.i16)
-                m16 = ti.cast(minp, ti.i16)
+        for t_ in range((ys.shape[0]) * TASK):  # a path line a block (see TASK)
+            if t_ % TASK == 0:
+                i = t_ // TASK
+                y = ys[i]
+                x = xs[i]
+                big = ti.cast(BIG16, ti.i16)
+                p1v = ti.cast(p1, ti.i16)
+                acc = ti.cast(accumulate, sdt)
+                lp = ti.Matrix([[BIG16] * VEC for _ in ti.static(range(nc))], ti.i16)  # the previous costs
                 mv = ti.Vector([BIG16] * VEC, ti.i16)
-                carry = big  # the chunk taken before's edge lane (its previous cost), BIG16 at the end
-                for jj in ti.static(range(nc)):
+                for jj in ti.static(range(nc)):  # the path starts here: L = C
                     j = ti.static(nc - 1 - jj if backward else jj)
-                    cur = ti.Vector([lp[j, lane] for lane in ti.static(range(VEC))], ti.i16)
-                    edge = big  # the next chunk's edge lane, not yet overwritten
-                    if ti.static(backward):
-                        if ti.static(j > 0):
-                            edge = lp[j - 1, VEC - 1]
-                    else:
-                        if ti.static(j < nc - 1):
-                            edge = lp[j + 1, 0]
-                    below = edge if ti.static(backward) else carry  # L(q, k - 1) of lane 0
-                    above = carry if ti.static(backward) else edge  # L(q, k + 1) of the last lane
-                    lm = ti.Vector([below] + [cur[lane] for lane in ti.static(range(VEC - 1))], ti.i16)
-                    ln = ti.Vector([cur[lane + 1] for lane in ti.static(range(VEC - 1))] + [above], ti.i16)
-                    cand = ti.min(ti.min(cur, lm + p1v), ti.min(ln + p1v, jump))
-                    carry = cur[0] if ti.static(backward) else cur[VEC - 1]
-                    v = ti.cast(cost[y, x, j], ti.i16) + (cand - m16)
-                    mv = ti.min(mv, _put_chunk(lp, s, y, x, v, acc, nd, sdt, j, nc, ragged))
+                    mv = ti.min(mv, _put_chunk(lp, s, y, x, ti.cast(cost[y, x, j], ti.i16), acc, nd, sdt, j, nc, ragged))
                 minp = ti.cast(mv.min(), ti.i32)
                 py, px = y, x  # the step: from (py, px) to (y, x)
                 y, x = y + dy, x + dx
+                while 0 <= y < h and 0 <= x < w:
+                    p2e = _step_p2(img, y, x, py, px, p1, p2, adaptive)
+                    jump = ti.cast(minp + p2e, ti.i16)
+                    m16 = ti.cast(minp, ti.i16)
+                    mv = ti.Vector([BIG16] * VEC, ti.i16)
+                    carry = big  # the chunk taken before's edge lane (its previous cost), BIG16 at the end
+                    for jj in ti.static(range(nc)):
+                        j = ti.static(nc - 1 - jj if backward else jj)
+                        cur = ti.Vector([lp[j, lane] for lane in ti.static(range(VEC))], ti.i16)
+                        edge = big  # the next chunk's edge lane, not yet overwritten
+                        if ti.static(backward):
+                            if ti.static(j > 0):
+                                edge = lp[j - 1, VEC - 1]
+                        else:
+                            if ti.static(j < nc - 1):
+                                edge = lp[j + 1, 0]
+                        below = edge if ti.static(backward) else carry  # L(q, k - 1) of lane 0
+                        above = carry if ti.static(backward) else edge  # L(q, k + 1) of the last lane
+                        lm = ti.Vector([below] + [cur[lane] for lane in ti.static(range(VEC - 1))], ti.i16)
+                        ln = ti.Vector([cur[lane + 1] for lane in ti.static(range(VEC - 1))] + [above], ti.i16)
+                        cand = ti.min(ti.min(cur, lm + p1v), ti.min(ln + p1v, jump))
+                        carry = cur[0] if ti.static(backward) else cur[VEC - 1]
+                        v = ti.cast(cost[y, x, j], ti.i16) + (cand - m16)
+                        mv = ti.min(mv, _put_chunk(lp, s, y, x, v, acc, nd, sdt, j, nc, ragged))
+                    minp = ti.cast(mv.min(), ti.i32)
+                    py, px = y, x  # the step: from (py, px) to (y, x)
+                    y, x = y + dy, x + dx
 
     @ti.kernel
     def select(s: _vs_3, disp: _i16_2, kout: _i32_2, nd: ti.i32, min_d: ti.i32, uniq: ti.i64, subpixel: ti.i32,
@@ -602,31 +614,33 @@ def vec_kernels(sdt):
         lane-wise select of the sums (``top`` where a lane does not qualify); the neighbours'
         sums loaded by index."""
         h, w = s.shape[0], s.shape[1]
-        for y in range(h):
-            for x in range(w):
-                none = ti.cast(top, sdt)
-                best, kb = first_minimum(s, y, x, nd, top, sdt, nc, ragged)
-                kbv = ti.Vector([kb] * VEC, sdt)
-                sec = ti.Vector([top] * VEC, sdt)
-                for j in ti.static(range(nc)):
-                    d = ti.cast(_lanes(j), sdt) - kbv
-                    outside = (d > 1) | (d < -1)
-                    if ti.static(ragged and j == nc - 1):
-                        outside = outside & (_lanes(j) < nd)
-                    sec = ti.min(sec, ti.select(outside, s[y, x, j], none))
-                second = ti.cast(sec.min(), ti.i32)
-                if second == top:
-                    second = BIG
-                best32 = ti.cast(best, ti.i32)
-                d16 = (min_d + kb) * DISP_SCALE
-                if subpixel != 0 and 0 < kb < nd - 1:
-                    sp = ti.cast(s[y, x, (kb - 1) // VEC][(kb - 1) % VEC], ti.i32)
-                    sn = ti.cast(s[y, x, (kb + 1) // VEC][(kb + 1) % VEC], ti.i32)
-                    d16 += subpixel_offset16(sp, sn, best32)
-                if ti.cast(best32, ti.i64) * 10000 > ti.cast(second, ti.i64) * uniq:
-                    d16 = (min_d - 1) * DISP_SCALE
-                disp[y, x] = ti.cast(d16, ti.i16)
-                kout[y, x] = kb
+        for t_ in range((h) * TASK):  # a row a block (see TASK)
+            if t_ % TASK == 0:
+                y = t_ // TASK
+                for x in range(w):
+                    none = ti.cast(top, sdt)
+                    best, kb = first_minimum(s, y, x, nd, top, sdt, nc, ragged)
+                    kbv = ti.Vector([kb] * VEC, sdt)
+                    sec = ti.Vector([top] * VEC, sdt)
+                    for j in ti.static(range(nc)):
+                        d = ti.cast(_lanes(j), sdt) - kbv
+                        outside = (d > 1) | (d < -1)
+                        if ti.static(ragged and j == nc - 1):
+                            outside = outside & (_lanes(j) < nd)
+                        sec = ti.min(sec, ti.select(outside, s[y, x, j], none))
+                    second = ti.cast(sec.min(), ti.i32)
+                    if second == top:
+                        second = BIG
+                    best32 = ti.cast(best, ti.i32)
+                    d16 = (min_d + kb) * DISP_SCALE
+                    if subpixel != 0 and 0 < kb < nd - 1:
+                        sp = ti.cast(s[y, x, (kb - 1) // VEC][(kb - 1) % VEC], ti.i32)
+                        sn = ti.cast(s[y, x, (kb + 1) // VEC][(kb + 1) % VEC], ti.i32)
+                        d16 += subpixel_offset16(sp, sn, best32)
+                    if ti.cast(best32, ti.i64) * 10000 > ti.cast(second, ti.i64) * uniq:
+                        d16 = (min_d - 1) * DISP_SCALE
+                    disp[y, x] = ti.cast(d16, ti.i16)
+                    kout[y, x] = kb
 
     return aggregate, select, vec_right_winner(sdt, top)
 
