@@ -31,7 +31,8 @@ def plan_case(
     anchor: bool = False,
     impl: str = "hpec",
 ) -> Case:
-    """A case for one of the project's kernels on ``rt``; its label is the backend's name."""
+    """A case for one of the project's kernels on ``rt``; its label is the backend's name (with
+    the impl's suffix where it has one: ``hpec_vec`` on Taichi is ``taichi_vec``)."""
     return Case(
         kernel=kernel,
         impl=impl,
@@ -50,5 +51,5 @@ def plan_case(
         versions=versions_for(rt.backend),
         init_s=rt.init_s,
         anchor=anchor,
-        label=rt.backend,
+        label=rt.backend + impl[len("hpec"):] if impl.startswith("hpec") else f"{rt.backend}_{impl}",
     )

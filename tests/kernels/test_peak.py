@@ -28,7 +28,28 @@ def test_benchmark_cases_check_their_results(target):
     cs = peak.cases([target.backend], target.device, n=4096, iterations=8)
     rows = bench.measure(cs, bench.Settings(repeats=2, min_time=0, warmup=0))
     tp = [r for r in rows if r["metric"] == "throughput" and r["backend"] == target.backend]
-    assert len(tp) == 1 and tp[0]["unit"] == "GFLOP/s" and tp[0]["value"] > 0
+    impls = sorted(r["impl"] for r in tp)
+    # Taichi on the CPU adds the SSE-vector ceiling
+    assert impls == (["hpec", "hpec_vec"] if target.backend == "taichi" and not target.is_cuda else ["hpec"])
+    assert all(r["unit"] == "GFLOP/s" and r["value"] > 0 for r in tp)
+
+
+@pytest.mark.parametrize("n, iterations", [(4, 1), (1024, 17), (70_000, 40)])
+def test_vec_layout_matches_float64_reference(target, rng, n, iterations):
+    if target.backend != "taichi" or target.is_cuda:
+        pytest.skip("the vec layout is Taichi's CPU kernel")
+    from hpec.kernels.peak import _taichi
+
+    x = (rng.random(n, dtype=np.float32) * 4 - 2).astype(np.float32)
+    plan = _taichi.PeakPlan(target, x, iterations, "vec")
+    plan.run()
+    got = plan.fetch()
+    assert got.dtype == np.float32 and got.shape == (n,)
+    np.testing.assert_allclose(got, peak.chains_reference(x, iterations), rtol=peak.RTOL, atol=1e-6)
+    with pytest.raises(ValueError, match="multiple of 4 elements"):
+        _taichi.PeakPlan(target, x[:3], iterations, "vec")
+    with pytest.raises(ValueError, match="layout must be 'scalar' or 'vec'"):
+        _taichi.PeakPlan(target, x, iterations, "simd")
 
 
 def test_cost_model():

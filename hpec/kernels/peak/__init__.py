@@ -102,16 +102,22 @@ def cases(
     out = []
     for backend in targets:
         rt = backends.get_runtime(backend, device)
-        out.append(
-            plan_case(
-                kernel="peak_fma",
-                rt=rt,
-                workload=f"n={n} x {iterations} iterations x {CHAINS} chains",
-                make_plan=lambda rt=rt: backend_module(__name__, rt.backend).PeakPlan(rt, x, iterations),
-                work=[Work("throughput", cost.flops / 1e9, "GFLOP/s")],
-                params={"n": n, "iterations": iterations, "chains": CHAINS, "flops_per_run": cost.flops},
-                check=check,
-                anchor=(backend == "numpy" and use_anchor and anchor == "numpy"),
+        # Taichi on the CPU also as 4-lane SSE vectors ("hpec_vec"): the SIMD ceiling, which the
+        # study's roofline takes (the larger) for the vectorised kernels' rows
+        layouts = ["scalar"] + (["vec"] if backend == "taichi" and not rt.is_cuda and n % 4 == 0 else [])
+        for layout in layouts:
+            out.append(
+                plan_case(
+                    kernel="peak_fma",
+                    rt=rt,
+                    impl="hpec" if layout == "scalar" else "hpec_vec",
+                    workload=f"n={n} x {iterations} iterations x {CHAINS} chains",
+                    make_plan=(lambda rt=rt, layout=layout: backend_module(__name__, rt.backend).PeakPlan(rt, x, iterations, layout))
+                    if layout == "vec" else (lambda rt=rt: backend_module(__name__, rt.backend).PeakPlan(rt, x, iterations)),
+                    work=[Work("throughput", cost.flops / 1e9, "GFLOP/s")],
+                    params={"n": n, "iterations": iterations, "chains": CHAINS, "flops_per_run": cost.flops, "layout": layout},
+                    check=check,
+                    anchor=(backend == "numpy" and use_anchor and anchor == "numpy"),
+                )
             )
-        )
     return out
