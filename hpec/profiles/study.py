@@ -45,7 +45,10 @@ WORKLOADS = {
 }
 # fiducial workloads -> the search their frame makes (fiducial_nav.cost.frame_work)
 FIDUCIAL_WORKLOADS = {"fiducial_frame": "markers", "fiducial_frame_roi": "roi", "fiducial_frame_full": "full"}
-DEFAULT_MERGE = ("studies/results/gpu_h200_2026-12-14/*.json", "studies/results/gpu_h100_2026-12-15_7e3c808/*.json",
+# the H200 run of 2026-12-14 for its occupancy rows only: its stereo rows are of kernels since
+# replaced (Taichi's per-line aggregation, 314 ms; Warp's tile layout), the H100 run's are current
+DEFAULT_MERGE = ("studies/results/gpu_h200_2026-12-14/gpu_info.json", "studies/results/gpu_h200_2026-12-14/ogrid_*.json",
+                 "studies/results/gpu_h100_2026-12-15_7e3c808/*.json",
                  "studies/results/ceilings_h100.json",
                  "studies/results/gpu_stream_variants_h200.json")
 # measured device names -> the catalogue entry that describes the same part
