@@ -45,9 +45,12 @@ def test_bench_writes_rows(tmp_path, backend, kernel, extra, metric, unit):
     assert r.returncode == 0, r.stderr
     rows = json.loads(out.read_text())
     mine = [x for x in rows if x["backend"] == backend and x["metric"] == metric]
-    assert len(mine) == 1 and mine[0]["unit"] == unit and mine[0]["value"] > 0
+    # Taichi's FMA peak also as SSE vectors (impl hpec_vec), each with its ratio to numpy
+    impls = ["hpec", "hpec_vec"] if (kernel, backend) == ("peak", "taichi") else ["hpec"]
+    assert sorted(x["impl"] for x in mine) == impls
+    assert all(x["unit"] == unit and x["value"] > 0 for x in mine)
     if backend != "numpy":
-        assert [x["metric"] for x in rows if x["backend"] == backend].count("speedup_vs_numpy") == 1
+        assert [x["metric"] for x in rows if x["backend"] == backend].count("speedup_vs_numpy") == len(impls)
     assert f"| {metric} |" in r.stdout
 
 
