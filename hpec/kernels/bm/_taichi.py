@@ -1,5 +1,6 @@
-"""Taichi SAD block matching (CPU: all hardware threads; CUDA). Same integer arithmetic as
-_numpy.py: the window sums are running sums, first down the columns, then along the rows."""
+"""Taichi SAD block matching (CPU: all hardware threads, except the vec layout's bands kernel:
+one; CUDA). Same integer arithmetic as _numpy.py: the window sums are running sums, first down
+the columns, then along the rows."""
 # No "from __future__ import annotations": the JIT reads kernel annotations as objects.
 
 import functools
