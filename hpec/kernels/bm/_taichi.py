@@ -106,28 +106,45 @@ def _column_texture(lp: ti.template(), tmp: ti.template(), x, r, cap, keep_old):
 @ti.kernel
 def _texture_cols(lp: _i32_2, tmp: _i32_2, r: ti.i32, cap: ti.i32):
     # the CPU's texture, pass 1: running sums of |L' - cap| down each column over the clipped window
-    for t_ in range((lp.shape[1]) * TASK):  # a column a block (see TASK)
+    for t_ in range(lp.shape[1] * TASK):  # a column a block (see TASK)
         if t_ % TASK == 0:
             x = t_ // TASK
             _column_texture(lp, tmp, x, r, cap, 0)
 
 
+@ti.func
+def _column_sum(tmp: ti.template(), y, x, grouped: ti.template()):
+    """Column x's sum in row y: ``tmp`` per pixel, or in 16-column groups."""
+    v = 0
+    if ti.static(grouped):
+        v = tmp[y, x // VEC][x % VEC]
+    else:
+        v = tmp[y, x]
+    return v
+
+
+@ti.func
+def _row_texture(tmp: ti.template(), tex: ti.template(), y, r, grouped: ti.template()):
+    """Running sums of the column sums along row y over the clipped window; integer sums, so
+    equal to _texture's."""
+    w = tex.shape[1]
+    acc = 0
+    for xx in range(ti.min(r, w)):
+        acc += _column_sum(tmp, y, xx, grouped)
+    for x in range(w):
+        if x + r < w:
+            acc += _column_sum(tmp, y, x + r, grouped)
+        if x - r - 1 >= 0:
+            acc -= _column_sum(tmp, y, x - r - 1, grouped)
+        tex[y, x] = acc
+
+
 @ti.kernel
 def _texture_rows(tmp: _i32_2, tex: _i32_2, r: ti.i32):
-    # pass 2: running sums along each row; integer sums, so equal to _texture's
-    h, w = tmp.shape[0], tmp.shape[1]
-    for t_ in range((h) * TASK):  # a row a block (see TASK)
+    # pass 2: running sums along each row
+    for t_ in range(tex.shape[0] * TASK):  # a row a block (see TASK)
         if t_ % TASK == 0:
-            y = t_ // TASK
-            acc = 0
-            for xx in range(ti.min(r, w)):
-                acc += tmp[y, xx]
-            for x in range(w):
-                if x + r < w:
-                    acc += tmp[y, x + r]
-                if x - r - 1 >= 0:
-                    acc -= tmp[y, x - r - 1]
-                tex[y, x] = acc
+            _row_texture(tmp, tex, t_ // TASK, r, False)
 
 
 @ti.kernel
@@ -179,7 +196,7 @@ def window_dtype(params: BMParams, worst: int):
 def _prefilter_groups(img: sgm._vi32_2, out: sgm._vi32_2, cap: ti.i32, xsobel: ti.i32, keep_old: ti.i32):
     """_prefilter on 16-pixel groups (``img`` from sgm.grouped(): an edge copy either side)."""
     h, ng = out.shape[0], out.shape[1]
-    for t_ in range((h) * TASK):  # a row a block (see TASK)
+    for t_ in range(h * TASK):  # a row a block (see TASK)
         if t_ % TASK == 0:
             y = t_ // TASK
             for g in range(ng):
@@ -202,7 +219,7 @@ def _prefilter_groups(img: sgm._vi32_2, out: sgm._vi32_2, cap: ti.i32, xsobel: t
 @ti.kernel
 def _texture_cols_groups(lp: sgm._vi32_2, tmp: sgm._vi32_2, r: ti.i32, cap: ti.i32, keep_old: ti.i32):
     """_texture_cols on 16-column groups."""
-    for t_ in range((lp.shape[1]) * TASK):  # a group of columns a block (see TASK)
+    for t_ in range(lp.shape[1] * TASK):  # a group of columns a block (see TASK)
         if t_ % TASK == 0:
             g = t_ // TASK
             _column_texture(lp, tmp, g, r, cap, keep_old)
@@ -211,19 +228,9 @@ def _texture_cols_groups(lp: sgm._vi32_2, tmp: sgm._vi32_2, r: ti.i32, cap: ti.i
 @ti.kernel
 def _texture_rows_groups(tmp: sgm._vi32_2, tex: _i32_2, r: ti.i32):
     """_texture_rows reading the grouped column sums."""
-    h, w = tex.shape[0], tex.shape[1]
-    for t_ in range((h) * TASK):  # a row a block (see TASK)
+    for t_ in range(tex.shape[0] * TASK):  # a row a block (see TASK)
         if t_ % TASK == 0:
-            y = t_ // TASK
-            acc = 0
-            for xx in range(ti.min(r, w)):
-                acc += tmp[y, xx // VEC][xx % VEC]
-            for x in range(w):
-                if x + r < w:
-                    acc += tmp[y, (x + r) // VEC][(x + r) % VEC]
-                if x - r - 1 >= 0:
-                    acc -= tmp[y, (x - r - 1) // VEC][(x - r - 1) % VEC]
-                tex[y, x] = acc
+            _row_texture(tmp, tex, t_ // TASK, r, True)
 
 
 @ti.func
@@ -320,15 +327,7 @@ def vec_kernel(sdt):
                     ok = tex[y, x] >= tex_thresh
                     if uniq > 0:
                         thresh = best64 + (best64 * uniq) // 100
-                        kbv = ti.Vector([kb] * VEC, sdt)
-                        sec = ti.Vector([top] * VEC, sdt)  # the least sum away from the winner +-1
-                        for j in ti.static(range(nc)):
-                            d = ti.cast(sgm._lanes(j), sdt) - kbv
-                            away = (d > 1) | (d < -1)
-                            if ti.static(ragged and j == nc - 1):
-                                away = away & (sgm._lanes(j) < nd)
-                            sec = ti.min(sec, ti.select(away, row[b, x, j], ti.cast(top, sdt)))
-                        second = sec.min()
+                        second = sgm.second_minimum(row, b, x, kb, nd, top, sdt, nc, ragged)  # away from kb +-1
                         if second != top and ti.cast(second, ti.i64) <= thresh:  # every real sum is below top
                             ok = False
                     d16 = (min_d + kb) * DISP_SCALE

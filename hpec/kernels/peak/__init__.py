@@ -112,8 +112,8 @@ def cases(
                     rt=rt,
                     impl="hpec" if layout == "scalar" else "hpec_vec",
                     workload=f"n={n} x {iterations} iterations x {CHAINS} chains",
-                    make_plan=(lambda rt=rt, layout=layout: backend_module(__name__, rt.backend).PeakPlan(rt, x, iterations, layout))
-                    if layout == "vec" else (lambda rt=rt: backend_module(__name__, rt.backend).PeakPlan(rt, x, iterations)),
+                    make_plan=lambda rt=rt, kw=({"layout": layout} if layout == "vec" else {}):
+                    backend_module(__name__, rt.backend).PeakPlan(rt, x, iterations, **kw),
                     work=[Work("throughput", cost.flops / 1e9, "GFLOP/s")],
                     params={"n": n, "iterations": iterations, "chains": CHAINS, "flops_per_run": cost.flops, "layout": layout},
                     check=check,

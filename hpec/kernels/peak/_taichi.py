@@ -12,6 +12,7 @@ import numpy as np
 
 from hpec.backends import import_taichi
 from hpec.kernels.peak._numpy import ADD, MULT, SEED_STEP
+from hpec.kernels.peak.cost import CHAINS
 
 ti = import_taichi()
 
@@ -44,8 +45,6 @@ def _chains(x: _vec, out: _vec, iterations: ti.i32, m: ti.f32, c: ti.f32, step: 
 
 LANES = 4  # an SSE register of float32
 _vec4 = ti.types.ndarray(dtype=ti.types.vector(LANES, ti.f32), ndim=1)
-
-
 _state4 = ti.types.ndarray(dtype=ti.types.vector(LANES, ti.f32), ndim=2)
 
 
@@ -56,15 +55,15 @@ def _chains_vec(x: _vec4, out: _vec4, st: _state4, iterations: ti.i32, m: ti.f32
     # LLVM packs the lanes of stores built from loaded vectors, not of loop-carried registers
     for i in range(x.shape[0]):
         v = x[i]
-        for k in ti.static(range(8)):
+        for k in ti.static(range(CHAINS)):
             old = st[i, k]
             st[i, k] = ti.select(keep_old != 0, old, v + k * step)
         for _ in range(iterations):
-            for k in ti.static(range(8)):
+            for k in ti.static(range(CHAINS)):
                 a = st[i, k]
                 st[i, k] = ti.select(keep_old != 0, a, a * m + c)
         s = st[i, 0]
-        for k in ti.static(range(1, 8)):
+        for k in ti.static(range(1, CHAINS)):
             s += st[i, k]
         out[i] = s
 
@@ -82,7 +81,7 @@ class PeakPlan:
             self.x.from_numpy(x.reshape(-1, LANES))
             self.out = ti.ndarray(ti.types.vector(LANES, ti.f32), shape=n // LANES)
             self.out.from_numpy(np.full((n // LANES, LANES), np.nan, dtype=np.float32))
-            self.st = ti.ndarray(ti.types.vector(LANES, ti.f32), shape=(n // LANES, 8))
+            self.st = ti.ndarray(ti.types.vector(LANES, ti.f32), shape=(n // LANES, CHAINS))
         else:
             self.x = ti.ndarray(ti.f32, shape=n)
             self.x.from_numpy(x)

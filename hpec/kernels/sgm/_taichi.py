@@ -374,7 +374,7 @@ def grouped(img: np.ndarray) -> np.ndarray:
 def _to_groups(img: _i32_2, out: _vi32_2, keep_old: ti.i32):
     """grouped() on the device: each row's 16-pixel groups with its edge pixels repeated either side."""
     h, w = img.shape[0], img.shape[1]
-    for t_ in range((h) * TASK):  # a row a block (see TASK)
+    for t_ in range(h * TASK):  # a row a block (see TASK)
         if t_ % TASK == 0:
             y = t_ // TASK
             for g in range(out.shape[1]):
@@ -391,7 +391,7 @@ def _census_groups(img: _vi32_2, out: _vu64_2, keep_old: ti.i32, rx: ti.template
     h, ng = out.shape[0], out.shape[1]
     nx = ti.static(2 * rx + 1)
     n_hi = ti.static(nx * (2 * ry + 1) - 1 - 32)  # comparisons in the high half: the first ones
-    for t_ in range((h) * TASK):  # a row a block (see TASK)
+    for t_ in range(h * TASK):  # a row a block (see TASK)
         if t_ % TASK == 0:
             y = t_ // TASK
             for g in range(ng):
@@ -441,6 +441,23 @@ def first_minimum(vol: ti.template(), y, x, nd, top: ti.template(), sdt: ti.temp
     return best, jb * VEC + ti.cast(lane, ti.i32)
 
 
+@ti.func
+def second_minimum(vol: ti.template(), y, x, kb, nd, top: ti.template(), sdt: ti.template(), nc: ti.template(),
+                   ragged: ti.template()):
+    """The least of vol[y, x]'s sums away from disparity index kb by more than one (``top``
+    where there is none): a minimum over the chunks of a lane-wise select of the sums (a select
+    of loaded values packs into SSE; one of constant flags stayed scalar)."""
+    kbv = ti.Vector([kb] * VEC, sdt)
+    sec = ti.Vector([top] * VEC, sdt)
+    for j in ti.static(range(nc)):
+        d = ti.cast(_lanes(j), sdt) - kbv
+        away = (d > 1) | (d < -1)
+        if ti.static(ragged and j == nc - 1):
+            away = away & (_lanes(j) < nd)
+        sec = ti.min(sec, ti.select(away, vol[y, x, j], ti.cast(top, sdt)))
+    return sec.min()
+
+
 @ti.kernel
 def _cost_groups(cl: _vu64_2, cr: _vu64_2, cost: _vu8_3, min_d_groups: ti.i32, bits: ti.i32, keep_old: ti.i32,
                  min_d_lanes: ti.template()):
@@ -448,7 +465,7 @@ def _cost_groups(cl: _vu64_2, cr: _vu64_2, cost: _vu8_3, min_d_groups: ti.i32, b
     min_d_lanes, so the right codes of each pixel's chunk (columns x - min_d - 16 j - lane) are
     a static shuffle of three loaded groups; the worst cost where a column leaves the image."""
     h, w, nc, ng = cost.shape[0], cost.shape[1], cost.shape[2], cl.shape[1]
-    for t_ in range((h) * TASK):  # a row a block (see TASK)
+    for t_ in range(h * TASK):  # a row a block (see TASK)
         if t_ % TASK == 0:
             y = t_ // TASK
             for g in range(ng):
@@ -497,7 +514,7 @@ def vec_right_winner(sdt, top: int):
         as the scalar kernel does."""
         h, w = s.shape[0], s.shape[1]
         top_lane = nc * VEC - 1
-        for t_ in range((h) * TASK):  # a row a block (see TASK)
+        for t_ in range(h * TASK):  # a row a block (see TASK)
             if t_ % TASK == 0:
                 y = t_ // TASK
                 best = [ti.Vector([top] * VEC, sdt) for _ in ti.static(range(nc))]
@@ -562,7 +579,7 @@ def vec_kernels(sdt):
         so that every access runs the way the line does (the other order measured 2-3x slower
         on those paths)."""
         h, w = cost.shape[0], cost.shape[1]
-        for t_ in range((ys.shape[0]) * TASK):  # a path line a block (see TASK)
+        for t_ in range(ys.shape[0] * TASK):  # a path line a block (see TASK)
             if t_ % TASK == 0:
                 i = t_ // TASK
                 y = ys[i]
@@ -610,25 +627,15 @@ def vec_kernels(sdt):
     def select(s: _vs_3, disp: _i16_2, kout: _i32_2, nd: ti.i32, min_d: ti.i32, uniq: ti.i64, subpixel: ti.i32,
                nc: ti.template(), ragged: ti.template()):
         """_select in whole-vector operations: the minimum and the first disparity holding it
-        (first_minimum), the best outside its neighbours a minimum over the chunks of a
-        lane-wise select of the sums (``top`` where a lane does not qualify); the neighbours'
-        sums loaded by index."""
+        (first_minimum), the best outside its neighbours (second_minimum); the neighbours' sums
+        loaded by index."""
         h, w = s.shape[0], s.shape[1]
-        for t_ in range((h) * TASK):  # a row a block (see TASK)
+        for t_ in range(h * TASK):  # a row a block (see TASK)
             if t_ % TASK == 0:
                 y = t_ // TASK
                 for x in range(w):
-                    none = ti.cast(top, sdt)
                     best, kb = first_minimum(s, y, x, nd, top, sdt, nc, ragged)
-                    kbv = ti.Vector([kb] * VEC, sdt)
-                    sec = ti.Vector([top] * VEC, sdt)
-                    for j in ti.static(range(nc)):
-                        d = ti.cast(_lanes(j), sdt) - kbv
-                        outside = (d > 1) | (d < -1)
-                        if ti.static(ragged and j == nc - 1):
-                            outside = outside & (_lanes(j) < nd)
-                        sec = ti.min(sec, ti.select(outside, s[y, x, j], none))
-                    second = ti.cast(sec.min(), ti.i32)
+                    second = ti.cast(second_minimum(s, y, x, kb, nd, top, sdt, nc, ragged), ti.i32)
                     if second == top:
                         second = BIG
                     best32 = ti.cast(best, ti.i32)
