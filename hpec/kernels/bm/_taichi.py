@@ -1,6 +1,5 @@
-"""Taichi SAD block matching (CPU: all hardware threads, except the vec layout's bands kernel:
-one; CUDA). Same integer arithmetic as _numpy.py: the window sums are running sums, first down
-the columns, then along the rows."""
+"""Taichi SAD block matching (CPU: all hardware threads; CUDA). Same integer arithmetic as
+_numpy.py: the window sums are running sums, first down the columns, then along the rows."""
 # No "from __future__ import annotations": the JIT reads kernel annotations as objects.
 
 import functools
@@ -8,6 +7,7 @@ import functools
 import numpy as np
 
 from hpec.backends import TAICHI_CPU_TASK as TASK, import_taichi
+from hpec.kernels import _taichi_host as host
 from hpec.kernels.bm._numpy import worst_term
 from hpec.kernels.bm.params import BMParams
 from hpec.kernels.sgm import _taichi as sgm
@@ -256,89 +256,91 @@ def vec_kernel(sdt):
         window sums; ``sad``: the volume, written when ``store``."""
         h, w, ng = disp.shape[0], disp.shape[1], lp.shape[1]
         nb = cb.shape[0]
-        # bands one a block (the TASK pattern of the other kernels) would run in parallel, but the
-        # kernel so compiled ran 3-5x slower on one thread (a band's code inside the block test;
-        # not run down), so the bands share one task: this kernel uses one thread
-        for b in range(nb):
-            y0 = b * band_rows
-            y1 = ti.min(h, y0 + band_rows)
-            for x in range(w):  # a fresh band: the column sums from zero
-                for j in ti.static(range(nc)):
-                    old = cb[b, r + 1 + x, j]
-                    cb[b, r + 1 + x, j] = ti.select(keep_old != 0, old, ti.Vector([0] * VEC, sdt))
-            for y in range(y0, y1):
-                passes = 1  # row y + r enters and row y - r - 1 leaves; a band's first row adds its whole window
-                if y == y0:
-                    passes = ti.min(y0 + r + 1, h) - ti.max(y0 - r, 0)
-                for t in range(passes):
-                    y_in = y + r
-                    y_out = y - r - 1
+        # a band a block (see TASK). The column sums are read and stored, not `+=`: with the band
+        # index from the block number Taichi keeps an ndarray `+=` atomic (256 atomic adds, 3-5x
+        # slower); as a read and a store the kernel takes the single task's time on one thread
+        for t_ in range(nb * TASK):
+            if t_ % TASK == 0:
+                b = t_ // TASK
+                y0 = b * band_rows
+                y1 = ti.min(h, y0 + band_rows)
+                for x in range(w):  # a fresh band: the column sums from zero
+                    for j in ti.static(range(nc)):
+                        old = cb[b, r + 1 + x, j]
+                        cb[b, r + 1 + x, j] = ti.select(keep_old != 0, old, ti.Vector([0] * VEC, sdt))
+                for y in range(y0, y1):
+                    passes = 1  # row y + r enters and row y - r - 1 leaves; a band's first row adds its whole window
                     if y == y0:
-                        y_in = ti.max(y0 - r, 0) + t
-                        y_out = -1
-                    a_in = ti.cast(y_in < h, sdt)
-                    a_out = ti.cast(y_out >= 0, sdt)
-                    yi = ti.min(y_in, h - 1)
-                    yo = ti.max(y_out, 0)
-                    for g in range(ng):
-                        if a_in == 0 and a_out == 0:
-                            break
-                        li = ti.cast(lp[yi, g], sdt)
-                        lo = ti.cast(lp[yo, g], sdt)
-                        for j in range(nc):  # a runtime loop: the shuffles depend on the pixel only (compile time)
-                            base = g - j - min_d_groups  # the group of right column 16 base + o, o in [-32, 16)
-                            ri = [ti.Vector([0] * VEC, sdt) for _ in ti.static(range(3))]
-                            ro = [ti.Vector([0] * VEC, sdt) for _ in ti.static(range(3))]
-                            for q in ti.static(range(3)):
-                                if 0 <= base - 2 + q < ng:
-                                    ri[q] = ti.cast(rp[yi, base - 2 + q], sdt)
-                                    ro[q] = ti.cast(rp[yo, base - 2 + q], sdt)
-                            ci = [ri[q][lane] for q in ti.static(range(3)) for lane in ti.static(range(VEC))]
-                            co = [ro[q][lane] for q in ti.static(range(3)) for lane in ti.static(range(VEC))]
-                            for i in ti.static(range(VEC)):
-                                x = g * VEC + i
-                                if x < w:
-                                    o = ti.static([i - min_d_lanes - lane for lane in range(VEC)])
-                                    xr = ti.Vector([VEC * base + o[lane] for lane in ti.static(range(VEC))])
-                                    inside = (xr >= 0) & (xr < w)
-                                    wv = ti.cast(worst, sdt)
-                                    rin = ti.Vector([ci[2 * VEC + o[lane]] for lane in ti.static(range(VEC))], sdt)
-                                    rout = ti.Vector([co[2 * VEC + o[lane]] for lane in ti.static(range(VEC))], sdt)
-                                    t_in = ti.select(inside, _abs(li[i] - rin), wv)
-                                    t_out = ti.select(inside, _abs(lo[i] - rout), wv)
-                                    cb[b, r + 1 + x, j] += a_in * t_in - a_out * t_out
-                # the row's window sums: a running sum over the column sums (zero outside the image)
-                acc = [ti.Vector([0] * VEC, sdt) for _ in ti.static(range(nc))]
-                for x in range(r):  # columns 0 .. r - 1: pixel -1's window
-                    for j in ti.static(range(nc)):
-                        acc[j] += cb[b, r + 1 + x, j]
-                for x in range(w):
-                    for j in ti.static(range(nc)):
-                        acc[j] += cb[b, 2 * r + 1 + x, j] - cb[b, x, j]
-                        old = row[b, x, j]
-                        row[b, x, j] = ti.select(keep_old != 0, old, acc[j])
-                        if store != 0:
-                            old_s = sad[y, x, j]
-                            sad[y, x, j] = ti.select(keep_old != 0, old_s, acc[j])
-                # the selection, as _select
-                for x in range(w):
-                    best, kb = sgm.first_minimum(row, b, x, nd, top, sdt, nc, ragged)
-                    best64 = ti.cast(best, ti.i64)
-                    ok = tex[y, x] >= tex_thresh
-                    if uniq > 0:
-                        thresh = best64 + (best64 * uniq) // 100
-                        second = sgm.second_minimum(row, b, x, kb, nd, top, sdt, nc, ragged)  # away from kb +-1
-                        if second != top and ti.cast(second, ti.i64) <= thresh:  # every real sum is below top
-                            ok = False
-                    d16 = (min_d + kb) * DISP_SCALE
-                    if subpixel != 0 and 0 < kb < nd - 1:
-                        sp = ti.cast(row[b, x, (kb - 1) // VEC][(kb - 1) % VEC], ti.i32)
-                        sn = ti.cast(row[b, x, (kb + 1) // VEC][(kb + 1) % VEC], ti.i32)
-                        d16 += sgm.subpixel_offset16(sp, sn, ti.cast(best, ti.i32))
-                    if not ok:
-                        d16 = (min_d - 1) * DISP_SCALE
-                    disp[y, x] = ti.cast(d16, ti.i16)
-                    kout[y, x] = kb
+                        passes = ti.min(y0 + r + 1, h) - ti.max(y0 - r, 0)
+                    for t in range(passes):
+                        y_in = y + r
+                        y_out = y - r - 1
+                        if y == y0:
+                            y_in = ti.max(y0 - r, 0) + t
+                            y_out = -1
+                        a_in = ti.cast(y_in < h, sdt)
+                        a_out = ti.cast(y_out >= 0, sdt)
+                        yi = ti.min(y_in, h - 1)
+                        yo = ti.max(y_out, 0)
+                        for g in range(ng):
+                            if a_in == 0 and a_out == 0:
+                                break
+                            li = ti.cast(lp[yi, g], sdt)
+                            lo = ti.cast(lp[yo, g], sdt)
+                            for j in range(nc):  # a runtime loop: the shuffles depend on the pixel only (compile time)
+                                base = g - j - min_d_groups  # the group of right column 16 base + o, o in [-32, 16)
+                                ri = [ti.Vector([0] * VEC, sdt) for _ in ti.static(range(3))]
+                                ro = [ti.Vector([0] * VEC, sdt) for _ in ti.static(range(3))]
+                                for q in ti.static(range(3)):
+                                    if 0 <= base - 2 + q < ng:
+                                        ri[q] = ti.cast(rp[yi, base - 2 + q], sdt)
+                                        ro[q] = ti.cast(rp[yo, base - 2 + q], sdt)
+                                ci = [ri[q][lane] for q in ti.static(range(3)) for lane in ti.static(range(VEC))]
+                                co = [ro[q][lane] for q in ti.static(range(3)) for lane in ti.static(range(VEC))]
+                                for i in ti.static(range(VEC)):
+                                    x = g * VEC + i
+                                    if x < w:
+                                        o = ti.static([i - min_d_lanes - lane for lane in range(VEC)])
+                                        xr = ti.Vector([VEC * base + o[lane] for lane in ti.static(range(VEC))])
+                                        inside = (xr >= 0) & (xr < w)
+                                        wv = ti.cast(worst, sdt)
+                                        rin = ti.Vector([ci[2 * VEC + o[lane]] for lane in ti.static(range(VEC))], sdt)
+                                        rout = ti.Vector([co[2 * VEC + o[lane]] for lane in ti.static(range(VEC))], sdt)
+                                        t_in = ti.select(inside, _abs(li[i] - rin), wv)
+                                        t_out = ti.select(inside, _abs(lo[i] - rout), wv)
+                                        cb[b, r + 1 + x, j] = cb[b, r + 1 + x, j] + (a_in * t_in - a_out * t_out)
+                    # the row's window sums: a running sum over the column sums (zero outside the image)
+                    acc = [ti.Vector([0] * VEC, sdt) for _ in ti.static(range(nc))]
+                    for x in range(r):  # columns 0 .. r - 1: pixel -1's window
+                        for j in ti.static(range(nc)):
+                            acc[j] += cb[b, r + 1 + x, j]
+                    for x in range(w):
+                        for j in ti.static(range(nc)):
+                            acc[j] += cb[b, 2 * r + 1 + x, j] - cb[b, x, j]
+                            old = row[b, x, j]
+                            row[b, x, j] = ti.select(keep_old != 0, old, acc[j])
+                            if store != 0:
+                                old_s = sad[y, x, j]
+                                sad[y, x, j] = ti.select(keep_old != 0, old_s, acc[j])
+                    # the selection, as _select
+                    for x in range(w):
+                        best, kb = sgm.first_minimum(row, b, x, nd, top, sdt, nc, ragged)
+                        best64 = ti.cast(best, ti.i64)
+                        ok = tex[y, x] >= tex_thresh
+                        if uniq > 0:
+                            thresh = best64 + (best64 * uniq) // 100
+                            second = sgm.second_minimum(row, b, x, kb, nd, top, sdt, nc, ragged)  # away from kb +-1
+                            if second != top and ti.cast(second, ti.i64) <= thresh:  # every real sum is below top
+                                ok = False
+                        d16 = (min_d + kb) * DISP_SCALE
+                        if subpixel != 0 and 0 < kb < nd - 1:
+                            sp = ti.cast(row[b, x, (kb - 1) // VEC][(kb - 1) % VEC], ti.i32)
+                            sn = ti.cast(row[b, x, (kb + 1) // VEC][(kb + 1) % VEC], ti.i32)
+                            d16 += sgm.subpixel_offset16(sp, sn, ti.cast(best, ti.i32))
+                        if not ok:
+                            d16 = (min_d - 1) * DISP_SCALE
+                        disp[y, x] = ti.cast(d16, ti.i16)
+                        kout[y, x] = kb
 
     return bands
 
@@ -371,8 +373,7 @@ class BMPlan:
             v32 = ti.types.vector(VEC, ti.i32)
             self.left16, self.right16 = mk(v32, (h, ng + 2)), mk(v32, (h, ng + 2))
             self.lp16, self.rp16, self.tmp16 = mk(v32, (h, ng)), mk(v32, (h, ng)), mk(v32, (h, ng))
-            # bands of rows, two a thread (each band's first window is summed whole); they run in
-            # one task for now (see the bands kernel), so on one thread
+            # bands of rows, two a thread (each band's first window is summed whole), a band a block
             bands = max(1, min(h, 2 * (rt.threads or 1)))
             self.band_rows = -(-h // bands)
             self.bands = -(-h // self.band_rows)
@@ -404,8 +405,8 @@ class BMPlan:
             self.left16.from_numpy(sgm.grouped(left))
             self.right16.from_numpy(sgm.grouped(right))
             return
-        self.left.from_numpy(left.astype(np.int32))
-        self.right.from_numpy(right.astype(np.int32))
+        host.from_numpy(self.left, left)
+        host.from_numpy(self.right, right)
 
     def _run_vec(self, vol) -> None:
         p, nd = self.params, self.num_d
@@ -454,7 +455,7 @@ class BMPlan:
         return self._last
 
     def fetch(self) -> np.ndarray:
-        return self._last.to_numpy()
+        return host.to_numpy(self._last)
 
     def fetch_stage(self, name: str) -> np.ndarray:
         if not self.vec:

@@ -14,6 +14,7 @@ import functools
 import numpy as np
 
 from hpec.backends import TAICHI_CPU_TASK as TASK, import_taichi
+from hpec.kernels import _taichi_host as host
 from hpec.kernels.sgm._lines import path_starts
 from hpec.kernels.sgm.params import DISP_SCALE, PATHS, SGMParams
 
@@ -742,8 +743,8 @@ class SGMPlan:
             self.left16.from_numpy(grouped(left))
             self.right16.from_numpy(grouped(right))
         if not self.census_groups or self.params.adaptive_p2:  # else nothing reads them (4.5 ms an image)
-            self._left.from_numpy(left.astype(np.int32))
-            self._right.from_numpy(right.astype(np.int32))
+            host.from_numpy(self._left, left)
+            host.from_numpy(self._right, right)
         self._stale_groups = False
 
     def run(self) -> None:
@@ -798,7 +799,7 @@ class SGMPlan:
         return self._last
 
     def fetch(self) -> np.ndarray:
-        return self._last.to_numpy()
+        return host.to_numpy(self._last)
 
     def fetch_stage(self, name: str) -> np.ndarray:
         table = {"census_left": self.cl, "census_right": self.cr, "cost": self.cost, "summed": self.s,

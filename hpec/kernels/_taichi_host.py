@@ -1,0 +1,84 @@
+"""Copies between Taichi ndarrays and numpy arrays on the CPU, by a kernel that reads or writes
+the numpy array in place (Taichi passes a numpy argument to a CPU kernel without copying it).
+
+Taichi 1.7's own ``to_numpy()`` / ``from_numpy()`` cost ~2.5 ms a call whatever the size, plus
+the copy (a 500x741 int16 disparity: to_numpy 5.4 ms, this module's row copy 0.7 ms; 383x434:
+2.7 against 0.9 ms; 2-core VM): more than OpenCV's StereoBM takes for a whole Middlebury pair.
+On CUDA, and for ndarrays of vectors or matrices, the calls are Taichi's own (a GPU copy needs
+the transfer anyway)."""
+# No "from __future__ import annotations": the JIT reads kernel annotations as objects.
+
+import numpy as np
+
+from hpec.backends import TAICHI_CPU_TASK as TASK, import_taichi
+
+ti = import_taichi()
+
+ROWS_MAX = 4096  # at most this many rows: a row a block (see TASK); more: the flattened loop
+
+
+@ti.kernel
+def _rows(src: ti.types.ndarray(ndim=2), dst: ti.types.ndarray(ndim=2)):
+    for t_ in range(src.shape[0] * TASK):  # a row a block (see TASK)
+        if t_ % TASK == 0:
+            y = t_ // TASK
+            for x in range(src.shape[1]):
+                dst[y, x] = src[y, x]
+
+
+@ti.kernel
+def _flat1(src: ti.types.ndarray(ndim=1), dst: ti.types.ndarray(ndim=1)):
+    for i in range(src.shape[0]):
+        dst[i] = src[i]
+
+
+@ti.kernel
+def _flat2(src: ti.types.ndarray(ndim=2), dst: ti.types.ndarray(ndim=2)):
+    for i, j in ti.ndrange(src.shape[0], src.shape[1]):
+        dst[i, j] = src[i, j]
+
+
+@ti.kernel
+def _flat3(src: ti.types.ndarray(ndim=3), dst: ti.types.ndarray(ndim=3)):
+    for i, j, k in ti.ndrange(src.shape[0], src.shape[1], src.shape[2]):
+        dst[i, j, k] = src[i, j, k]
+
+
+def _on_cpu() -> bool:
+    return ti.lang.impl.current_cfg().arch in (ti.x64, ti.arm64)
+
+
+def _scalar(a) -> bool:
+    return isinstance(a, ti.Ndarray) and not isinstance(a, (ti.VectorNdarray, ti.MatrixNdarray)) \
+        and 1 <= len(a.shape) <= 3
+
+
+def _copy(src, dst) -> None:
+    shape = src.shape
+    if len(shape) == 2 and shape[0] <= ROWS_MAX:
+        _rows(src, dst)
+    else:
+        (_flat1, _flat2, _flat3)[len(shape) - 1](src, dst)
+
+
+def to_numpy(a) -> np.ndarray:
+    """A numpy copy of the Taichi ndarray ``a`` (as ``a.to_numpy()``)."""
+    if not (_on_cpu() and _scalar(a)):
+        return a.to_numpy()
+    out = np.empty(tuple(a.shape), ti.lang.util.to_numpy_type(a.dtype))
+    if out.size:
+        _copy(a, out)
+    return out
+
+
+def from_numpy(a, arr: np.ndarray) -> None:
+    """Write the numpy array ``arr`` into the Taichi ndarray ``a`` (as ``a.from_numpy(arr)``:
+    the shapes must match; ``arr`` is converted to ``a``'s dtype)."""
+    if not (_on_cpu() and _scalar(a)):
+        a.from_numpy(arr)
+        return
+    if tuple(arr.shape) != tuple(a.shape):
+        raise ValueError(f"array of shape {tuple(a.shape)} expected, got {tuple(arr.shape)}")
+    src = np.ascontiguousarray(arr, ti.lang.util.to_numpy_type(a.dtype))
+    if src.size:
+        _copy(src, a)
