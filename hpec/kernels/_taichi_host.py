@@ -1,9 +1,10 @@
 """Copies between Taichi ndarrays and numpy arrays on the CPU, by a kernel that reads or writes
 the numpy array in place (Taichi passes a numpy argument to a CPU kernel without copying it).
 
-Taichi 1.7's own ``to_numpy()`` / ``from_numpy()`` cost ~2.5 ms a call whatever the size, plus
-the copy (a 500x741 int16 disparity: to_numpy 5.4 ms, this module's row copy 0.7 ms; 383x434:
-2.7 against 0.9 ms; 2-core VM): more than OpenCV's StereoBM takes for a whole Middlebury pair.
+Taichi 1.7's own ``to_numpy()`` / ``from_numpy()`` copy at ~0.4-0.5 GB/s (2.3-2.5 ms a MiB,
+against 0.33-0.38 ms here; ~0.2 ms a call either way; 2-core VM): a 500x741 int16 disparity
+took 5.0-5.4 ms to fetch, this module's row copy 0.7-1.1 ms, where OpenCV's StereoBM computes a
+whole Middlebury pair in 6-18 ms.
 On CUDA, and for ndarrays of vectors or matrices, the calls are Taichi's own (a GPU copy needs
 the transfer anyway)."""
 # No "from __future__ import annotations": the JIT reads kernel annotations as objects.
