@@ -90,6 +90,9 @@ class Case:
     label: str | None = None
     # Accuracy of the fetched result, e.g. {"bad2_total": (18.3, "%")}: one row each.
     score: Callable[[Any], dict[str, tuple[float, str]]] | None = None
+    # Cases of several benchmarks timed in one interleaved run: names are unique within a group,
+    # and a case is compared only with its own group's anchors.
+    group: str = ""
 
     @property
     def name(self) -> str:
@@ -154,9 +157,10 @@ def measure(
     cases = list(cases)
     if not cases:
         raise ValueError("measure() needs at least one case")
-    names = [c.name for c in cases]
+    names = [(c.group, c.name) for c in cases]
     if len(set(names)) != len(names):
-        raise ValueError(f"case names must be unique, got {names}")
+        shown = [f"{g}/{n}" if g else n for g, n in names]
+        raise ValueError(f"case names must be unique (within a group), got {shown}")
 
     from tqdm.auto import tqdm
 
@@ -252,7 +256,7 @@ def measure(
         for name, (value, unit) in scores[i].items():
             row(name, unit, single(value), 1)
         if not c.anchor:
-            for j in anchor_idx:
+            for j in (j for j in anchor_idx if cases[j].group == c.group):
                 ratio = np.asarray(samples[j]) / t
                 row(f"speedup_vs_{cases[j].name}", "x", _stats(ratio), len(t))
     return rows

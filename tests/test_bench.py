@@ -182,3 +182,22 @@ def test_every_anchor_gets_a_speedup_row_and_scores_become_rows():
     assert by[("b", "speedup_vs_a2")]["value"] == pytest.approx(2.0)
     assert ("a1", "speedup_vs_a2") not in by and ("a2", "speedup_vs_a1") not in by
     assert by[("b", "bad2_total")]["value"] == pytest.approx(25.0) and by[("b", "bad2_total")]["unit"] == "%"
+
+
+def test_groups_share_the_rounds_but_not_their_anchors():
+    import dataclasses
+
+    clock, log = FakeClock(), []
+    g1 = [dataclasses.replace(make_case("a", clock, [0.004], log, anchor=True), group="one"),
+          dataclasses.replace(make_case("b", clock, [0.001], log), group="one")]
+    # the same names again in another group: allowed, and compared only with their own anchor
+    g2 = [dataclasses.replace(make_case("a", clock, [0.004], log, anchor=True), group="two", workload="v"),
+          dataclasses.replace(make_case("c", clock, [0.002], log), group="two")]
+    rows = bench.measure(g1 + g2, bench.Settings(repeats=2, min_time=0, warmup=0, sample_time=0), clock=clock)
+    assert log[-8:] == ["a", "b", "a", "c"] * 2  # one interleaved run
+    by = {(r["backend"], r["workload"], r["metric"]): r["value"] for r in rows}
+    assert by[("b", "w", "speedup_vs_a")] == pytest.approx(4.0)
+    assert by[("c", "w", "speedup_vs_a")] == pytest.approx(2.0)
+    assert sum(1 for r in rows if r["metric"] == "speedup_vs_a") == 2  # not b against group two's a
+    with pytest.raises(ValueError, match=r"unique \(within a group\), got \['one/a', 'one/a'\]"):
+        bench.measure([g1[0], g1[0]])

@@ -18,6 +18,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import time
@@ -207,7 +208,7 @@ def measure(opts: StudyOptions, progress=None) -> list[dict]:
     """Rows measured here, one group per kernel (see the module docstring)."""
     from hpec.kernels import peak, stream
 
-    settings = bench.Settings(repeats=1 if opts.quick else 3, min_time=0.0 if opts.quick else 0.5,
+    settings = bench.Settings(repeats=1 if opts.quick else 5, min_time=0.0 if opts.quick else 0.5,
                               warmup=0 if opts.quick else 1)
     groups = []
     for k in opts.kernels:
@@ -234,13 +235,20 @@ def measure(opts: StudyOptions, progress=None) -> list[dict]:
             from fiducial_nav import bench as fb
 
             groups.append(("fiducial", lambda: fb.cases(compiled=True)))
-    rows = []
+    # every group's cases timed in one interleaved run (A B C ... A B C ...), so that the ceilings
+    # (stream, peak) and the kernels they bound see the same machine: this VM's speed swings 2-3x
+    # within minutes, and ceilings measured minutes away from the kernels gave measured/predicted
+    # ratios that moved 2x between study runs
+    cases = []
     for i, (name, make) in enumerate(groups):
         if progress:
-            progress(i, len(groups), name)
-        rows += bench.measure(make(), settings)
+            progress(i, len(groups) + 1, f"prepare {name}")
+        cases += [dataclasses.replace(c, group=name) for c in make()]
     if progress:
-        progress(len(groups), len(groups), "done")
+        progress(len(groups), len(groups) + 1, f"timing {len(cases)} cases interleaved")
+    rows = bench.measure(cases, settings)
+    if progress:
+        progress(len(groups) + 1, len(groups) + 1, "done")
     return rows
 
 
