@@ -34,6 +34,7 @@ from hpec.profiles.roofline import Machine, predict
 
 ROOT = Path(__file__).resolve().parents[2]
 KERNELS = ("stream", "peak", "stereo", "ogrid", "fiducial")
+REPEATS = 5  # rounds of the interleaved run (each case one sample a round)
 # what the study predicts: workload name -> (description, frames it is "per")
 WORKLOADS = {
     "stereo_sgm8": "SGM 8 paths, census 9x7, 640x480, D = 128",
@@ -208,7 +209,7 @@ def measure(opts: StudyOptions, progress=None) -> list[dict]:
     """Rows measured here, one group per kernel (see the module docstring)."""
     from hpec.kernels import peak, stream
 
-    settings = bench.Settings(repeats=1 if opts.quick else 5, min_time=0.0 if opts.quick else 0.5,
+    settings = bench.Settings(repeats=1 if opts.quick else REPEATS, min_time=0.0 if opts.quick else 0.5,
                               warmup=0 if opts.quick else 1)
     groups = []
     for k in opts.kernels:
@@ -682,8 +683,9 @@ def run(opts: StudyOptions, out_root="results", progress=None) -> tuple[Path, st
               f"({info['host'].get('cpu_threads')} threads), {time.perf_counter() - t0:.0f} s.", "",
               "## Measured", "",
               f"Here ({opts.device}, backends {', '.join(opts.backends)}): kernels {', '.join(opts.kernels)}; "
-              f"{len(measured)} rows. Repeats per case: {1 if opts.quick else 3}"
-              f"{' (--quick)' if opts.quick else ''}, median. Taichi CPU uses every hardware thread, Warp CPU and numpy one.",
+              f"{len(measured)} rows. Repeats per case: {1 if opts.quick else REPEATS}"
+              f"{' (--quick)' if opts.quick else ''}, median, every kernel's cases interleaved in one run (ceilings "
+              "sampled beside the kernels they bound). Taichi CPU uses every hardware thread, Warp CPU and numpy one.",
               f"Merged from elsewhere: {', '.join(merge) if merge else 'nothing'} ({len(merged)} rows); their machines "
               "and commits are in the rows.", "",
               "## Modelled", "",
