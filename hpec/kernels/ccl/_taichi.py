@@ -4,6 +4,7 @@
 import numpy as np
 
 from hpec.backends import import_taichi
+from hpec.kernels import _taichi_host as host
 from hpec.kernels.ccl import compact
 
 ti = import_taichi()
@@ -109,7 +110,7 @@ class CCLPlan:
     def upload(self, mask: np.ndarray) -> None:
         if mask.shape != self.shape:
             raise ValueError(f"mask shape {mask.shape} differs from the plan's {self.shape}")
-        self.mask.from_numpy(np.ascontiguousarray(mask, np.uint8))
+        host.from_numpy(self.mask, np.ascontiguousarray(mask, np.uint8))
 
     def run(self) -> None:
         """Labels and per-root statistics on the device (the loop reads one flag a pass)."""
@@ -117,17 +118,18 @@ class CCLPlan:
         _init(self.mask, self.lab)
         self.iterations = 0
         while True:
-            self.changed.from_numpy(self._zero)
+            host.from_numpy(self.changed, self._zero)
             _propagate(self.mask, self.lab, self.conn8, self.changed)
             _jump(self.mask, self.lab)
             self.iterations += 1
-            if self.changed.to_numpy()[0] == 0:
+            if host.to_numpy(self.changed)[0] == 0:
                 break
         _clear(self.area, self.box, self.sums, w, h)
         _stats(self.mask, self.lab, self.area, self.box, self.sums)
 
     def fetch(self):
-        lut, stats, cent = compact(self.area.to_numpy(), self.box.to_numpy(), self.sums.to_numpy(), self.shape)
-        self.lut.from_numpy(lut)
+        lut, stats, cent = compact(host.to_numpy(self.area), host.to_numpy(self.box), host.to_numpy(self.sums),
+                                   self.shape)
+        host.from_numpy(self.lut, lut)
         _relabel(self.mask, self.lab, self.lut, self.out)
-        return stats.shape[0], self.out.to_numpy(), stats, cent
+        return stats.shape[0], host.to_numpy(self.out), stats, cent

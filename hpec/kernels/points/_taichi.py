@@ -4,6 +4,7 @@
 import numpy as np
 
 from hpec.backends import import_taichi
+from hpec.kernels import _taichi_host as host
 from hpec.kernels.points import check_stride, host_disparity, pose_f32
 from hpec.kernels.sgm.params import DISP_SCALE
 
@@ -76,20 +77,20 @@ class PointsPlan:
     def __init__(self, rt, shape, q, inv16, limit):
         self.shape, self.inv16, self.limit = shape, int(inv16), float(limit)
         self.q = ti.ndarray(ti.f32, shape=(4, 4))
-        self.q.from_numpy(q)
+        host.from_numpy(self.q, q)
         self.rot, self.tr = ti.ndarray(ti.f32, shape=(3, 3)), ti.ndarray(ti.f32, shape=(3,))
         self.disp = ti.ndarray(ti.i16, shape=shape)
         self.points = ti.ndarray(ti.f32, shape=(shape[0] * shape[1], 3))
         self.offsets = ti.ndarray(ti.i32, shape=shape[0] + 1)
 
     def upload(self, disp16):
-        self.disp.from_numpy(host_disparity(disp16, self.shape))
+        host.from_numpy(self.disp, host_disparity(disp16, self.shape))
 
     def run(self, R=None, t=None, disp=None):
         src = self.disp if disp is None else self._own(disp)
         Rm, tv = pose_f32(R, t)
-        self.rot.from_numpy(Rm)
-        self.tr.from_numpy(tv)
+        host.from_numpy(self.rot, Rm)
+        host.from_numpy(self.tr, tv)
         _points(src, self.q, self.rot, self.tr, self.inv16, self.limit, self.points)
 
     def _own(self, disp):
@@ -100,7 +101,7 @@ class PointsPlan:
         return disp
 
     def fetch(self) -> np.ndarray:
-        return self.points.to_numpy()
+        return host.to_numpy(self.points)
 
     def valid_points(self, stride: int = 1):
         """(count, (m, 3) float64 device ndarray): as the Warp plan's (row counts, a serial

@@ -4,6 +4,7 @@
 import numpy as np
 
 from hpec.backends import import_taichi
+from hpec.kernels import _taichi_host as host
 from hpec.kernels.remap import host_image
 
 ti = import_taichi()
@@ -68,13 +69,13 @@ class RemapPlan:
     def __init__(self, rt, src_shape, mx, my):
         self.src_shape, self.shape = src_shape, mx.shape
         self.mx, self.my = ti.ndarray(ti.f32, shape=mx.shape), ti.ndarray(ti.f32, shape=my.shape)
-        self.mx.from_numpy(mx)
-        self.my.from_numpy(my)
+        host.from_numpy(self.mx, mx)
+        host.from_numpy(self.my, my)
         self.img = ti.ndarray(ti.u8, shape=src_shape)
         self.out = ti.ndarray(ti.u8, shape=mx.shape)
 
     def upload(self, img):
-        self.img.from_numpy(host_image(img, self.src_shape))
+        host.from_numpy(self.img, host_image(img, self.src_shape))
 
     def run(self, dst=None):
         if dst is None:
@@ -87,4 +88,4 @@ class RemapPlan:
         _remap_i32(self.img, self.mx, self.my, dst)
 
     def fetch(self) -> np.ndarray:
-        return self.out.to_numpy()
+        return host.to_numpy(self.out)

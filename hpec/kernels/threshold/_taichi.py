@@ -4,6 +4,7 @@
 import numpy as np
 
 from hpec.backends import import_taichi
+from hpec.kernels import _taichi_host as host
 
 ti = import_taichi()
 
@@ -49,7 +50,7 @@ class ThresholdPlan:
     def upload(self, img):
         if img.shape != self.shape:
             raise ValueError(f"image shape {img.shape} differs from the plan's {self.shape}")
-        self.img.from_numpy(np.ascontiguousarray(img, np.uint8))
+        host.from_numpy(self.img, np.ascontiguousarray(img, np.uint8))
 
     def run(self):
         if self.method == "adaptive":
@@ -59,4 +60,4 @@ class ThresholdPlan:
             _fixed(self.img, self.out, self.level)
 
     def fetch(self):
-        return self.out.to_numpy()
+        return host.to_numpy(self.out)
