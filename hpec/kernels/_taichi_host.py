@@ -15,7 +15,7 @@ from hpec.backends import TAICHI_CPU_TASK as TASK, import_taichi
 
 ti = import_taichi()
 
-ROWS_MAX = 4096  # at most this many rows: a row a block (see TASK); more: the flattened loop
+ROWS_MAX = 4096  # at most this many rows: a row a block (see TASK); more: a plain loop over rows
 
 
 @ti.kernel
@@ -34,9 +34,10 @@ def _flat1(src: ti.types.ndarray(ndim=1), dst: ti.types.ndarray(ndim=1)):
 
 
 @ti.kernel
-def _flat2(src: ti.types.ndarray(ndim=2), dst: ti.types.ndarray(ndim=2)):
-    for i, j in ti.ndrange(src.shape[0], src.shape[1]):
-        dst[i, j] = src[i, j]
+def _many_rows(src: ti.types.ndarray(ndim=2), dst: ti.types.ndarray(ndim=2)):
+    for y in range(src.shape[0]):  # enough rows that Taichi's blocks of >= 512 fill every thread
+        for x in range(src.shape[1]):
+            dst[y, x] = src[y, x]
 
 
 @ti.kernel
@@ -56,10 +57,12 @@ def _scalar(a) -> bool:
 
 def _copy(src, dst) -> None:
     shape = src.shape
-    if len(shape) == 2 and shape[0] <= ROWS_MAX:
-        _rows(src, dst)
+    if len(shape) == 1:
+        _flat1(src, dst)
+    elif len(shape) == 2:
+        (_rows if shape[0] <= ROWS_MAX else _many_rows)(src, dst)
     else:
-        (_flat1, _flat2, _flat3)[len(shape) - 1](src, dst)
+        _flat3(src, dst)
 
 
 def to_numpy(a) -> np.ndarray:
