@@ -82,10 +82,10 @@ def test_real_pairs(accel_target, scene):
 )
 def test_warp_tile_aggregation(warp_target, rng, shape, min_d, num_d, params, aggregation):
     """Warp's block-per-line aggregations equal numpy: "tile" (a lane per disparity), "shfl"
-    (CUDA only, its default: the lanes layout by warp intrinsics) and "lanes" (every path in one launch, 32 lanes a line, several disparities a
+    (CUDA only: the lanes layout by warp intrinsics; the CUDA default where words cannot run) and "lanes" (every path in one launch, 32 lanes a line, several disparities a
     lane, each path's costs in uint8 or, for the intensity cost and a large P2, uint16; then the
     sum, winner and right-view winner in one pass, 32 lanes a pixel) and "words" (the lanes layout
-    with consecutive disparities a lane as 32-bit words; a multiple of 4 disparities). On the CPU
+    with consecutive disparities a lane as 32-bit words; a multiple of 4 disparities; the CUDA default). On the CPU
     they run with Warp's CPU blocks, so they are checked here without a GPU."""
     from hpec.kernels.sgm import _warp
 
@@ -105,7 +105,7 @@ def test_warp_tile_aggregation(warp_target, rng, shape, min_d, num_d, params, ag
     plan.run()
     assert plan.aggregation == aggregation
     auto = _warp.SGMPlan(warp_target, shape, min_d, num_d, params)
-    assert auto.aggregation == ("shfl" if warp_target.is_cuda else "line")
+    assert auto.aggregation == (("words" if num_d % 4 == 0 else "shfl") if warp_target.is_cuda else "line")
     if aggregation in ("lanes", "shfl", "words"):
         assert plan.ltype.__name__ == ("uint8" if params.worst_cost + params.p2 <= 255 else "uint16")
     for stage in [st for st in ("selected", "right", "checked", "disparity16", "summed") if st in ref]:  # summed last
@@ -192,7 +192,9 @@ def test_warp_tile_aggregation_limits(warp_target):
     if not warp_target.is_cuda:
         with pytest.raises(ValueError, match="graph replay needs CUDA"):
             _warp.SGMPlan(warp_target, (8, 30), 0, 4, SGMParams(), graph=True)
-    assert _warp.SGMPlan(warp_target, (8, 30), 0, 4, SGMParams()).aggregation == ("lanes" if warp_target.is_cuda else "line")
+    assert _warp.SGMPlan(warp_target, (8, 30), 0, 4, SGMParams()).aggregation == ("words" if warp_target.is_cuda else "line")
+    if warp_target.is_cuda:  # auto falls to shfl where words cannot run (a count not a multiple of 4)
+        assert _warp.SGMPlan(warp_target, (8, 30), 0, 6, SGMParams()).aggregation == "shfl"
 
 
 @pytest.mark.parametrize(

@@ -883,10 +883,10 @@ class SGMPlan:
     lines or pixels a block; CUDA only), ``"words"`` (the lanes layout with consecutive
     disparities a lane, loaded and stored as 32-bit words, :func:`_word_aggregate` and
     :func:`_word_select`; warp intrinsics on CUDA, tiles on the CPU; num_disparities a multiple
-    of 4) or ``"auto"``: shfl on CUDA (the fastest on the H100,
-    2026-12-15: 1.61 ms a 640x480x128 frame with 8 paths against lanes' 2.02 and tile's 4.82,
-    bit-exact with numpy), line on the CPU (where Warp runs one thread and blocks only add
-    overhead).
+    of 4) or ``"auto"``: words on CUDA where it fits, else shfl (words measured fastest on the
+    H100, 2026-12-21: 0.976 ms a 640x480x128 frame with 8 paths against shfl's 1.604, 0.861 against
+    1.062 with 4, bit-exact with numpy; libSGM 1.216 / 0.876), line on the CPU (where Warp runs
+    one thread and blocks only add overhead).
     """
 
     def __init__(self, rt, shape, min_d: int, num_d: int, params: SGMParams, aggregation: str = "auto",
@@ -899,17 +899,18 @@ class SGMPlan:
         if self.use_graph and not rt.is_cuda:
             raise ValueError("graph replay needs CUDA")
         self._graph = None
+        # words' kernels index the path costs by int32 words
+        lbytes = len(PATHS[params.paths]) * h * w * num_d * (1 if params.path_cost_max <= 255 else 2)
+        words_fit = num_d % 4 == 0 and lbytes // 4 <= 2**31 - 1
         if aggregation == "auto":
-            aggregation = "shfl" if rt.is_cuda and num_d <= MAX_TILE_LANES else "line"
+            aggregation = "line" if not rt.is_cuda or num_d > MAX_TILE_LANES else "words" if words_fit else "shfl"
         if aggregation not in ("line", "tile", "lanes", "shfl", "words"):
             raise ValueError(f"aggregation must be 'auto', 'line', 'tile', 'lanes', 'shfl' or 'words', got {aggregation!r}")
         if aggregation == "words" and num_d % 4:
             raise ValueError(f"words aggregation needs num_disparities a multiple of 4, got {num_d}")
-        if aggregation == "words":  # its kernels index the path costs by int32 words
-            lbytes = len(PATHS[params.paths]) * h * w * num_d * (1 if params.path_cost_max <= 255 else 2)
-            if lbytes // 4 > 2**31 - 1:
-                raise ValueError(f"words aggregation indexes the path costs by int32 words: {lbytes} bytes of them "
-                                 f"({h}x{w}, {num_d} disparities, {params.paths} paths) is over 8 GiB; use 'shfl'")
+        if aggregation == "words" and not words_fit:
+            raise ValueError(f"words aggregation indexes the path costs by int32 words: {lbytes} bytes of them "
+                             f"({h}x{w}, {num_d} disparities, {params.paths} paths) is over 8 GiB; use 'shfl'")
         if aggregation == "shfl" and not rt.is_cuda:
             raise ValueError("shfl aggregation needs CUDA (warp intrinsics); on the CPU use 'lanes' for the same layout")
         if aggregation != "line" and num_d > MAX_TILE_LANES:
