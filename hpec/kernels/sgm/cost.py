@@ -14,8 +14,8 @@ def sgm_cost(h: int, w: int, num_d: int, params: SGMParams, aggregation: str = "
 
     ``aggregation``: "line" (and "tile", and "vec": Taichi's CPU line walk on 16-disparity
     vectors, the same operations, S int16 where every sum fits): each path adds into S in
-    turn; "lanes" (Warp's CUDA
-    default; "shfl" and "words" are the same layout with warp shuffles, "words" with consecutive
+    turn; "lanes" (Warp on CUDA;
+    "shfl" and "words", the CUDA default, are the same layout with warp shuffles, "words" with consecutive
     disparities a lane, so the same operations and bytes): each path writes its own L (uint8
     when census bits + P2 <= 255, else uint16) and the select stage sums them without storing S,
     the right view's winner by atomic minima.
