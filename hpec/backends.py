@@ -282,7 +282,11 @@ def to_host(a) -> np.ndarray:
     """A numpy copy of a backend's array (a Warp array, a Taichi ndarray); numpy arrays as they are."""
     if isinstance(a, np.ndarray):
         return a
-    return a.numpy() if hasattr(a, "numpy") else a.to_numpy()
+    if hasattr(a, "numpy"):
+        return a.numpy()
+    from hpec.kernels import _taichi_host  # Taichi's own to_numpy copies at ~0.5 GB/s on the CPU
+
+    return _taichi_host.to_numpy(a)
 
 
 def get_runtime(backend: str, device: str = "cpu") -> Runtime:

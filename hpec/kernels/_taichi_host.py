@@ -78,11 +78,13 @@ def to_numpy(a) -> np.ndarray:
 def from_numpy(a, arr: np.ndarray) -> None:
     """Write the numpy array ``arr`` into the Taichi ndarray ``a`` (as ``a.from_numpy(arr)``:
     the shapes must match; ``arr`` is converted to ``a``'s dtype)."""
-    if not (_on_cpu() and _scalar(a)):
+    if not _scalar(a):
         a.from_numpy(arr)
         return
     if tuple(arr.shape) != tuple(a.shape):
         raise ValueError(f"array of shape {tuple(a.shape)} expected, got {tuple(arr.shape)}")
     src = np.ascontiguousarray(arr, ti.lang.util.to_numpy_type(a.dtype))
-    if src.size:
+    if not _on_cpu():
+        a.from_numpy(src)
+    elif src.size:
         _copy(src, a)

@@ -243,10 +243,10 @@ def measure(opts: StudyOptions, progress=None) -> list[dict]:
     cases = []
     for i, (name, make) in enumerate(groups):
         if progress:
-            progress(i, len(groups) + 1, f"prepare {name}")
+            progress(i, len(groups) + 1, f"cases of {name}")
         cases += [dataclasses.replace(c, group=name) for c in make()]
     if progress:
-        progress(len(groups), len(groups) + 1, f"timing {len(cases)} cases interleaved")
+        progress(len(groups), len(groups) + 1, f"preparing and timing {len(cases)} cases interleaved")
     rows = bench.measure(cases, settings)
     if progress:
         progress(len(groups) + 1, len(groups) + 1, "done")

@@ -110,7 +110,7 @@ class CCLPlan:
     def upload(self, mask: np.ndarray) -> None:
         if mask.shape != self.shape:
             raise ValueError(f"mask shape {mask.shape} differs from the plan's {self.shape}")
-        host.from_numpy(self.mask, np.ascontiguousarray(mask, np.uint8))
+        host.from_numpy(self.mask, mask)
 
     def run(self) -> None:
         """Labels and per-root statistics on the device (the loop reads one flag a pass)."""

@@ -1,8 +1,6 @@
 """Taichi thresholds: separable integer box sums with replicated borders (package docstring)."""
 # No "from __future__ import annotations": the JIT reads kernel annotations as objects.
 
-import numpy as np
-
 from hpec.backends import import_taichi
 from hpec.kernels import _taichi_host as host
 
@@ -50,7 +48,7 @@ class ThresholdPlan:
     def upload(self, img):
         if img.shape != self.shape:
             raise ValueError(f"image shape {img.shape} differs from the plan's {self.shape}")
-        host.from_numpy(self.img, np.ascontiguousarray(img, np.uint8))
+        host.from_numpy(self.img, img)
 
     def run(self):
         if self.method == "adaptive":
