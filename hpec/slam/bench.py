@@ -159,7 +159,10 @@ def pipeline_rows(folder, backend: str, device: str, bounds: str | None = None,
     # rate it gives, count the planning too
     tot = [t["total"] for t in r["timing"]]
     if tot:
-        row("total", "ms_mean", np.mean(tot), "ms", len(tot), frames_ms=[round(v, 3) for v in tot])
+        # each frame's total and, for the frames that ran it, each stage's (where the spikes lie)
+        stages_ms = {s: [t[s] for t in r["timing"]] for s in pipeline.STAGES if any(t[s] > 0 for t in r["timing"])}
+        row("total", "ms_mean", np.mean(tot), "ms", len(tot), frames_ms=[round(v, 3) for v in tot],
+            stages_ms=stages_ms)
         row("end_to_end", "frames_per_s", 1e3 * len(tot) / sum(tot), "frames/s", len(tot))
         # the loop's wall time, its queued device work finished: what the rows' sum may leave out
         row("end_to_end", "frames_per_s_wall", len(tot) / r["wall_s"], "frames/s", len(tot))

@@ -240,6 +240,9 @@ def test_pipeline_rows_count_the_planning_in_the_mean(shared_data):
     assert rate["value"] == pytest.approx(1e3 / mean["value"], rel=1e-12)
     frames = json.loads(mean["params"])["frames_ms"]  # the timed run's frame totals, kept
     assert len(frames) == 5 and np.mean(frames) == pytest.approx(mean["value"], abs=1e-3)
+    stages = json.loads(mean["params"])["stages_ms"]  # each stage's time a frame, the frames' totals their sums
+    assert {"points", "localise", "integrate", "field", "plan"} <= set(stages) and all(len(v) == 5 for v in stages.values())
+    assert np.allclose([sum(v[i] for v in stages.values()) for i in range(5)], frames, atol=0.01)
     assert rows[("plan", "ms_median")]["repeats"] == 1  # planned on frame 0 only (plan_every 5)
     assert mean["value"] > 0 and rows[("total", "ms_median")]["value"] > 0
     assert rows[("frames", "localised")]["value"] == 2
