@@ -109,7 +109,7 @@ def build_parser() -> argparse.ArgumentParser:
     sl.add_argument("--ahead", choices=("auto", "off", "on"), default="auto",
                     help="match the next stereo pair while this frame is localised and mapped (needs device "
                          "rectification): on a second CUDA stream with Warp on CUDA, in order elsewhere (the same "
-                         "results); auto: off, until measured on a GPU (default: auto)")
+                         "results); auto: on for Warp on CUDA (measured faster on an H100), off elsewhere (default: auto)")
     sl.add_argument("--bounds", default=None,
                     help="the map as a dense box on the backend's device: 'auto' (first camera +- max range + 2 m) "
                          "or x0,y0,z0,x1,y1,z1 metres, --bounds=-5,... when x0 is negative (default: unbounded, block-sparse)")

@@ -115,7 +115,7 @@ def pipeline_rows(folder, backend: str, device: str, bounds: str | None = None,
     and for the whole frame, plus the frame counts and, on EuRoC, the gyro rotation check.
     ``bounds``: the map's (None: unbounded, block-sparse; "auto": a dense box);
     ``device_rectify``, ``device_search``, ``device_plan``: as :class:`hpec.slam.pipeline.SlamParams`
-    (None: on the device on CUDA); ``stereo_ahead``: as there (None: off). ``warmup``: run the
+    (None: on the device on CUDA); ``stereo_ahead``: as there (None: on for Warp on CUDA). ``warmup``: run the
     whole source once first and discard its
     times (the first frames compile and load every kernel: Taichi's took ~0.7 s a kernel on the
     H100), reporting that run's mean frame beside as ``total`` ``ms_mean_first_run``."""
@@ -166,6 +166,8 @@ def pipeline_rows(folder, backend: str, device: str, bounds: str | None = None,
         row("end_to_end", "frames_per_s", 1e3 * len(tot) / sum(tot), "frames/s", len(tot))
         # the loop's wall time, its queued device work finished: what the rows' sum may leave out
         row("end_to_end", "frames_per_s_wall", len(tot) / r["wall_s"], "frames/s", len(tot))
+    # the plans, the map and the source opened before the first frame (not in any frame's row)
+    row("setup", "ms", 1e3 * r["setup_s"], "ms", 1)
     if cold is not None and cold["timing"]:
         row("total", "ms_mean_first_run", np.mean([t["total"] for t in cold["timing"]]), "ms", len(cold["timing"]))
     row("frames", "localised", r["localised"], "frames", r["frames"])

@@ -19,6 +19,7 @@ from __future__ import annotations
 import contextlib
 import csv
 import math
+import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -48,9 +49,11 @@ class SlamParams:
     # None: the unbounded map (block-sparse on Taichi / Warp, host-merged keys on numpy); "auto": a dense box on the backend's
     # device, the first camera +- (max_range + 2 m); or (x0, y0, z0, x1, y1, z1) metres
     bounds: tuple | str | None = None
-    # frames decoded ahead by background threads (a camera driver's buffer); "read" times the
-    # loop's wait for the next frame. 0: each frame read in the loop
-    prefetch: int = 2
+    # frames decoded ahead by as many background threads (a camera driver's buffer); "read" times
+    # the loop's wait for the next frame. 0: each frame read in the loop; None: one a CPU core, 2 to
+    # 8 (two 752x480 PNGs a frame take about as long as the rest of a frame on an H100: two
+    # threads left the loop waiting on ~25 % of its time, studies/NOTES-slam.md)
+    prefetch: int | None = None
     # stereo frames rectified on the backend's device (hpec.kernels.remap, bit for bit cv2.remap)
     # straight into the stereo plan's inputs, instead of by OpenCV on the host and uploaded;
     # None: on the device for Taichi / Warp on CUDA, on the host otherwise
@@ -73,7 +76,8 @@ class SlamParams:
     # planned (two stereo plans used in turn; needs device rectification): on a second CUDA
     # stream for Warp on CUDA, where the match's GPU time should hide behind the host-bound
     # stages; on one queue in order elsewhere (the same results, no overlap: Taichi has no
-    # streams). None: off, until it has been measured on a GPU (studies/NOTES-slam.md)
+    # streams). None: on for Warp on CUDA (H100: 234-238 against 201-207 frames/s without the
+    # frames' decoding, three runs each, studies/NOTES-slam.md), off elsewhere
     stereo_ahead: bool | None = None
 
     def __post_init__(self):
@@ -82,8 +86,8 @@ class SlamParams:
         if not (isinstance(self.stride, int) and self.stride >= 1 and isinstance(self.plan_every, int)
                 and self.plan_every >= 1):
             raise ValueError("stride and plan_every must be positive integers")
-        if not (isinstance(self.prefetch, int) and 0 <= self.prefetch <= 64):
-            raise ValueError(f"prefetch must be an integer from 0 to 64 frames, got {self.prefetch!r}")
+        if self.prefetch is not None and not (isinstance(self.prefetch, int) and 0 <= self.prefetch <= 64):
+            raise ValueError(f"prefetch must be None or an integer from 0 to 64 frames, got {self.prefetch!r}")
         if not (isinstance(self.step_tol, (int, float)) and 0 < self.step_tol < 1e-2):
             raise ValueError(f"step_tol must be a number in (0, 0.01) (radians and metres), got {self.step_tol!r}")
         if self.paths not in (4, 8):
@@ -112,7 +116,15 @@ class SlamParams:
 
     @property
     def match_ahead(self) -> bool:
+        if self.stereo_ahead is None:
+            return self.backend == "warp" and self.device.startswith("cuda") and self.rectify_on_device
         return bool(self.stereo_ahead)
+
+    @property
+    def prefetch_frames(self) -> int:
+        if self.prefetch is not None:
+            return self.prefetch
+        return int(min(8, max(2, os.cpu_count() or 2)))
 
     @property
     def plan_on_device(self) -> bool:
@@ -287,6 +299,7 @@ def run(source_path, out, params: SlamParams = SlamParams(), progress=None, writ
     from hpec.kernels import points as points_kernel
     from hpec.ogrid import OccupancyGrid, points_from_depth
 
+    t_setup = time.perf_counter()
     src = open_source(source_path)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -297,12 +310,15 @@ def run(source_path, out, params: SlamParams = SlamParams(), progress=None, writ
     field_, traj, rows, timing, path = None, [], [], [], None
     ahead = src.kind == "stereo" and params.match_ahead
     queues = backends.TwoStreams(backends.get_runtime(params.backend, params.device)) if ahead else None
-    frames = decoded_frames(src, params.prefetch)
+    frames = decoded_frames(src, params.prefetch_frames)
     ms_next = {"read": 0.0, "stereo": 0.0}
     if ahead:  # two rectifier + stereo plans in turn, the next pair's match queued on the side queue
         frames = _matched_ahead(frames, [_DeviceRectifier(src.meta["rectifier"], params) for _ in range(2)], queues,
                                 ms_next)
+    elif src.kind == "stereo" and params.rectify_on_device:  # its plans made before the loop, as the pair ahead's
+        rp = _DeviceRectifier(src.meta["rectifier"], params)
     t_loop = time.perf_counter()
+    setup_s = t_loop - t_setup
     with queues.main() if ahead else contextlib.nullcontext():
         while True:
             r0 = time.perf_counter()
@@ -407,7 +423,7 @@ def run(source_path, out, params: SlamParams = SlamParams(), progress=None, writ
         _write(out, grid, traj, rows, timing, path, params)
     return {"frames": len(rows), "localised": sum(r["status"] in ("converged", "max_iterations") for r in rows),
             "diverged": sum(r["status"] == "diverged" for r in rows), "trajectory": traj, "timing": timing,
-            "rows": rows, "path": path, "source": src, "wall_s": wall_s, "stereo_ahead": ahead,
+            "rows": rows, "path": path, "source": src, "wall_s": wall_s, "setup_s": setup_s, "stereo_ahead": ahead,
             "concurrent": bool(queues and queues.concurrent)}
 
 

@@ -135,8 +135,9 @@ def test_slam_params_checked():
         SlamParams(plan_every=0)
     with pytest.raises(ValueError, match="bounds"):
         SlamParams(bounds=(0, 0, 0, 1, -1, 1))
-    with pytest.raises(ValueError, match="prefetch must be an integer"):
+    with pytest.raises(ValueError, match="prefetch must be None or an integer"):
         SlamParams(prefetch=-1)
+    assert SlamParams(prefetch=0).prefetch_frames == 0 and 2 <= SlamParams().prefetch_frames <= 8
     with pytest.raises(ValueError, match="device_rectify must be"):
         SlamParams(device_rectify="yes")
     for bad in (0, -1e-4, 0.5, True, "1e-4", float("nan")):
@@ -247,6 +248,7 @@ def test_pipeline_rows_count_the_planning_in_the_mean(shared_data):
     assert mean["value"] > 0 and rows[("total", "ms_median")]["value"] > 0
     assert rows[("frames", "localised")]["value"] == 2
     assert rows[("total", "ms_mean_first_run")]["repeats"] == 5  # the warm-up run, reported beside
+    assert rows[("setup", "ms")]["value"] > 0
 
 
 def test_stereo_ahead_gives_the_trajectory_of_the_pairs_in_turn(tmp_path, shared_data, accel_target):
@@ -273,10 +275,14 @@ def test_stereo_ahead_gives_the_trajectory_of_the_pairs_in_turn(tmp_path, shared
 
 
 def test_stereo_ahead_choices():
-    """stereo_ahead: off unless asked (not yet measured on a GPU); it needs device rectification."""
+    """stereo_ahead: on for Warp on CUDA unless turned off, off elsewhere unless asked; it needs
+    device rectification."""
     from hpec.slam.pipeline import SlamParams
 
-    assert not SlamParams(backend="warp", device="cuda").match_ahead
+    assert SlamParams(backend="warp", device="cuda").match_ahead
+    assert not SlamParams(backend="warp", device="cuda", stereo_ahead=False).match_ahead
+    assert not SlamParams(backend="warp", device="cuda", device_rectify=False).match_ahead
+    assert not SlamParams(backend="taichi", device="cuda").match_ahead
     assert SlamParams(backend="warp", device="cuda", stereo_ahead=True).match_ahead
     assert not SlamParams(backend="warp", device="cpu", device_rectify=True).match_ahead
     assert SlamParams(backend="taichi", device="cpu", device_rectify=True, stereo_ahead=True).match_ahead
