@@ -19,6 +19,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
 import time
@@ -149,9 +150,15 @@ def _row_cost(r, workload: str, costs):
 
 
 def workload_costs() -> dict:
-    """Cost (ops by type, minimum bytes) of each predicted workload, from the kernels' models."""
-    from hpec.kernels.raycast import _numpy as rc
+    """Cost (ops by type, minimum bytes) of each predicted workload, from the kernels' models
+    (a new dict each call, its values computed once a process)."""
+    return dict(_workload_costs())
+
+
+@functools.lru_cache(maxsize=1)
+def _workload_costs() -> dict:
     from hpec.kernels.raycast.cost import insertion_cost, ray_steps
+    from hpec.ogrid import OccupancyGrid
     from hpec.ogrid.bench import scan_bounds
     from hpec.ogrid.scenes import synthetic_room
 
@@ -161,15 +168,18 @@ def workload_costs() -> dict:
     res, rng = 0.05, 5.6
     d = np.linalg.norm(pts - o, axis=1, keepdims=True)
     clipped = o + (pts - o) * np.minimum(1.0, rng / d)
-    free, occ, _ = rc.scan_update(pts, o, res, rng)
     lo_hi = scan_bounds(pts, o, res, rng)
     klo = np.floor(np.asarray(lo_hi[0]) / res).astype(np.int64)
     shape = np.floor(np.asarray(lo_hi[1]) / res).astype(np.int64) - klo + 1
     box = int(np.prod(shape))
-    touched = np.concatenate([free, occ])
-    flat = np.ravel_multi_index(tuple((rc.unpack(touched) - (klo + 32768)).T), tuple(shape))
+    # the voxels the frame updates, from the Taichi map (the numpy reference's voxel set, which
+    # the backend agreement tests hold it to, in 0.7 s instead of ~15)
+    g = OccupancyGrid(res, bounds=lo_hi, backend="taichi")
+    g.insert_point_cloud(pts, o, max_range=rng)
+    centres, _ = g.known_voxels()
+    flat = np.ravel_multi_index(tuple((np.floor(centres / res).astype(np.int64) - klo).T), tuple(shape))
     swept = 256 * np.unique(flat // 256).size  # the voxels of the blocks _apply sweeps
-    out["ogrid_insert"] = insertion_cost(pts.shape[0], ray_steps(clipped, o, res), box, int(touched.size), swept)
+    out["ogrid_insert"] = insertion_cost(pts.shape[0], ray_steps(clipped, o, res), box, int(flat.size), swept)
     from fiducial_nav import cost as fc
 
     for w, search in FIDUCIAL_WORKLOADS.items():

@@ -64,7 +64,7 @@ def scene(shared_data):
     from hpec.slam.localise import DistanceField
 
     K, fr = sb.frames()
-    g = OccupancyGrid(sb.RES)
+    g = OccupancyGrid(sb.RES, backend="taichi")  # numpy's voxel set (the agreement tests), in 0.7 s instead of ~26
     g.insert_depth_image(fr[0][0], K, fr[0][1], max_range=sb.MAX_RANGE)
     return K, fr, DistanceField.from_points(g.occupied_voxels(), sb.RES)
 
