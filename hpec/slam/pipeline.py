@@ -124,7 +124,7 @@ class SlamParams:
     def prefetch_frames(self) -> int:
         if self.prefetch is not None:
             return self.prefetch
-        return int(min(8, max(2, os.cpu_count() or 2)))
+        return min(8, max(2, os.cpu_count() or 2))
 
     @property
     def plan_on_device(self) -> bool:
@@ -341,9 +341,7 @@ def run(source_path, out, params: SlamParams = SlamParams(), progress=None, writ
                 rect = src.meta["rectifier"]
                 # ahead: matched (or being matched) on the side queue, its time in the row of the frame before
                 if not ahead:
-                    if params.rectify_on_device:  # the raw pair up, rectified into the stereo plan's inputs there
-                        if rp is None:
-                            rp = _DeviceRectifier(rect, params)
+                    if params.rectify_on_device:  # the raw pair up, rectified into the stereo plan's inputs there (rp: before the loop)
                         sp = rp.match(*images)
                     else:
                         lr, rr = rect.rectify(*images)
