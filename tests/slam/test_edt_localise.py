@@ -313,3 +313,22 @@ def test_device_search_makes_the_host_loops_decisions(scene, accel_target, tol, 
             register(pc, field, fr[0][1], tol=bad, backend=be, device=dev)
     with pytest.raises(ValueError, match="on_device must be True, False or None"):
         register(pc, field, fr[0][1], backend=be, device=dev, on_device="yes")
+
+
+def test_edt_kept_buffers_do_not_leak_between_shapes_or_calls(accel_target, rng):
+    """The device EDT keeps its working arrays a shape (Warp: the two most recent): fields of
+    three shapes in turn, and again, each equal to numpy's, and a field taken before another
+    is computed unchanged by it."""
+    from hpec.kernels.edt import field_rows, rows_to_numpy
+
+    masks = [rng.random(s) < 0.05 for s in ((7, 9, 5), (12, 6, 8), (7, 9, 5), (5, 5, 5), (12, 6, 8))]
+    for m in masks:
+        m.flat[rng.integers(m.size)] = True
+    first = field_rows(masks[0], 0.05, backend=accel_target.backend, device=accel_target.device)
+    kept = rows_to_numpy(first).copy()
+    for m in masks[1:] + masks[:1]:
+        got = squared_distance(m, backend=accel_target.backend, device=accel_target.device)
+        assert np.array_equal(got, squared_distance(m))
+        rows = rows_to_numpy(field_rows(m, 0.05, backend=accel_target.backend, device=accel_target.device))
+        np.testing.assert_allclose(rows, field_rows(m, 0.05), rtol=0, atol=1e-14)
+    np.testing.assert_array_equal(rows_to_numpy(first), kept)

@@ -4,6 +4,7 @@
 import numpy as np
 
 from hpec.backends import import_warp
+from hpec.kernels._warp_launch import Relauncher
 from hpec.kernels.edt import INF
 
 wp = import_warp()
@@ -121,15 +122,52 @@ def _rows(sq: wp.array3d(dtype=wp.int64), res: wp.float64, rows: wp.array2d(dtyp
     rows[r, 3] = _grad(sq, i, j, k, 2, nz, res)
 
 
+class _Buffers:
+    """A shape's working arrays (int64 distances in and out of a pass, the lines' parabola
+    indices and bounds; every element written before it is read, so never cleared) and the
+    recorded launches over them."""
+
+    def __init__(self, dev, shape):
+        nx, ny, nz = shape
+        lines, n = max(ny * nz, nx * nz, nx * ny), max(shape)
+        self.f = wp.empty(shape, dtype=wp.int64, device=dev)
+        self.g = wp.empty(shape, dtype=wp.int64, device=dev)
+        self.v = wp.empty((lines, n), dtype=wp.int32, device=dev)
+        self.z = wp.empty((lines, n + 1), dtype=wp.float64, device=dev)
+        self.launch = Relauncher().launch
+
+
+_KEEP = 2  # shapes whose buffers are kept (a SLAM frame alternates the field's and the planner's)
+_cache: dict = {}
+
+
+def _buffers(rt, shape) -> _Buffers:
+    """The buffers of ``shape`` on ``rt``'s device and current stream, kept for the next call of
+    that shape (the ``_KEEP`` most recent shapes): a frame's field reuses the last frame's arrays
+    and launches instead of allocating five arrays and packing seven launches anew."""
+    dev = wp.get_device(rt.device)
+    key = (str(dev), tuple(int(v) for v in shape), None if dev.is_cpu else dev.stream.cuda_stream)
+    b = _cache.pop(key, None) or _Buffers(dev, key[1])
+    _cache[key] = b  # most recent last
+    while len(_cache) > _KEEP:
+        _cache.pop(next(iter(_cache)))
+    return b
+
+
+def release() -> None:
+    """Free the kept buffers (and the arrays their recorded launches last took)."""
+    _cache.clear()
+
+
 def field_rows(rt, m: np.ndarray, res: float):
-    sq = _squared_distance(rt, m)
+    b, sq = _squared_distance(rt, m)
     rows = wp.empty((m.size, 4), dtype=wp.float64, device=rt.device)
-    wp.launch(_rows, dim=m.shape, inputs=[sq, wp.float64(res), rows], device=rt.device)
+    b.launch(_rows, m.shape, [sq, wp.float64(res), rows], rt.device)
     return rows
 
 
 def squared_distance(rt, m: np.ndarray) -> np.ndarray:
-    return _squared_distance(rt, m).numpy()
+    return _squared_distance(rt, m)[1].numpy()
 
 
 @wp.kernel
@@ -142,18 +180,19 @@ def _init_f(mask: wp.array3d(dtype=wp.uint8), f: wp.array3d(dtype=wp.int64), inf
 
 
 def _sq_from_mask(rt, mask):
-    """Squared distances (int64, on the device) of a 3-D uint8 ``wp.array`` mask on the device."""
-    f = wp.empty(mask.shape, dtype=wp.int64, device=rt.device)
-    wp.launch(_init_f, dim=mask.shape, inputs=[mask, f, wp.int64(int(INF))], device=rt.device)
-    return _passes(rt, f)
+    """(buffers, squared distances: the buffers' int64 array on the device, valid until the
+    next call of this shape) of a 3-D uint8 ``wp.array`` mask on the device."""
+    b = _buffers(rt, mask.shape)
+    b.launch(_init_f, mask.shape, [mask, b.f, _INF], rt.device)
+    return b, _passes(rt, b)
 
 
 def field_rows_mask(rt, mask, shape, res: float):
     """field_rows of a 3-D uint8 ``wp.array`` mask already on the device."""
     d = rt.device
-    sq = _sq_from_mask(rt, mask)
+    b, sq = _sq_from_mask(rt, mask)
     rows = wp.empty((sq.size, 4), dtype=wp.float64, device=d)
-    wp.launch(_rows, dim=sq.shape, inputs=[sq, wp.float64(res), rows], device=d)
+    b.launch(_rows, sq.shape, [sq, wp.float64(res), rows], d)
     return rows
 
 
@@ -165,25 +204,26 @@ def _within(sq: wp.array3d(dtype=wp.int64), r2: wp.int64, out: wp.array3d(dtype=
 
 def within_mask(rt, mask, shape, r2: int):
     """squared distance <= r2 of a 3-D uint8 ``wp.array`` mask already on the device."""
-    sq = _sq_from_mask(rt, mask)
+    b, sq = _sq_from_mask(rt, mask)
     out = wp.empty(mask.shape, dtype=wp.uint8, device=rt.device)
-    wp.launch(_within, dim=mask.shape, inputs=[sq, wp.int64(r2), out], device=rt.device)
+    b.launch(_within, mask.shape, [sq, wp.int64(r2), out], rt.device)
     return out
 
 
 def _squared_distance(rt, m: np.ndarray):
-    return _passes(rt, wp.array(np.where(m, 0, INF).astype(np.int64), dtype=wp.int64, device=rt.device))
+    b = _buffers(rt, m.shape)
+    b.f.assign(np.where(m, 0, INF).astype(np.int64))
+    return b, _passes(rt, b)
 
 
-def _passes(rt, f):
+_INF = wp.int64(int(INF))
+
+
+def _passes(rt, b: _Buffers):
+    """The three passes, x then y then z, from ``b.f`` (destroyed) into ``b.g``, returned."""
+    f, g = b.f, b.g
     nx, ny, nz = f.shape
-    d = rt.device
-    g = wp.zeros(f.shape, dtype=wp.int64, device=d)
-    lines, n = max(ny * nz, nx * nz, nx * ny), max(f.shape)
-    v = wp.zeros((lines, n), dtype=wp.int32, device=d)
-    z = wp.zeros((lines, n + 1), dtype=wp.float64, device=d)
-    inf = wp.int64(int(INF))
-    for src, dst, axis, length, count, b in ((f, g, 0, nx, ny * nz, nz), (g, f, 1, ny, nx * nz, nz),
-                                             (f, g, 2, nz, nx * ny, ny)):
-        wp.launch(_pass, dim=count, inputs=[src, dst, axis, length, b, v, z, inf], device=d)
+    for i, (src, dst, axis, length, count, stride) in enumerate(
+            ((f, g, 0, nx, ny * nz, nz), (g, f, 1, ny, nx * nz, nz), (f, g, 2, nz, nx * ny, ny))):
+        b.launch(_pass, count, [src, dst, axis, length, stride, b.v, b.z, _INF], rt.device, slot=i)
     return g

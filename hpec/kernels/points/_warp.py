@@ -4,6 +4,7 @@
 import numpy as np
 
 from hpec.backends import import_warp
+from hpec.kernels._warp_launch import Relauncher
 from hpec.kernels.points import check_stride, host_disparity, pose_f32
 from hpec.kernels.sgm.params import DISP_SCALE
 
@@ -70,6 +71,7 @@ class PointsPlan:
         self.points = wp.zeros((shape[0] * shape[1], 3), dtype=wp.float32, device=self.dev)
         self.flags = wp.zeros(shape[0] * shape[1], dtype=wp.int32, device=self.dev)
         self.rank = wp.zeros(shape[0] * shape[1], dtype=wp.int32, device=self.dev)
+        self.launch = Relauncher().launch  # recorded once, only the changed arguments set a frame
 
     def upload(self, disp16):
         wp.copy(self.disp, wp.array(host_disparity(disp16, self.shape), dtype=wp.int16, device=self.dev))
@@ -77,9 +79,8 @@ class PointsPlan:
     def run(self, R=None, t=None, disp=None):
         src = self.disp if disp is None else self._own(disp)
         Rm, tv = pose_f32(R, t)
-        wp.launch(_points, dim=self.shape, device=self.dev,
-                  inputs=[src, self.q, wp.mat33(*Rm.ravel().tolist()), wp.vec3(*tv.tolist()), self.inv16, self.limit,
-                          self.points])
+        self.launch(_points, self.shape, [src, self.q, wp.mat33(*Rm.ravel().tolist()), wp.vec3(*tv.tolist()),
+                                          self.inv16, self.limit, self.points], self.dev)
 
     def _own(self, disp):
         if not isinstance(disp, wp.array) or disp.dtype != wp.int16 or tuple(disp.shape) != self.shape:
@@ -97,11 +98,11 @@ class PointsPlan:
         gathered; deterministic, the same rows and order as the host's ``flatnonzero``; one
         number read back (the last prefix sum, the count)."""
         stride, n = check_stride(stride), self.flags.shape[0]
-        wp.launch(_flags, dim=n, inputs=[self.points, self.flags], device=self.dev)
+        self.launch(_flags, n, [self.points, self.flags], self.dev)
         wp.utils.array_scan(self.flags, self.rank, inclusive=True)
         total = int(self.rank[n - 1 : n].numpy()[0])
         if total == 0:
             return 0, np.zeros((0, 3))
         out = wp.empty((-(-total // stride), 3), dtype=wp.float64, device=self.dev)
-        wp.launch(_gather, dim=n, inputs=[self.points, self.flags, self.rank, stride, out], device=self.dev)
+        self.launch(_gather, n, [self.points, self.flags, self.rank, stride, out], self.dev)
         return total, out

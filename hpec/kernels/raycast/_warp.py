@@ -15,6 +15,7 @@ spread over 64 slots each to keep atomics from queuing on one address.
 import numpy as np
 
 from hpec.backends import import_warp
+from hpec.kernels._warp_launch import Relauncher
 from hpec.kernels.raycast import bound_chunks, reduce_bounds
 
 wp = import_warp()
@@ -555,6 +556,8 @@ class Volume:
         self._touched = None  # a block-sparse map's touched-block flags, kept between scans
         self.values = wp.full(cells, UNKNOWN, dtype=wp.float32, device=self.dev) if with_values else None
         self.counts = wp.zeros(7 * SLOTS, dtype=wp.int32, device=self.dev)
+        self._bbox = self._bbox0 = None  # occupied_bbox's result and the value it starts from
+        self.launch = Relauncher().launch  # a frame's launches recorded once, only changed arguments set
 
     def points(self, pts: np.ndarray):
         # on the CPU the kernel reads the numpy array in place (it never writes it); a copy otherwise
@@ -570,18 +573,17 @@ class Volume:
         if n:
             if self.occ.shape[0] < n:
                 self.occ = wp.empty(n, dtype=wp.int32, device=self.dev)
-            wp.launch(_mark, dim=n, device=self.dev,
-                      inputs=[pts, *c["o"], *c["ko"], *c["num_plus"], *c["num_minus"], c["res"], c["inv_res"],
-                              c["max_range"], c["max_range32"], *(int(v) for v in lo), *self.shape, self.stamp,
-                              self.flags, self.occ, self.counts])
-            wp.launch(_mark_occ, dim=n, device=self.dev, inputs=[self.occ, self.stamp, self.flags])
+            self.launch(_mark, n, [pts, *c["o"], *c["ko"], *c["num_plus"], *c["num_minus"], c["res"], c["inv_res"],
+                                   c["max_range"], c["max_range32"], *(int(v) for v in lo), *self.shape, self.stamp,
+                                   self.flags, self.occ, self.counts], self.dev)
+            self.launch(_mark_occ, n, [self.occ, self.stamp, self.flags], self.dev)
 
     def apply(self, hit, miss, cmin, cmax) -> None:
         args = [self.stamp, self.flags, self.values, float(hit), float(miss), float(cmin), float(cmax), self.counts]
         if str(self.dev).startswith("cpu"):
-            wp.launch(_apply_blocks, dim=self.flags.shape[0], device=self.dev, inputs=args)
+            self.launch(_apply_blocks, self.flags.shape[0], args, self.dev)
         else:
-            wp.launch(_apply_voxels, dim=self.stamp.shape[0], device=self.dev, inputs=args)
+            self.launch(_apply_voxels, self.stamp.shape[0], args, self.dev)
             self.flags.zero_()
 
     def cast(self, o32: np.ndarray, d32: np.ndarray, lo, res: float, thr, max_range: float, ignore_unknown: bool):
@@ -596,15 +598,18 @@ class Volume:
         return hit.numpy().astype(bool), ends.numpy()
 
     def occupied_bbox(self, thr):
-        bbox = wp.array(np.array([2**31 - 1] * 3 + [-1] * 3, np.int32), dtype=wp.int32, device=self.dev)
-        wp.launch(_occ_bbox, dim=self.values.shape[0], device=self.dev,
-                  inputs=[self.values, self.shape[1], self.shape[2], float(thr), bbox])
-        return bbox.numpy().astype(np.int64)
+        if self._bbox is None:
+            self._bbox0 = wp.array(np.array([2**31 - 1] * 3 + [-1] * 3, np.int32), dtype=wp.int32, device=self.dev)
+            self._bbox = wp.empty(6, dtype=wp.int32, device=self.dev)
+        wp.copy(self._bbox, self._bbox0)
+        self.launch(_occ_bbox, self.values.shape[0], [self.values, self.shape[1], self.shape[2], float(thr), self._bbox],
+                    self.dev)
+        return self._bbox.numpy().astype(np.int64)
 
     def occupied_mask(self, start, shape, thr):
         mask = wp.empty(tuple(int(v) for v in shape), dtype=wp.uint8, device=self.dev)
-        wp.launch(_occ_mask, dim=mask.shape, device=self.dev,
-                  inputs=[self.values, *self.shape, *(int(v) for v in start), float(thr), mask])
+        self.launch(_occ_mask, mask.shape, [self.values, *self.shape, *(int(v) for v in start), float(thr), mask],
+                    self.dev)
         return mask
 
     def touched_blocks(self, nb) -> np.ndarray:

@@ -6,6 +6,7 @@ the device search (package docstring) a round of four launches."""
 import numpy as np
 
 from hpec.backends import import_warp, on_device_default
+from hpec.kernels._warp_launch import Relauncher
 from hpec.kernels.register import (BATCH, CHUNK, CONVERGED, MAX_ITERATIONS, NTERMS, RUNNING, S_A, S_EVALS, S_IT,
                                    S_LAM, S_MAXIT, S_NU, S_PRED, S_STATUS, S_SUMS, S_T, S_TN, S_TOL, S_XI, STATE,
                                    check_search, initial_state, levenberg_marquardt, solution_from_state)
@@ -267,6 +268,17 @@ def upload_field(rt, packed):
     return wp.array(packed, dtype=wp.float64, device=rt.device)
 
 
+class _Shared:
+    def __init__(self, dev):
+        self.part = wp.zeros((PARTS, NTERMS), dtype=wp.float64, device=dev)
+        self.total = wp.zeros(NTERMS, dtype=wp.float64, device=dev)
+        self.idle = wp.zeros(STATE, dtype=wp.float64, device=dev)
+        self.rec = Relauncher()
+
+
+_SHARED: dict = {}  # device -> _Shared
+
+
 class RegisterPlan:
     """``chunk``: points a thread (default: ``CHUNK`` on the CPU, 4 on CUDA, where 2,000-3,000
     threads of 16 points each left the GPU idle); ``device_sum``: the rows summed on the device
@@ -291,29 +303,34 @@ class RegisterPlan:
         self.packed = packed
         self.nchunks = -(-p.shape[0] // self.chunk)
         self.out = wp.zeros((self.nchunks, NTERMS), dtype=wp.float64, device=dev)
-        self.part = self.total = None
-        self.idle = wp.zeros(STATE, dtype=wp.float64, device=dev)  # a state that never ends: plain sums
+        # the sums' buffers, the idle state (zeros, never written: a state that never ends gives
+        # plain sums) and the recorded launches are the device's, shared by its plans (a SLAM
+        # run makes one plan a frame): their launches run in stream order, each plan's after the last
+        sh = _SHARED.get(str(dev))
+        if sh is None:
+            sh = _SHARED[str(dev)] = _Shared(dev)
+        self.part, self.total, self.idle, self.rec = sh.part, sh.total, sh.idle, sh.rec
         self.args = (shape[0], shape[1], shape[2], wp.vec3d(*origin), wp.float64(res), wp.float64(delta),
                      wp.float64(cutoff))
 
     def normal_equations(self, T):
         Tm = wp.mat44d(*np.asarray(T, np.float64).ravel())
-        wp.launch(_accumulate, dim=self.nchunks, inputs=[self.p, Tm, self.packed, *self.args, self.out, self.chunk],
-                  device=self.dev)
+        self.rec.launch(_accumulate, self.nchunks, [self.p, Tm, self.packed, *self.args, self.out, self.chunk], self.dev)
         if not self.device_sum:
             return self.out.numpy().sum(axis=0)
         self._sum(self.idle)
         return self.total.numpy()
 
     def _sum(self, st, record: bool = False):
-        """The rows summed on the device (``record``: the two launches returned, not made)."""
-        if self.total is None:
-            self.part = wp.zeros((PARTS, NTERMS), dtype=wp.float64, device=self.dev)
-            self.total = wp.zeros(NTERMS, dtype=wp.float64, device=self.dev)
-        return [wp.launch(_sum_rows, dim=(NTERMS, PARTS), inputs=[self.out, self.part, st], device=self.dev,
-                          record_cmd=record),
-                wp.launch(_sum_parts, dim=NTERMS, inputs=[self.part, self.total, st], device=self.dev,
-                          record_cmd=record)]
+        """The rows summed on the device (``record``: the two commands returned, not launched;
+        the search's slot of the recorded commands, apart from the plain sums')."""
+        slot = "search" if record else None
+        cmds = [self.rec.command(_sum_rows, (NTERMS, PARTS), [self.out, self.part, st], self.dev, slot),
+                self.rec.command(_sum_parts, NTERMS, [self.part, self.total, st], self.dev, slot)]
+        if not record:
+            for c in cmds:
+                c.launch()
+        return cmds
 
     def solve(self, T0, tol, max_iterations, on_device=None, batch=BATCH):
         """The search (package docstring): on the device if ``on_device`` (None: on CUDA), else
@@ -324,10 +341,11 @@ class RegisterPlan:
         st = wp.array(initial_state(T0, tol, max_iterations), dtype=wp.float64, device=self.dev)
         # a round's four launches recorded once and relaunched: the same arguments every round, and
         # a full wp.launch packs them anew each time (tens of microseconds each on a GPU's host)
-        rnd = [wp.launch(_accumulate_lm, dim=self.nchunks, inputs=[self.p, st, self.packed, *self.args, self.out,
-                                                                    self.chunk], device=self.dev, record_cmd=True),
+        # (the device's commands, kept between plans: only the arguments that changed are set)
+        rnd = [self.rec.command(_accumulate_lm, self.nchunks, [self.p, st, self.packed, *self.args, self.out, self.chunk],
+                                self.dev),
                *self._sum(st, record=True),
-               wp.launch(_lm_update, dim=1, inputs=[st, self.total], device=self.dev, record_cmd=True)]
+               self.rec.command(_lm_update, 1, [st, self.total], self.dev)]
         while True:
             for _ in range(batch):
                 for cmd in rnd:

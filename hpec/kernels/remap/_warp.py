@@ -4,6 +4,7 @@
 import numpy as np
 
 from hpec.backends import import_warp
+from hpec.kernels._warp_launch import Relauncher
 from hpec.kernels.remap import host_image
 
 wp = import_warp()
@@ -62,6 +63,7 @@ class RemapPlan:
         self.my = wp.array(my, dtype=wp.float32, device=self.dev)
         self.img = wp.zeros(src_shape, dtype=wp.uint8, device=self.dev)
         self.out = wp.zeros(mx.shape, dtype=wp.uint8, device=self.dev)
+        self.launch = Relauncher().launch  # recorded once a plan (a frame's remaps relaunched)
 
     def upload(self, img):
         # straight from host memory, no device temporary: one freed by Warp (on the legacy default
@@ -70,13 +72,13 @@ class RemapPlan:
 
     def run(self, dst=None):
         if dst is None:
-            wp.launch(_remap_u8, dim=self.shape, inputs=[self.img, self.mx, self.my, self.out], device=self.dev)
+            self.launch(_remap_u8, self.shape, [self.img, self.mx, self.my, self.out], self.dev)
             return
         if not isinstance(dst, wp.array) or dst.dtype != wp.int32 or tuple(dst.shape) != self.shape:
             raise ValueError(f"dst must be an int32 {self.shape} Warp array, got {type(dst).__name__}")
         if wp.get_device(dst.device) != wp.get_device(self.dev):
             raise ValueError(f"dst is on {dst.device}, the plan on {self.dev}")
-        wp.launch(_remap_i32, dim=self.shape, inputs=[self.img, self.mx, self.my, dst], device=self.dev)
+        self.launch(_remap_i32, self.shape, [self.img, self.mx, self.my, dst], self.dev)
 
     def fetch(self) -> np.ndarray:
         return self.out.numpy()

@@ -5,6 +5,7 @@ from the map's device masks, and the path walked down the field by one thread.""
 import numpy as np
 
 from hpec.backends import import_warp
+from hpec.kernels._warp_launch import Relauncher
 from hpec.kernels.wavefront import WALL, WALL_BELOW, sweep_box
 
 wp = import_warp()
@@ -135,12 +136,16 @@ def _descend(c: wp.array3d(dtype=wp.float64), d: wp.array3d(dtype=wp.float64), s
     out[1] = status
 
 
+# the planner's one-off launches (a plan every few frames), recorded once and relaunched with the
+# arguments that changed; the commands keep the last plan's arrays alive until the next
+_rec = Relauncher()
+
+
 def mask_costs(rt, known, wall, mask_shape, offset, shape, unknown_cost: float):
     """The planner's cost grid (float64, ``WALL`` for walls) of ``shape`` on the device, from two
     3-D uint8 device masks placed at ``offset`` in it; cells outside them cost ``unknown_cost``."""
     c = wp.empty(tuple(int(v) for v in shape), dtype=wp.float64, device=rt.device)
-    wp.launch(_mask_costs, dim=c.shape, device=rt.device,
-              inputs=[known, wall, *(int(v) for v in offset), float(unknown_cost), c])
+    _rec.launch(_mask_costs, c.shape, [known, wall, *(int(v) for v in offset), float(unknown_cost), c], rt.device)
     return c
 
 
@@ -151,7 +156,7 @@ def upload_costs(rt, c: np.ndarray):
 def seeded(rt, shape, goal):
     """A field of ``shape``: 0 at the goal, WALL (unreached) elsewhere."""
     d = wp.empty(shape, dtype=wp.float64, device=rt.device)
-    wp.launch(_seed, dim=shape, device=rt.device, inputs=[d, *goal])
+    _rec.launch(_seed, shape, [d, *(int(v) for v in goal)], rt.device)
     return d
 
 
@@ -211,7 +216,7 @@ class Sweeper:
 def ends(rt, C, start, goal) -> np.ndarray:
     """The costs of the start and goal cells, on the host."""
     out = wp.empty(2, dtype=wp.float64, device=rt.device)
-    wp.launch(_ends, dim=1, device=rt.device, inputs=[C, *start, *goal, out])
+    _rec.launch(_ends, 1, [C, *(int(v) for v in start), *(int(v) for v in goal), out], rt.device)
     return out.numpy()
 
 
@@ -221,6 +226,6 @@ def descend(rt, C, d, start, goal, rows: int):
     dev = rt.device
     path = wp.empty((rows, 3), dtype=wp.int32, device=dev)
     out = wp.empty(2, dtype=wp.int32, device=dev)
-    wp.launch(_descend, dim=1, device=dev, inputs=[C, d, *start, *goal, path, out])
+    _rec.launch(_descend, 1, [C, d, *(int(v) for v in start), *(int(v) for v in goal), path, out], dev)
     n, status = (int(v) for v in out.numpy())
     return path.numpy()[:n], status
