@@ -7,7 +7,7 @@
 # slam needs the EuRoC and 3DMatch folders of ../shared/data under HPEC_DATA (the GPU machine has
 # no Open3D: the ICP anchor is timed on the CPU, `hpec bench slam` there).
 # studies/gpu_call.sh runs a share of these in one device call and packs its files into one .tgz.
-#   usage: bash studies/gpu_session.sh OUT [stereo] [ogrid] [fiducial] [energy] [memory] [localise] [slam] [slambox] [ahead] [cudatests]
+#   usage: bash studies/gpu_session.sh OUT [stereo] [ogrid] [ogridk] [fiducial] [energy] [memory] [localise] [slam] [slambox] [ahead] [cudatests]
 # HPEC_GPU_BACKENDS (default "warp taichi") picks the backends, HPEC_GPU_DEVICE (default cuda) the
 # device (cpu for a dry run here).
 set -uo pipefail
@@ -25,6 +25,8 @@ for w in $what; do
         python3 -m hpec.cli bench ogrid --scene scan --resolution 0.1 --layout both \
           --backend $be --device ${HPEC_GPU_DEVICE:-cuda} --repeats 10 --min-time 1 --json "$out/ogrid_scan_$be.json" || status=1
       done ;;
+    ogridk)  # the insertion's per-kernel GPU times (Warp on CUDA), for the study's cost model
+      python3 studies/gpu_ogrid_kernels.py "$out/insert_kernels_warp.json" || status=1 ;;
     fiducial)
       for be in ${HPEC_GPU_BACKENDS:-warp taichi}; do
         python3 -m hpec.cli bench fiducial --backend $be --device ${HPEC_GPU_DEVICE:-cuda} --repeats 10 --min-time 1 \
