@@ -43,7 +43,8 @@ GEOMETRIES = {
     "this_vm": {"D1": (49152, 12, 64), "LL": (2097152, 16, 64),
                 "source": "this VM's lscpu: 48 KB L1d, 2 MB L2 per core (12- and 16-way as Intel's Xeon cores)"},
 }
-KERNELS = {"fiducial_frame": 20, "fiducial_frame_warp": 40, "sgm8_numpy_160x120_d32": 2, "sgm8_taichi_160x120_d32": 4}
+KERNELS = {"fiducial_frame": 20, "fiducial_frame_warp": 40, "sgm8_numpy_160x120_d32": 2, "sgm8_taichi_160x120_d32": 4,
+           "bm_taichi_640x480_d128": 2, "ogrid_taichi_synthetic": 2}
 # the compiled fiducial frame's stages alone, for the cost model's check (this VM's geometry only:
 # instruction counts do not depend on the simulated caches): kernel -> (frames, model stages)
 FIDUCIAL_STAGES = {"fiducial_threshold": (40, ("threshold",)),
@@ -118,6 +119,25 @@ elif kernel.startswith("fiducial_"):  # the compiled path (Warp CPU kernels, one
             cmd = f._plan.cmds[True]
         for _ in range(n):
             cmd.launch()
+elif kernel == "bm_taichi_640x480_d128":  # the study's BM workload: the EuRoC pair, block 9, D = 128
+    from hpec.stereo import BMParams, make_plan
+    from hpec.stereo.data import euroc_640x480
+    left, right = euroc_640x480()
+    p = make_plan("bm", left.shape, 0, 128, BMParams(block_size=9), backend="taichi")
+    p.upload(left, right)
+    p.run()
+    for _ in range(n):
+        p.run()
+    p.fetch()
+elif kernel == "ogrid_taichi_synthetic":  # the study's insertion: ANCHORS.md's frame into its box
+    from hpec.ogrid import OccupancyGrid
+    from hpec.ogrid.bench import scan_bounds
+    from hpec.ogrid.scenes import synthetic_room
+    pts, o = synthetic_room()
+    g = OccupancyGrid(0.05, bounds=scan_bounds(pts, o, 0.05, 5.6), backend="taichi")
+    g.insert_point_cloud(pts, o, max_range=5.6)  # compiled outside the counted difference
+    for _ in range(n):
+        g.insert_point_cloud(pts, o, max_range=5.6)
 else:
     from hpec.stereo import SGMParams, make_plan
     rng = np.random.default_rng(0)
@@ -184,6 +204,11 @@ def model_check(kernel, instructions):
         stages = frame_cost(bench_frame_work("markers"))
         names = FIDUCIAL_STAGES[kernel][1] if kernel in FIDUCIAL_STAGES else tuple(stages)
         ops = sum(stages[k].operations for k in names)
+        return {"model_ops_per_frame": ops, "instructions_over_model_ops": instructions / ops}
+    if kernel in ("bm_taichi_640x480_d128", "ogrid_taichi_synthetic"):  # the study's own workloads
+        from hpec.profiles.study import bm_workload_cost, workload_costs
+
+        ops = (bm_workload_cost("vec") if kernel.startswith("bm") else workload_costs()["ogrid_insert"]).operations
         return {"model_ops_per_frame": ops, "instructions_over_model_ops": instructions / ops}
     if not kernel.startswith("sgm8"):
         return {"model_ops_per_frame": None, "instructions_over_model_ops": None}

@@ -267,3 +267,29 @@ def test_merge_rejects_an_unreadable_machine_description(tmp_path):
     (tmp_path / "gpu_info.json").write_text("{not json")
     with pytest.raises(ValueError, match="fiducial_warp.json: its machine description gpu_info.json cannot be read"):
         merged_rows([str(tmp_path / "*.json")])
+
+
+def test_one_lane_cpu_code_is_set_against_the_scalar_ceiling():
+    """The occupancy insertion (a ray a thread) on a CPU is predicted at its backend's one-lane FMA
+    ceiling; a vec-layout stereo row keeps the vector ceiling, and without a scalar ceiling the
+    insertion keeps the thread count's best."""
+    from hpec.profiles.study import comparison_table, thread_machines, workload_costs
+
+    cpu = {"device": "cpu", "device_name": "CPU X", "backend": "taichi", "commit": "abc", "repeats": 3, "threads": 2}
+    peaks = [{**cpu, "kernel": "peak_fma", "metric": "throughput", "value": 10.0, "params": {"layout": "scalar"}},
+             {**cpu, "kernel": "peak_fma", "metric": "throughput", "value": 30.0, "params": {"layout": "vec"}},
+             {**cpu, "kernel": "stream_triad", "metric": "bandwidth", "value": 12.0}]
+    og = {**cpu, "kernel": "ogrid_insert", "impl": "hpec_dense", "workload": "synthetic 307200 points",
+          "metric": "ms_median", "value": 50.0, "params": {"max_range": 5.6, "resolution": 0.05}}
+    bm = {**cpu, "kernel": "stereo", "impl": "hpec_bm", "workload": "euroc 640x480 D=128", "metric": "ms_median",
+          "value": 30.0, "params": {"layout": "vec"}}
+    whole = Machine("CPU X", 30.0, None, 12.0, None, "FP32 peak: measured; int32 peak: FP32/2 assumed", True)
+    rows = peaks + [og, bm]
+    by = thread_machines(rows, {"CPU X": whole})
+    assert by["CPU X", 2, "taichi", "scalar"].fp32_gflops == 10.0 and by["CPU X", 2].fp32_gflops == 30.0
+    o, b = comparison_table(rows, workload_costs(), {"CPU X": whole}, by)
+    assert "one-lane" in o["roofline_basis"] and "one-lane" not in b["roofline_basis"]
+    no_scalar = [peaks[1], peaks[2], og]
+    o2 = comparison_table(no_scalar, workload_costs(), {"CPU X": whole}, thread_machines(no_scalar, {"CPU X": whole}))[0]
+    assert "one-lane" not in o2["roofline_basis"]
+    assert o["predicted_ms"] == pytest.approx(3 * o2["predicted_ms"], rel=1e-9)  # compute-bound: a third the peak

@@ -270,7 +270,7 @@ def measure(opts: StudyOptions, progress=None) -> list[dict]:
 
 # studies/gpu_session.sh's outputs that are profiles, not benchmark rows (gpu_memory.py,
 # gpu_localise_profile.py, slam_plan_profile.py): a results folder's *.json glob passes over them
-NOT_ROWS = ("memory_", "localise_profile_", "plan_profile_")
+NOT_ROWS = ("memory_", "localise_profile_", "plan_profile_", "insert_kernels_")
 
 
 def _file_host(f: Path) -> dict | None:
@@ -344,17 +344,42 @@ def thread_machines(rows, machines: dict[str, Machine]) -> dict[tuple[str, int],
     """A measured CPU's roofline at each thread count its rows ran with, where both ceilings were
     measured with exactly that many threads (numpy and Warp CPU run one thread, so their kernels
     are set against the one-thread FMA peak and triad, not the whole machine's):
-    ``(device name, threads) -> Machine``."""
+    ``(device name, threads) -> Machine``; and, keyed ``(device name, threads, backend,
+    "scalar")``, the same with the backend's one-lane FMA ceiling (the peak kernel's scalar
+    layout), the matching peak of the kernels :func:`_one_lane` names."""
     out = {}
     keys = {(r.get("device_name"), _threads(r)) for r in rows if r.get("device") == "cpu"}
     for dev, t in sorted(k for k in keys if k[0] in machines and k[1] is not None):
         F, B = _best(rows, dev, "peak_fma", "throughput", t), _best(rows, dev, "stream_triad", "bandwidth", t)
         if F is not None and B is not None:
-            m = machines[dev]
-            out[dev, t] = Machine(f"{dev}, {t} thread{'s' if t > 1 else ''}", F, m.int32_gops, B, m.power_w,
-                                  f"FP32 peak and bandwidth: measured with {t} thread{'s' if t > 1 else ''}; "
-                                  + m.basis.split("; ")[-1], m.int_assumed)
+            m, th = machines[dev], f"{t} thread{'s' if t > 1 else ''}"
+            out[dev, t] = Machine(f"{dev}, {th}", F, m.int32_gops, B, m.power_w,
+                                  f"FP32 peak and bandwidth: measured with {th}; " + m.basis.split("; ")[-1],
+                                  m.int_assumed)
+            # the one-lane ceilings (peak kernel's scalar layout) of each backend that measured one
+            for be in sorted({r.get("backend") for r in rows if r.get("device_name") == dev}):
+                F1 = max((r["value"] for r in rows if r["device_name"] == dev and r["kernel"] == "peak_fma"
+                          and r["metric"] == "throughput" and r.get("threads") == t and r.get("backend") == be
+                          and _params(r).get("layout") == "scalar"), default=None)
+                if F1 is not None:
+                    out[dev, t, be, "scalar"] = Machine(
+                        f"{dev}, {th}, one lane a thread", F1, m.int32_gops, B, m.power_w,
+                        f"FP32 peak: {be}'s one-lane (scalar) FMA kernel, measured with {th}; bandwidth: measured "
+                        f"with {th}; " + m.basis.split("; ")[-1], m.int_assumed)
     return out
+
+
+# CPU code that runs one lane a thread (no SIMD): the occupancy insertion's walk (a ray a thread,
+# data-dependent branches and trip counts, on every backend) and the stereo plans outside their
+# "vec" layouts; set against the one-lane ceiling where its backend measured one
+def _one_lane(r, workload: str) -> bool:
+    if r.get("device") != "cpu" or r.get("backend") == "numpy":  # numpy's ufuncs are SIMD loops
+        return False
+    if workload == "ogrid_insert":
+        return True
+    if workload in SGM_WORKLOADS or workload == "stereo_bm":
+        return _params(r).get("layout") not in ("vec", None)
+    return False
 
 
 def measured_machines(rows, catalogue: dict[str, Processor], cpu_power_w=None) -> dict[str, Machine]:
@@ -455,14 +480,17 @@ def prediction_table(costs, machines: dict[str, Machine], kind: str, sgm_layouts
 def comparison_table(rows, costs, machines: dict[str, Machine], by_threads: dict | None = None) -> list[dict]:
     """Measured against predicted on every measured machine (empirical roofline); a CPU row is
     set against the ceilings measured with its own thread count where ``by_threads``
-    (:func:`thread_machines`) has them."""
+    (:func:`thread_machines`) has them, and one-lane code (:func:`_one_lane`) against its
+    backend's one-lane FMA ceiling where that was measured (the roofline_basis column says so)."""
     out = []
     by_threads = by_threads or {}
     for r in rows:
         w = _measured_workload(r)
         if w is None or r["device_name"] not in machines:
             continue
-        m = by_threads.get((r["device_name"], _threads(r))) or machines[r["device_name"]]
+        key = (r["device_name"], _threads(r))
+        m = (by_threads.get((*key, r["backend"], "scalar")) if _one_lane(r, w) else None) \
+            or by_threads.get(key) or machines[r["device_name"]]
         cost, model = _row_cost(r, w, costs)
         pr = predict(cost, m) if cost is not None else None
         ms_pred = pr.seconds * 1e3 if pr is not None and pr.seconds is not None else None
@@ -706,7 +734,11 @@ def run(opts: StudyOptions, out_root="results", progress=None) -> tuple[Path, st
               "## Modelled", "",
               "- Predicted times: the roofline of each machine (`hpec/profiles/roofline.py`) applied to each kernel's "
               "cost model; catalogued processors use their catalogue figures (basis per figure in processors.md), "
-              "measured machines their measured ceilings (roofline_basis column).",
+              "measured machines their measured ceilings (roofline_basis column). On a measured CPU, code that runs "
+              "one lane a thread (the occupancy insertion's walk: a ray a thread, data-dependent branches; stereo "
+              "outside its vec layout) is set against its backend's one-lane FMA ceiling (the peak kernel's scalar "
+              "layout), SIMD code against the vector one; catalogued CPUs have only their SIMD peak, so their "
+              "occupancy predictions are optimistic by up to their SIMD width.",
               "- SGM's cost model follows the aggregation layout (cost_model column): \"line\" adds each path "
               "into the summed costs in turn (CPU plans, Taichi; 3.2 GB a frame at 8 paths), \"lanes\" keeps each "
               "path's costs apart and sums them once (Warp on CUDA; 1.0 GB). Catalogued GPUs are predicted in the "
