@@ -471,39 +471,19 @@ def _cast(org: wp.array2d(dtype=wp.float32), dirs: wp.array2d(dtype=wp.float32),
 
 
 @wp.kernel
-def _occ_bbox(values: wp.array(dtype=wp.float32), n1: int, n2: int, thr: wp.float32, stride: int,
-              bbox: wp.array(dtype=wp.int32)):
-    # min (bbox[0:3]) and max (bbox[3:6]) box index of the voxels with log-odds above thr: a
-    # thread takes every stride-th voxel from its own (neighbouring threads' loads side by side),
-    # keeps its own bounds and makes the six atomics once (one voxel a thread made six for every
-    # occupied voxel, all on the same six words)
-    t = wp.tid()
-    lo0 = int(2147483647)
-    lo1 = int(2147483647)
-    lo2 = int(2147483647)
-    hi0 = int(-1)
-    hi1 = int(-1)
-    hi2 = int(-1)
-    j = t
-    while j < values.shape[0]:
-        if values[j] > thr:
-            i0 = j // (n1 * n2)
-            i1 = (j // n2) % n1
-            i2 = j % n2
-            lo0 = wp.min(lo0, i0)
-            lo1 = wp.min(lo1, i1)
-            lo2 = wp.min(lo2, i2)
-            hi0 = wp.max(hi0, i0)
-            hi1 = wp.max(hi1, i1)
-            hi2 = wp.max(hi2, i2)
-        j = j + stride
-    if hi0 >= 0:
-        wp.atomic_min(bbox, 0, lo0)
-        wp.atomic_min(bbox, 1, lo1)
-        wp.atomic_min(bbox, 2, lo2)
-        wp.atomic_max(bbox, 3, hi0)
-        wp.atomic_max(bbox, 4, hi1)
-        wp.atomic_max(bbox, 5, hi2)
+def _occ_bbox(values: wp.array(dtype=wp.float32), n1: int, n2: int, thr: wp.float32, bbox: wp.array(dtype=wp.int32)):
+    # min (bbox[0:3]) and max (bbox[3:6]) box index of the voxels with log-odds above thr
+    j = wp.tid()
+    if values[j] > thr:
+        i0 = j // (n1 * n2)
+        i1 = (j // n2) % n1
+        i2 = j % n2
+        wp.atomic_min(bbox, 0, i0)
+        wp.atomic_min(bbox, 1, i1)
+        wp.atomic_min(bbox, 2, i2)
+        wp.atomic_max(bbox, 3, i0)
+        wp.atomic_max(bbox, 4, i1)
+        wp.atomic_max(bbox, 5, i2)
 
 
 @wp.kernel
@@ -559,9 +539,6 @@ def _pool_mask(values: wp.array(dtype=wp.float32), slots: wp.array(dtype=wp.int3
     i, v = wp.tid()
     if values[slots[i] * 512 + v] > thr:
         mask[offs[i, 0] + v // 64, offs[i, 1] + (v // 8) % 8, offs[i, 2] + v % 8] = wp.uint8(1)
-
-
-BBOX_THREADS = 1 << 16  # occupied_bbox's threads (a box's voxels shared among them)
 
 
 class Volume:
@@ -625,8 +602,7 @@ class Volume:
             self._bbox0 = wp.array(np.array([2**31 - 1] * 3 + [-1] * 3, np.int32), dtype=wp.int32, device=self.dev)
             self._bbox = wp.empty(6, dtype=wp.int32, device=self.dev)
         wp.copy(self._bbox, self._bbox0)
-        threads = max(1, min(self.values.shape[0], BBOX_THREADS))
-        self.launch(_occ_bbox, threads, [self.values, self.shape[1], self.shape[2], float(thr), threads, self._bbox],
+        self.launch(_occ_bbox, self.values.shape[0], [self.values, self.shape[1], self.shape[2], float(thr), self._bbox],
                     self.dev)
         return self._bbox.numpy().astype(np.int64)
 
