@@ -32,8 +32,6 @@ def _put(dst: wp.array3d(dtype=wp.int64), axis: int, q: int, i0: int, i1: int, v
 @wp.kernel
 def _pass(src: wp.array3d(dtype=wp.int64), dst: wp.array3d(dtype=wp.int64), axis: int, n: int, b: int,
           v: wp.array2d(dtype=wp.int32), z: wp.array2d(dtype=wp.float64), inf: wp.int64):
-    # v and z a column a line (v[k, line]): neighbouring threads' k-th entries side by side, so a
-    # warp's accesses to them coalesce (a row a line put each thread's entry n elements apart)
     line = wp.tid()
     i0 = line // b
     i1 = line % b
@@ -43,39 +41,39 @@ def _pass(src: wp.array3d(dtype=wp.int64), dst: wp.array3d(dtype=wp.int64), axis
         fq = _at(src, axis, q, i0, i1)
         if fq < inf:
             if found == 0:
-                v[0, line] = q
-                z[0, line] = wp.float64(-1e30)
-                z[1, line] = wp.float64(1e30)
+                v[line, 0] = q
+                z[line, 0] = wp.float64(-1e30)
+                z[line, 1] = wp.float64(1e30)
                 found = 1
                 k = int(0)
             else:
                 s = wp.float64(0.0)
                 searching = int(1)
                 while searching == 1:
-                    r = int(v[k, line])
+                    r = int(v[line, k])
                     fr = _at(src, axis, r, i0, i1)
                     s = (wp.float64(fq + wp.int64(q * q)) - wp.float64(fr + wp.int64(r * r))) / wp.float64(2 * (q - r))
-                    if s <= z[k, line] and k > 0:
+                    if s <= z[line, k] and k > 0:
                         k = k - 1
                     else:
                         searching = 0
-                if s <= z[k, line]:
-                    v[0, line] = q
-                    z[0, line] = wp.float64(-1e30)
-                    z[1, line] = wp.float64(1e30)
+                if s <= z[line, k]:
+                    v[line, 0] = q
+                    z[line, 0] = wp.float64(-1e30)
+                    z[line, 1] = wp.float64(1e30)
                 else:
                     k = k + 1
-                    v[k, line] = q
-                    z[k, line] = s
-                    z[k + 1, line] = wp.float64(1e30)
+                    v[line, k] = q
+                    z[line, k] = s
+                    z[line, k + 1] = wp.float64(1e30)
     k = int(0)
     for q in range(n):
         if found == 0:
             _put(dst, axis, q, i0, i1, inf)
         else:
-            while z[k + 1, line] < wp.float64(q):
+            while z[line, k + 1] < wp.float64(q):
                 k = k + 1
-            r = int(v[k, line])
+            r = int(v[line, k])
             _put(dst, axis, q, i0, i1, wp.int64((q - r) * (q - r)) + _at(src, axis, r, i0, i1))
 
 
@@ -134,8 +132,8 @@ class _Buffers:
         lines, n = max(ny * nz, nx * nz, nx * ny), max(shape)
         self.f = wp.empty(shape, dtype=wp.int64, device=dev)
         self.g = wp.empty(shape, dtype=wp.int64, device=dev)
-        self.v = wp.empty((n, lines), dtype=wp.int32, device=dev)  # a column a line (see _pass)
-        self.z = wp.empty((n + 1, lines), dtype=wp.float64, device=dev)
+        self.v = wp.empty((lines, n), dtype=wp.int32, device=dev)
+        self.z = wp.empty((lines, n + 1), dtype=wp.float64, device=dev)
         self.launch = Relauncher().launch
 
 
