@@ -51,12 +51,12 @@ FIDUCIAL_WORKLOADS = {"fiducial_frame": "markers", "fiducial_frame_roi": "roi", 
 # the H200 run of 2026-12-14 for its occupancy rows only (its stereo rows are of kernels since
 # replaced: Taichi's per-line aggregation, 314 ms; Warp's tile layout); of the H100 runs the newest
 # rows of each kernel and backend: Warp's stereo, occupancy and energy from 0e6d658 (words SGM), its
-# SLAM pipeline from 39d7bf9, the rest (Taichi, fiducial, memory) from 7e3c808
+# SLAM pipeline from d16d6ca (recorded launches), the rest (Taichi, fiducial, memory) from 7e3c808
 _H100_OLD, _H100_NEW = "studies/results/gpu_h100_2026-12-15_7e3c808", "studies/results/gpu_h100_2026-12-21_0e6d658"
 DEFAULT_MERGE = ("studies/results/gpu_h200_2026-12-14/gpu_info.json", "studies/results/gpu_h200_2026-12-14/ogrid_*.json",
                  f"{_H100_OLD}/*_taichi.json", f"{_H100_OLD}/fiducial_warp.json", f"{_H100_OLD}/memory_warp.json",
                  f"{_H100_NEW}/stereo_warp.json", f"{_H100_NEW}/ogrid_*_warp.json", f"{_H100_NEW}/energy_warp.json",
-                 "studies/results/gpu_h100_2026-12-21_39d7bf9/slam_box_warp.json",
+                 "studies/results/gpu_h100_2026-12-21_d16d6ca/slam_box_warp.json",
                  "studies/results/ceilings_h100.json",
                  "studies/results/gpu_stream_variants_h200.json")
 # measured device names -> the catalogue entry that describes the same part
