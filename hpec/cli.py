@@ -12,6 +12,16 @@ SEARCH = PLAN = RECTIFY  # --search, --plan -> SlamParams.device_search, device_
 AHEAD = {"auto": None, "off": False, "on": True}  # --ahead -> SlamParams.stereo_ahead
 
 
+def _field_radius(text: str):
+    """--field-radius: 'auto', 'exact' (None) or a whole number of voxels (SlamParams checks its range)."""
+    if text in ("auto", "exact"):
+        return None if text == "exact" else "auto"
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'auto', 'exact' or a whole number of voxels, got {text!r}") from None
+
+
 def _checked(convert, ok, expected: str):
     """An argparse type: ``convert`` the text, then require ``ok(value)``; errors say ``expected``."""
 
@@ -110,6 +120,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="match the next stereo pair while this frame is localised and mapped (needs device "
                          "rectification): on a second CUDA stream with Warp on CUDA, in order elsewhere (the same "
                          "results); auto: on for Warp on CUDA (measured faster on an H100), off elsewhere (default: auto)")
+    sl.add_argument("--field-radius", default="auto", type=_field_radius,
+                    help="the localiser's distance field truncated this many voxels out (a thread a voxel on the "
+                         "device; the localiser's results are the exact field's while it is >= 9), or 'exact'; "
+                         "auto: 9 (default: auto)")
     sl.add_argument("--bounds", default=None,
                     help="the map as a dense box on the backend's device: 'auto' (first camera +- max range + 2 m) "
                          "or x0,y0,z0,x1,y1,z1 metres, --bounds=-5,... when x0 is negative (default: unbounded, block-sparse)")
@@ -154,6 +168,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="the pipeline's planner, as hpec slam --plan (default: auto)")
     sl.add_argument("--pipeline-ahead", choices=("auto", "off", "on"), default="auto",
                     help="the pipeline's stereo one pair ahead, as hpec slam --ahead (default: auto)")
+    sl.add_argument("--pipeline-field-radius", default="auto", type=_field_radius,
+                    help="the pipeline's distance field, as hpec slam --field-radius (default: auto)")
     sl.add_argument("--pipeline-no-warmup", action="store_true",
                     help="time the pipeline's first run (kernels compiled and loaded on its first frames) instead "
                          "of a second run after a discarded one")
@@ -225,7 +241,7 @@ def _cmd_slam(args) -> int:
                                  device=backends.normalize_device(args.device),
                                  device_rectify=RECTIFY[args.rectify], step_tol=args.step_tol,
                                  device_search=SEARCH[args.search], device_plan=PLAN[args.plan],
-                                 stereo_ahead=AHEAD[args.ahead])
+                                 stereo_ahead=AHEAD[args.ahead], field_radius=args.field_radius)
 
     def progress(i, n, status):
         print(f"frame {i}/{n}: {status}", file=sys.stderr, flush=True)
@@ -376,7 +392,8 @@ def _cmd_bench(args) -> int:
                                                   device_search=SEARCH[args.pipeline_search],
                                                   device_plan=PLAN[args.pipeline_plan],
                                                   warmup=not args.pipeline_no_warmup,
-                                                  stereo_ahead=AHEAD[args.pipeline_ahead])
+                                                  stereo_ahead=AHEAD[args.pipeline_ahead],
+                                                  field_radius=args.pipeline_field_radius)
     elif args.kernel == "fiducial":
         from fiducial_nav import bench as fiducial_bench
 

@@ -28,7 +28,9 @@ class DistanceField:
     makes, on the backend and device that built it; ``distance`` (X, Y, Z) and ``gradient``
     (3, X, Y, Z) are host views, fetched on first use."""
 
-    def __init__(self, origin, resolution: float, shape, rows, backend: str = "numpy", device: str = "cpu"):
+    def __init__(self, origin, resolution: float, shape, rows, backend: str = "numpy", device: str = "cpu",
+                 radius: int | None = None):
+        self.radius = radius  # voxels: the transform's truncation (None: exact; see hpec.kernels.edt)
         self.origin = np.asarray(origin, np.float64)
         self.resolution = float(resolution)
         self.shape = tuple(int(v) for v in shape)
@@ -37,8 +39,9 @@ class DistanceField:
 
     @classmethod
     def from_points(cls, occupied_centres, resolution: float, *, pad: int = 10, backend: str = "numpy",
-                    device: str = "cpu") -> "DistanceField":
-        """From the centres of occupied voxels (as ``OccupancyGrid.occupied_voxels()``)."""
+                    device: str = "cpu", radius: int | None = None) -> "DistanceField":
+        """From the centres of occupied voxels (as ``OccupancyGrid.occupied_voxels()``);
+        ``radius`` (voxels) truncates the transform (:mod:`hpec.kernels.edt`), None keeps it exact."""
         from hpec import backends
         from hpec.kernels.edt import field_rows
 
@@ -55,12 +58,12 @@ class DistanceField:
         mask = np.zeros(shape, bool)
         idx = k - lo
         mask[idx[:, 0], idx[:, 1], idx[:, 2]] = True
-        rows = field_rows(mask, resolution, backend=backend, device=device)
+        rows = field_rows(mask, resolution, backend=backend, device=device, radius=radius)
         rt = backends.get_runtime(backend, device)
-        return cls((lo + 0.5) * resolution, resolution, shape, rows, rt.backend, rt.device)
+        return cls((lo + 0.5) * resolution, resolution, shape, rows, rt.backend, rt.device, radius)
 
     @classmethod
-    def from_grid(cls, grid, *, pad: int = 10) -> "DistanceField | None":
+    def from_grid(cls, grid, *, pad: int = 10, radius: int | None = None) -> "DistanceField | None":
         """From an :class:`hpec.ogrid.OccupancyGrid`'s occupied voxels, on the map's backend and
         device; None when nothing is occupied. A Taichi / Warp map (bounded or block-sparse) builds
         the mask (and its bounding box) on the device and never copies the map to the host;
@@ -69,7 +72,8 @@ class DistanceField:
             occ = grid.occupied_voxels()
             if occ.shape[0] == 0:
                 return None
-            return cls.from_points(occ, grid.resolution, pad=pad, backend=grid.backend, device=grid.device)
+            return cls.from_points(occ, grid.resolution, pad=pad, backend=grid.backend, device=grid.device,
+                                   radius=radius)
         from hpec import backends
         from hpec.kernels.edt import field_rows_mask
 
@@ -78,8 +82,8 @@ class DistanceField:
             return None
         key0, shape, mask = got
         rt = backends.get_runtime(grid.backend, grid.device)
-        rows = field_rows_mask(mask, shape, grid.resolution, backend=rt.backend, device=rt.device)
-        return cls((key0 + 0.5) * grid.resolution, grid.resolution, shape, rows, rt.backend, rt.device)
+        rows = field_rows_mask(mask, shape, grid.resolution, backend=rt.backend, device=rt.device, radius=radius)
+        return cls((key0 + 0.5) * grid.resolution, grid.resolution, shape, rows, rt.backend, rt.device, radius)
 
     def rows(self) -> np.ndarray:
         """(X*Y*Z, 4) float64 rows [distance, gradient x, y, z] on the host."""
@@ -107,6 +111,19 @@ class DistanceField:
         if key not in self._buffers:
             self._buffers[key] = rk.upload_field(self.rows(), backend=backend, device=device)
         return self._buffers[key]
+
+
+# A point inside the cutoff samples the 8 nodes around it (distance within 1-Lipschitz reach:
+# the cutoff + sqrt(3) voxels), whose gradients read their neighbours (one voxel more): a field
+# truncated this many voxels past the cutoff (capped at radius + 1) gives those nodes their exact
+# rows, so the localiser's sums equal the exact field's bit for bit. A point beyond the cutoff
+# stays beyond it: where one of its nodes is capped, every node is past the cutoff + 1 voxel.
+TRUNCATION_MARGIN = 3
+
+
+def field_radius_for(cutoff: float, resolution: float) -> int:
+    """The smallest truncation (voxels) that leaves the localiser's sums at ``cutoff`` (metres) exact."""
+    return int(math.ceil(cutoff / resolution - 1e-9)) + TRUNCATION_MARGIN
 
 
 @dataclass
@@ -146,6 +163,9 @@ def register(points, field: DistanceField, T0, *, huber: float | None = None, ma
     delta = huber if huber is not None else 2 * field.resolution
     max_rms = max_rms if max_rms is not None else field.resolution
     cutoff = 3 * delta  # farther than this a point has no match in the map (ICP's correspondence distance)
+    if field.radius is not None and cutoff > (field.radius - TRUNCATION_MARGIN) * field.resolution * (1 + 1e-12):
+        raise ValueError(f"the field is truncated at {field.radius} voxels; a cutoff of {cutoff:g} m (3 Huber widths) "
+                         f"needs radius >= {field_radius_for(cutoff, field.resolution)}")
     kp = rk.plan(p, field.buffer(backend, device), field.shape, field.origin, field.resolution, delta, cutoff,
                  backend=backend, device=device)
     sol = kp.solve(T, tol, max_iterations, on_device=on_device)

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from hpec import backends
-from hpec.slam.localise import DistanceField, register
+from hpec.slam.localise import DistanceField, field_radius_for, register
 from hpec.slam.plan import FREE, OCCUPIED, UNKNOWN, astar, cost_grid
 
 STAGES = ("read", "stereo", "points", "localise", "integrate", "field", "plan")
@@ -79,6 +79,12 @@ class SlamParams:
     # streams). None: on for Warp on CUDA (H100: 234-238 against 201-207 frames/s without the
     # frames' decoding, three runs each, studies/NOTES-slam.md), off elsewhere
     stereo_ahead: bool | None = None
+    # the distance field the localiser samples, truncated this many voxels out (hpec.kernels.edt:
+    # the squared distance capped at (radius + 1)^2; a thread a voxel instead of a serial walk a
+    # line, which took ~0.6 ms of an H100's ~2.5 ms of kernels a frame); the localiser's sums are
+    # the exact field's bit for bit while radius >= its cutoff (3 Huber widths: 6 voxels) + 3, so
+    # "auto" is that; None the exact transform
+    field_radius: int | str | None = "auto"
 
     def __post_init__(self):
         if not (self.resolution > 0 and self.max_range > 0):
@@ -101,10 +107,21 @@ class SlamParams:
                 raise ValueError(f"{name} needs the taichi or warp backend (numpy {verb} on the host)")
         if self.stereo_ahead and not self.rectify_on_device:
             raise ValueError("stereo_ahead needs device rectification (device_rectify True, or None on CUDA)")
+        if not (self.field_radius in (None, "auto") or (isinstance(self.field_radius, int)
+                                                        and not isinstance(self.field_radius, bool)
+                                                        and self.field_radius >= field_radius_for(6.0, 1.0))):
+            raise ValueError(f"field_radius must be 'auto', None (exact) or a whole number of voxels >= "
+                             f"{field_radius_for(6.0, 1.0)} (the localiser's cutoff, 6 voxels, + 3), got {self.field_radius!r}")
         if self.bounds is not None and self.bounds != "auto":
             b = np.asarray(self.bounds, dtype=float).reshape(-1)
             if b.shape != (6,) or not np.isfinite(b).all() or not (b[:3] < b[3:]).all():
                 raise ValueError(f"bounds must be 'auto' or x0,y0,z0,x1,y1,z1 with each min < max, got {self.bounds!r}")
+
+    @property
+    def field_voxels(self) -> int | None:
+        """The field's truncation in voxels (None: exact): "auto" is the least that keeps the
+        localiser's sums exact at its default Huber width (2 voxels, cutoff 6)."""
+        return field_radius_for(6.0, 1.0) if self.field_radius == "auto" else self.field_radius
 
     @property
     def rectify_on_device(self) -> bool:
@@ -400,7 +417,8 @@ def run(source_path, out, params: SlamParams = SlamParams(), progress=None, writ
                     grid.insert_point_cloud(world, T[:3, 3], max_range=params.max_range)
                     ms["integrate"] = (time.perf_counter() - d) * 1e3
                     e = time.perf_counter()
-                    field_ = DistanceField.from_grid(grid) or field_  # on the device for a bounded map
+                    # on the device for a bounded map; truncated past the localiser's cutoff
+                    field_ = DistanceField.from_grid(grid, radius=params.field_voxels) or field_
                     ms["field"] = (time.perf_counter() - e) * 1e3
                     T_prev2, T_prev = T_prev, T
                     traj.append((t, T))

@@ -332,3 +332,47 @@ def test_edt_kept_buffers_do_not_leak_between_shapes_or_calls(accel_target, rng)
         rows = rows_to_numpy(field_rows(m, 0.05, backend=accel_target.backend, device=accel_target.device))
         np.testing.assert_allclose(rows, field_rows(m, 0.05), rtol=0, atol=1e-14)
     np.testing.assert_array_equal(rows_to_numpy(first), kept)
+
+
+@pytest.mark.parametrize("shape, p, radius", [((9, 11, 7), 0.02, 1), ((30, 20, 25), 0.003, 3), ((12, 8, 60), 0.0, 9),
+                                              ((5, 6, 4), 0.05, 40)])
+def test_truncated_edt_is_the_exact_one_capped(target, rng, shape, p, radius):
+    """radius R: the exact squared distance capped at (R + 1)^2, on every backend, from a host or
+    a device mask; the field's rows from it equal numpy's."""
+    from hpec.kernels.edt import field_rows, rows_to_numpy
+
+    m = rng.random(shape) < p
+    m.flat[rng.integers(m.size)] = True
+    exact = squared_distance(m)
+    want = np.minimum(exact, (radius + 1) ** 2)
+    assert (exact > (radius + 1) ** 2).any() or radius == 40  # the cap bites, except in the large-radius case
+    got = squared_distance(m, backend=target.backend, device=target.device, radius=radius)
+    assert got.dtype == np.int64 and np.array_equal(got, want)
+    rows = rows_to_numpy(field_rows(m, 0.05, backend=target.backend, device=target.device, radius=radius))
+    np.testing.assert_allclose(rows, field_rows(m, 0.05, radius=radius), rtol=0, atol=1e-14)
+
+
+def test_truncated_field_from_a_device_mask_equals_numpy(accel_target, rng):
+    from hpec import backends
+    from hpec.kernels.edt import field_rows, field_rows_mask, rows_to_numpy
+
+    m = rng.random((14, 9, 11)) < 0.01
+    m.flat[rng.integers(m.size)] = True
+    rt = backends.get_runtime(accel_target.backend, accel_target.device)
+    if rt.backend == "warp":
+        import warp as wp
+
+        dm = wp.array(m.astype(np.uint8), dtype=wp.uint8, device=rt.device)
+    else:
+        import taichi as ti
+
+        dm = ti.ndarray(ti.u8, shape=m.size)
+        dm.from_numpy(m.astype(np.uint8).reshape(-1))
+    rows = rows_to_numpy(field_rows_mask(dm, m.shape, 0.02, backend=rt.backend, device=rt.device, radius=2))
+    np.testing.assert_allclose(rows, field_rows(m, 0.02, radius=2), rtol=0, atol=1e-14)
+
+
+@pytest.mark.parametrize("radius", [0, -1, 2.5, True, 1 << 16])
+def test_truncated_edt_rejects_a_bad_radius(radius):
+    with pytest.raises(ValueError, match="radius must be None"):
+        squared_distance(np.ones((3, 3, 3), bool), radius=radius)

@@ -313,3 +313,41 @@ def test_stereo_ahead_bad_pair_raises_after_the_frame_before(tmp_path, shared_da
             run(root, tmp_path / f"o{on}", params, progress=lambda i, n, s: seen.append(i), write=False)
         done[on] = seen
     assert done[True] == done[False] == [1, 2]
+
+
+def test_truncated_field_gives_the_trajectory_of_the_exact_one(tmp_path, shared_data, target):
+    """The pipeline's field truncated past the localiser's cutoff (the default) against the exact
+    transform: the same frames, points and poses bit for bit, the bounded map on the device and
+    the unbounded one."""
+    from hpec.slam.pipeline import SlamParams, run
+
+    root = tmp_path / "e"
+    _euroc_copy(shared_data("euroc_v1_01"), root, frames=4)
+    for bounds in ((None, "auto") if target.backend != "numpy" else (None,)):
+        got = {}
+        for radius in (None, "auto"):
+            p = SlamParams(backend=target.backend, device=target.device, paths=4, bounds=bounds, field_radius=radius)
+            got[radius] = run(root, tmp_path / f"o{radius}{bounds}", p, write=False)
+        assert [r["status"] for r in got["auto"]["rows"]] == [r["status"] for r in got[None]["rows"]]
+        assert sum(r["status"] == "converged" for r in got[None]["rows"]) >= 2
+        for (ta, Ta), (tb, Tb) in zip(got["auto"]["trajectory"], got[None]["trajectory"]):
+            assert ta == tb and np.array_equal(Ta, Tb)
+
+
+def test_field_radius_checked():
+    from hpec.slam.localise import DistanceField, register
+    from hpec.slam.pipeline import SlamParams
+
+    assert SlamParams().field_voxels == 9 and SlamParams(field_radius=None).field_voxels is None
+    assert SlamParams(field_radius=12).field_voxels == 12
+    for bad in (8, 0, True, "9", 2.5):
+        with pytest.raises(ValueError, match="field_radius must be"):
+            SlamParams(field_radius=bad)
+    # a field truncated too near for the localiser's cutoff is refused, naming the radius it needs
+    rng = np.random.default_rng(0)
+    occ = rng.uniform(-0.5, 0.5, (200, 3))
+    f = DistanceField.from_points(occ, 0.05, radius=5)
+    with pytest.raises(ValueError, match=r"truncated at 5 voxels; a cutoff of 0.3 m .* needs radius >= 9"):
+        register(occ[:50], f, np.eye(4))
+    assert register(occ[:50], DistanceField.from_points(occ, 0.05, radius=9), np.eye(4)).status in (
+        "converged", "max_iterations")

@@ -14,6 +14,15 @@ the distance ``sqrt(squared) * resolution`` and the gradient ``numpy.gradient``'
 differences inside, one-sided on the faces). It returns the backend's array (numpy, a Warp
 array or a Taichi ndarray) for :func:`hpec.kernels.register.plan`; ``rows_to_numpy`` brings
 one back.
+
+``radius`` (an integer number of voxels, or None for the exact transform) truncates it: the
+squared distance capped at ``(radius + 1)**2``, i.e. exact wherever it is below that cap and the
+cap elsewhere (a voxel nearer than ``radius + 1`` has its nearest occupied voxel within ``radius``
+along every axis, so a search of the ``(2 radius + 1)`` voxels around each voxel along x, then y,
+then z, each pass capped, finds it exactly). Taichi and Warp run it a thread a voxel, ``2 radius
++ 1`` reads a pass and no serial walk along a line; numpy caps the exact transform. For the
+localiser, whose points beyond its cutoff carry no weight, a field truncated a few voxels past
+that cutoff gives the same sums as the exact one (see ``hpec.slam.localise.register``).
 """
 
 from __future__ import annotations
@@ -39,25 +48,36 @@ def check_mask(occ) -> np.ndarray:
     return np.ascontiguousarray(m != 0)
 
 
-def squared_distance(occupied, *, backend: str = "numpy", device: str = "cpu") -> np.ndarray:
+def check_radius(radius) -> int | None:
+    if radius is None:
+        return None
+    if isinstance(radius, bool) or not isinstance(radius, (int, np.integer)) or not 1 <= radius <= 1 << 15:
+        raise ValueError(f"radius must be None (exact) or a whole number of voxels from 1 to 32768, got {radius!r}")
+    return int(radius)
+
+
+def squared_distance(occupied, *, backend: str = "numpy", device: str = "cpu", radius: int | None = None) -> np.ndarray:
     m = check_mask(occupied)
+    radius = check_radius(radius)
     rt = backends.get_runtime(backend, device)
-    return backend_module(__name__, rt.backend).squared_distance(rt, m)
+    return backend_module(__name__, rt.backend).squared_distance(rt, m, radius)
 
 
-def field_rows(occupied, resolution: float, *, backend: str = "numpy", device: str = "cpu"):
+def field_rows(occupied, resolution: float, *, backend: str = "numpy", device: str = "cpu", radius: int | None = None):
     m = check_mask(occupied)
+    radius = check_radius(radius)
     if min(m.shape) < 2:
         raise ValueError(f"a field needs at least 2 voxels a side for its gradient, got {m.shape}")
     if not (resolution > 0 and np.isfinite(resolution)):
         raise ValueError(f"resolution must be a positive number of metres, got {resolution!r}")
     rt = backends.get_runtime(backend, device)
-    return backend_module(__name__, rt.backend).field_rows(rt, m, float(resolution))
+    return backend_module(__name__, rt.backend).field_rows(rt, m, float(resolution), radius)
 
 
-def field_rows_mask(mask, shape, resolution: float, *, backend: str, device: str = "cpu"):
+def field_rows_mask(mask, shape, resolution: float, *, backend: str, device: str = "cpu", radius: int | None = None):
     """:func:`field_rows` of an occupancy mask of ``shape`` already on a Taichi / Warp device
     (as ``BoxMap.occupied_mask`` makes it), with no trip through the host."""
+    radius = check_radius(radius)
     shape = tuple(int(v) for v in shape)
     if len(shape) != 3 or min(shape) < 2 or max(shape) > 1 << 16:
         raise ValueError(f"a field needs 2 to 65536 voxels a side, got {shape}")
@@ -66,7 +86,7 @@ def field_rows_mask(mask, shape, resolution: float, *, backend: str, device: str
     rt = backends.get_runtime(backend, device)
     if rt.backend == "numpy":
         raise ValueError("field_rows_mask takes a device mask: use field_rows with numpy")
-    return backend_module(__name__, rt.backend).field_rows_mask(rt, mask, shape, float(resolution))
+    return backend_module(__name__, rt.backend).field_rows_mask(rt, mask, shape, float(resolution), radius)
 
 
 def within_mask(mask, shape, r2: int, *, backend: str, device: str = "cpu"):

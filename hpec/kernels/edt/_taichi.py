@@ -137,22 +137,23 @@ def _rows(sq: _i64_1, nx: ti.i32, ny: ti.i32, nz: ti.i32, res: ti.f64, rows: _f6
             rows[r, 1 + a] = g
 
 
-def field_rows(rt, m: np.ndarray, res: float):
-    sq = _squared_distance(rt, m)
+def field_rows(rt, m: np.ndarray, res: float, radius=None):
+    sq = _squared_distance(rt, m, radius)
     rows = ti.ndarray(ti.f64, shape=(m.size, 4))
     _rows(sq, *m.shape, res, rows)
     return rows
 
 
-def squared_distance(rt, m: np.ndarray) -> np.ndarray:
-    return _squared_distance(rt, m).to_numpy()[: m.size].reshape(m.shape)
+def squared_distance(rt, m: np.ndarray, radius=None) -> np.ndarray:
+    return _squared_distance(rt, m, radius).to_numpy()[: m.size].reshape(m.shape)
 
 
-def field_rows_mask(rt, mask, shape, res: float):
+def field_rows_mask(rt, mask, shape, res: float, radius=None):
     """field_rows of a flat uint8 ``ti.ndarray`` mask of ``shape`` already on the device."""
-    sq = _sq_from_mask(mask, tuple(int(v) for v in shape))
+    shape = tuple(int(v) for v in shape)
+    sq = _sq_from_mask(mask, shape) if radius is None else _truncated(mask, shape, radius)
     rows = ti.ndarray(ti.f64, shape=(int(np.prod(shape)), 4))
-    _rows(sq, *(int(v) for v in shape), res, rows)
+    _rows(sq, *shape, res, rows)
     return rows
 
 
@@ -170,9 +171,10 @@ def within_mask(rt, mask, shape, r2: int):
     return out
 
 
-def _squared_distance(rt, m: np.ndarray):
+def _squared_distance(rt, m: np.ndarray, radius=None):
     # a numpy mask is read in place on the CPU (copied on CUDA)
-    return _sq_from_mask(np.ascontiguousarray(m, np.uint8).reshape(-1), m.shape)
+    flat = np.ascontiguousarray(m, np.uint8).reshape(-1)
+    return _sq_from_mask(flat, m.shape) if radius is None else _truncated(flat, m.shape, radius)
 
 
 def _sq_from_mask(mask, shape):
@@ -186,3 +188,42 @@ def _sq_from_mask(mask, shape):
     _pass(g, mask, f, 1, False, v, z, nx, ny, nz, inf)
     _pass(f, mask, g, 2, False, v, z, nx, ny, nz, inf)
     return g
+
+
+@ti.kernel
+def _capped_pass(src: _i64_1, mask: _u8_1, dst: _i64_1, axis: ti.template(), first: ti.template(), nx: ti.i32,
+                 ny: ti.i32, nz: ti.i32, radius: ti.i32, cap: ti.i64):
+    # the truncated transform's pass along ``axis``, a thread a voxel (see the Warp kernel)
+    for i, j, k in ti.ndrange(nx, ny, nz):
+        q, n, step = i, nx, ny * nz
+        if ti.static(axis == 1):
+            q, n, step = j, ny, nz
+        elif ti.static(axis == 2):
+            q, n, step = k, nz, 1
+        r = (i * ny + j) * nz + k
+        best = cap
+        for t in range(-radius, radius + 1):
+            p = q + t
+            if 0 <= p < n:
+                at = r + t * step
+                v = cap
+                if ti.static(first):
+                    if mask[at] != 0:
+                        v = ti.i64(0)
+                else:
+                    v = src[at]
+                best = ti.min(best, v + ti.i64(t * t))
+        dst[r] = best
+
+
+def _truncated(mask, shape, radius: int):
+    """Squared distances capped at (radius + 1)^2 (flat, in the scratch ``f``) of a flat uint8
+    mask of ``shape`` (see the package docstring)."""
+    nx, ny, nz = shape
+    size = nx * ny * nz
+    f, g = _scratch("f", ti.i64, size), _scratch("g", ti.i64, size)
+    cap = (int(radius) + 1) ** 2
+    _capped_pass(g, mask, f, 0, True, nx, ny, nz, int(radius), cap)
+    _capped_pass(f, mask, g, 1, False, nx, ny, nz, int(radius), cap)
+    _capped_pass(g, mask, f, 2, False, nx, ny, nz, int(radius), cap)
+    return f

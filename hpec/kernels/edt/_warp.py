@@ -159,14 +159,20 @@ def release() -> None:
     _cache.clear()
 
 
-def field_rows(rt, m: np.ndarray, res: float):
+def field_rows(rt, m: np.ndarray, res: float, radius=None):
+    if radius is not None:  # the mask up, then as a device mask
+        mask = wp.array(m.astype(np.uint8), dtype=wp.uint8, device=rt.device)
+        return field_rows_mask(rt, mask, m.shape, res, radius)
     b, sq = _squared_distance(rt, m)
     rows = wp.empty((m.size, 4), dtype=wp.float64, device=rt.device)
     b.launch(_rows, m.shape, [sq, wp.float64(res), rows], rt.device)
     return rows
 
 
-def squared_distance(rt, m: np.ndarray) -> np.ndarray:
+def squared_distance(rt, m: np.ndarray, radius=None) -> np.ndarray:
+    if radius is not None:
+        mask = wp.array(m.astype(np.uint8), dtype=wp.uint8, device=rt.device)
+        return _truncated(rt, mask, radius)[1].numpy()
     return _squared_distance(rt, m)[1].numpy()
 
 
@@ -187,10 +193,10 @@ def _sq_from_mask(rt, mask):
     return b, _passes(rt, b)
 
 
-def field_rows_mask(rt, mask, shape, res: float):
+def field_rows_mask(rt, mask, shape, res: float, radius=None):
     """field_rows of a 3-D uint8 ``wp.array`` mask already on the device."""
     d = rt.device
-    b, sq = _sq_from_mask(rt, mask)
+    b, sq = _sq_from_mask(rt, mask) if radius is None else _truncated(rt, mask, radius)
     rows = wp.empty((sq.size, 4), dtype=wp.float64, device=d)
     b.launch(_rows, sq.shape, [sq, wp.float64(res), rows], d)
     return rows
@@ -227,3 +233,51 @@ def _passes(rt, b: _Buffers):
             ((f, g, 0, nx, ny * nz, nz), (g, f, 1, ny, nx * nz, nz), (f, g, 2, nz, nx * ny, ny))):
         b.launch(_pass, count, [src, dst, axis, length, stride, b.v, b.z, _INF], rt.device, slot=i)
     return g
+
+
+@wp.kernel
+def _capped_pass(src: wp.array3d(dtype=wp.int64), mask: wp.array3d(dtype=wp.uint8), dst: wp.array3d(dtype=wp.int64),
+                 axis: int, first: int, radius: int, cap: wp.int64):
+    # the truncated transform's pass along ``axis``, a thread a voxel: the least of src (the mask's
+    # 0 / cap on the first pass) plus the squared offset over the 2 radius + 1 voxels around it, capped
+    i, j, k = wp.tid()
+    q = i
+    n = src.shape[0]
+    if axis == 1:
+        q = j
+        n = src.shape[1]
+    elif axis == 2:
+        q = k
+        n = src.shape[2]
+    best = cap
+    for t in range(-radius, radius + 1):
+        p = q + t
+        if p >= 0 and p < n:
+            a = i
+            b = j
+            c = k
+            if axis == 0:
+                a = p
+            elif axis == 1:
+                b = p
+            else:
+                c = p
+            v = cap
+            if first != 0:
+                if mask[a, b, c] != wp.uint8(0):
+                    v = wp.int64(0)
+            else:
+                v = src[a, b, c]
+            best = wp.min(best, v + wp.int64(t * t))
+    dst[i, j, k] = best
+
+
+def _truncated(rt, mask, radius: int):
+    """(buffers, squared distances capped at (radius + 1)^2, in the buffers' ``f``) of a 3-D
+    uint8 ``wp.array`` mask on the device (see the package docstring)."""
+    b = _buffers(rt, mask.shape)
+    cap = wp.int64((radius + 1) ** 2)
+    for i, (src, dst) in enumerate(((b.g, b.f), (b.f, b.g), (b.g, b.f))):
+        b.launch(_capped_pass, mask.shape, [src, mask, dst, i, int(i == 0), int(radius), cap], rt.device,
+                 slot=("capped", i))
+    return b, b.f
