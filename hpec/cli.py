@@ -123,7 +123,7 @@ def build_parser() -> argparse.ArgumentParser:
     sl.add_argument("--field-radius", default="auto", type=_field_radius,
                     help="the localiser's distance field truncated this many voxels out (a thread a voxel on the "
                          "device; the localiser's results are the exact field's while it is >= 9), or 'exact'; "
-                         "auto: 9 (default: auto)")
+                         "auto: 9 for Taichi / Warp on CUDA, exact elsewhere (default: auto)")
     sl.add_argument("--bounds", default=None,
                     help="the map as a dense box on the backend's device: 'auto' (first camera +- max range + 2 m) "
                          "or x0,y0,z0,x1,y1,z1 metres, --bounds=-5,... when x0 is negative (default: unbounded, block-sparse)")

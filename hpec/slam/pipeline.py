@@ -80,10 +80,11 @@ class SlamParams:
     # frames' decoding, three runs each, studies/NOTES-slam.md), off elsewhere
     stereo_ahead: bool | None = None
     # the distance field the localiser samples, truncated this many voxels out (hpec.kernels.edt:
-    # the squared distance capped at (radius + 1)^2; a thread a voxel instead of a serial walk a
-    # line, which took ~0.6 ms of an H100's ~2.5 ms of kernels a frame); the localiser's sums are
-    # the exact field's bit for bit while radius >= its cutoff (3 Huber widths: 6 voxels) + 3, so
-    # "auto" is that; None the exact transform
+    # the squared distance capped at (radius + 1)^2, a thread a voxel instead of a serial walk a
+    # line); the localiser's sums are the exact field's bit for bit while radius >= its cutoff
+    # (3 Huber widths: 6 voxels) + 3. "auto": 9 for Taichi / Warp on CUDA (H200: the field's passes
+    # 0.18 ms a frame of GPU time against ~0.47 exact), the exact transform elsewhere (this VM's
+    # CPU: 2.5-3.4x slower truncated, 57 reads a voxel against the line walk's few); None: exact
     field_radius: int | str | None = "auto"
 
     def __post_init__(self):
@@ -119,9 +120,13 @@ class SlamParams:
 
     @property
     def field_voxels(self) -> int | None:
-        """The field's truncation in voxels (None: exact): "auto" is the least that keeps the
-        localiser's sums exact at its default Huber width (2 voxels, cutoff 6)."""
-        return field_radius_for(6.0, 1.0) if self.field_radius == "auto" else self.field_radius
+        """The field's truncation in voxels (None: exact): "auto" is, on CUDA with Taichi / Warp,
+        the least that keeps the localiser's sums exact at its default Huber width (2 voxels,
+        cutoff 6), and exact elsewhere."""
+        if self.field_radius != "auto":
+            return self.field_radius
+        on_cuda = self.backend != "numpy" and backends.parse_device(self.device)[0] == "cuda"
+        return field_radius_for(6.0, 1.0) if on_cuda else None
 
     @property
     def rectify_on_device(self) -> bool:
