@@ -13,13 +13,13 @@ AHEAD = {"auto": None, "off": False, "on": True}  # --ahead -> SlamParams.stereo
 
 
 def _field_radius(text: str):
-    """--field-radius: 'auto', 'exact' (None) or a whole number of voxels (SlamParams checks its range)."""
-    if text in ("auto", "exact"):
-        return None if text == "exact" else "auto"
+    """--field-radius: 'exact' (None) or a whole number of voxels (SlamParams checks its range)."""
+    if text == "exact":
+        return None
     try:
         return int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"'auto', 'exact' or a whole number of voxels, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"'exact' or a whole number of voxels, got {text!r}") from None
 
 
 def _checked(convert, ok, expected: str):
@@ -120,10 +120,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="match the next stereo pair while this frame is localised and mapped (needs device "
                          "rectification): on a second CUDA stream with Warp on CUDA, in order elsewhere (the same "
                          "results); auto: on for Warp on CUDA (measured faster on an H100), off elsewhere (default: auto)")
-    sl.add_argument("--field-radius", default="auto", type=_field_radius,
-                    help="the localiser's distance field truncated this many voxels out (a thread a voxel on the "
-                         "device; the localiser's results are the exact field's while it is >= 9), or 'exact'; "
-                         "auto: 9 for Taichi / Warp on CUDA, exact elsewhere (default: auto)")
+    sl.add_argument("--field-radius", default="exact", type=_field_radius,
+                    help="the localiser's distance field truncated this many voxels out (a thread a voxel; the "
+                         "localiser's results are the exact field's while it is >= 9: less GPU time, more CPU "
+                         "time), or 'exact' (default: exact)")
     sl.add_argument("--bounds", default=None,
                     help="the map as a dense box on the backend's device: 'auto' (first camera +- max range + 2 m) "
                          "or x0,y0,z0,x1,y1,z1 metres, --bounds=-5,... when x0 is negative (default: unbounded, block-sparse)")
@@ -168,8 +168,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="the pipeline's planner, as hpec slam --plan (default: auto)")
     sl.add_argument("--pipeline-ahead", choices=("auto", "off", "on"), default="auto",
                     help="the pipeline's stereo one pair ahead, as hpec slam --ahead (default: auto)")
-    sl.add_argument("--pipeline-field-radius", default="auto", type=_field_radius,
-                    help="the pipeline's distance field, as hpec slam --field-radius (default: auto)")
+    sl.add_argument("--pipeline-field-radius", default="exact", type=_field_radius,
+                    help="the pipeline's distance field, as hpec slam --field-radius (default: exact)")
     sl.add_argument("--pipeline-no-warmup", action="store_true",
                     help="time the pipeline's first run (kernels compiled and loaded on its first frames) instead "
                          "of a second run after a discarded one")

@@ -110,13 +110,13 @@ def cases(backend: str = "numpy", device: str = "cpu", icp: bool = True) -> list
 def pipeline_rows(folder, backend: str, device: str, bounds: str | None = None,
                   device_rectify: bool | None = None, device_search: bool | None = None,
                   device_plan: bool | None = None, warmup: bool = True,
-                  stereo_ahead: bool | None = None, field_radius: int | str | None = "auto") -> list[dict]:
+                  stereo_ahead: bool | None = None, field_radius: int | None = None) -> list[dict]:
     """`hpec slam` on ``folder``: one ``ms_median`` row per stage (over the frames that ran it)
     and for the whole frame, plus the frame counts and, on EuRoC, the gyro rotation check.
     ``bounds``: the map's (None: unbounded, block-sparse; "auto": a dense box);
     ``device_rectify``, ``device_search``, ``device_plan``: as :class:`hpec.slam.pipeline.SlamParams`
     (None: on the device on CUDA); ``stereo_ahead``: as there (None: on for Warp on CUDA); ``field_radius``:
-    the distance field's truncation, as there ("auto": past the localiser's cutoff; None: exact). ``warmup``: run the
+    the distance field's truncation in voxels, as there (None: exact). ``warmup``: run the
     whole source once first and discard its
     times (the first frames compile and load every kernel: Taichi's took ~0.7 s a kernel on the
     H100), reporting that run's mean frame beside as ``total`` ``ms_mean_first_run``."""
@@ -145,7 +145,7 @@ def pipeline_rows(folder, backend: str, device: str, bounds: str | None = None,
              "plan": "wavefront on the device" if params.plan_on_device else "A* on the host",
              "stereo_ahead": ("the next pair matched on a second CUDA stream" if r["concurrent"] else
                               "the next pair matched first, on the same queue" if r["stereo_ahead"] else "off"),
-             "field": "exact" if params.field_voxels is None else f"truncated at {params.field_voxels} voxels",
+             "field": "exact" if field_radius is None else f"truncated at {field_radius} voxels",
              "warmup": "a first run of the whole source, its times discarded" if warmup else "none"}
 
     def row(impl, metric, v, unit, n, **extra):

@@ -82,10 +82,12 @@ class SlamParams:
     # the distance field the localiser samples, truncated this many voxels out (hpec.kernels.edt:
     # the squared distance capped at (radius + 1)^2, a thread a voxel instead of a serial walk a
     # line); the localiser's sums are the exact field's bit for bit while radius >= its cutoff
-    # (3 Huber widths: 6 voxels) + 3. "auto": 9 for Taichi / Warp on CUDA (H200: the field's passes
-    # 0.18 ms a frame of GPU time against ~0.47 exact), the exact transform elsewhere (this VM's
-    # CPU: 2.5-3.4x slower truncated, 57 reads a voxel against the line walk's few); None: exact
-    field_radius: int | str | None = "auto"
+    # (3 Huber widths: 6 voxels) + 3 = 9. None (the default): the exact transform. Measured: on an
+    # H200 the truncated field's passes took 0.18 ms a frame of GPU time against ~0.47 exact, but
+    # end to end two alternated pairs gave 200.4 / 203.3 frames/s against 220.1 / 199.5 (the loop
+    # waits on the host there), and on this VM's CPU it is 2.5-3.4x slower (57 reads a voxel
+    # against the line walk's few): an option until a lease shows it faster end to end
+    field_radius: int | None = None
 
     def __post_init__(self):
         if not (self.resolution > 0 and self.max_range > 0):
@@ -108,25 +110,14 @@ class SlamParams:
                 raise ValueError(f"{name} needs the taichi or warp backend (numpy {verb} on the host)")
         if self.stereo_ahead and not self.rectify_on_device:
             raise ValueError("stereo_ahead needs device rectification (device_rectify True, or None on CUDA)")
-        if not (self.field_radius in (None, "auto") or (isinstance(self.field_radius, int)
-                                                        and not isinstance(self.field_radius, bool)
-                                                        and self.field_radius >= field_radius_for(6.0, 1.0))):
-            raise ValueError(f"field_radius must be 'auto', None (exact) or a whole number of voxels >= "
+        if not (self.field_radius is None or (isinstance(self.field_radius, int) and not isinstance(self.field_radius, bool)
+                                              and self.field_radius >= field_radius_for(6.0, 1.0))):
+            raise ValueError(f"field_radius must be None (exact) or a whole number of voxels >= "
                              f"{field_radius_for(6.0, 1.0)} (the localiser's cutoff, 6 voxels, + 3), got {self.field_radius!r}")
         if self.bounds is not None and self.bounds != "auto":
             b = np.asarray(self.bounds, dtype=float).reshape(-1)
             if b.shape != (6,) or not np.isfinite(b).all() or not (b[:3] < b[3:]).all():
                 raise ValueError(f"bounds must be 'auto' or x0,y0,z0,x1,y1,z1 with each min < max, got {self.bounds!r}")
-
-    @property
-    def field_voxels(self) -> int | None:
-        """The field's truncation in voxels (None: exact): "auto" is, on CUDA with Taichi / Warp,
-        the least that keeps the localiser's sums exact at its default Huber width (2 voxels,
-        cutoff 6), and exact elsewhere."""
-        if self.field_radius != "auto":
-            return self.field_radius
-        on_cuda = self.backend != "numpy" and backends.parse_device(self.device)[0] == "cuda"
-        return field_radius_for(6.0, 1.0) if on_cuda else None
 
     @property
     def rectify_on_device(self) -> bool:
@@ -423,7 +414,7 @@ def run(source_path, out, params: SlamParams = SlamParams(), progress=None, writ
                     ms["integrate"] = (time.perf_counter() - d) * 1e3
                     e = time.perf_counter()
                     # on the device for a bounded map; truncated past the localiser's cutoff
-                    field_ = DistanceField.from_grid(grid, radius=params.field_voxels) or field_
+                    field_ = DistanceField.from_grid(grid, radius=params.field_radius) or field_
                     ms["field"] = (time.perf_counter() - e) * 1e3
                     T_prev2, T_prev = T_prev, T
                     traj.append((t, T))

@@ -316,7 +316,7 @@ def test_stereo_ahead_bad_pair_raises_after_the_frame_before(tmp_path, shared_da
 
 
 def test_truncated_field_gives_the_trajectory_of_the_exact_one(tmp_path, shared_data, target):
-    """The pipeline's field truncated past the localiser's cutoff (the CUDA default) against the exact
+    """The pipeline's field truncated past the localiser's cutoff (an option) against the exact
     transform: the same frames, points and poses bit for bit, the bounded map on the device and
     the unbounded one."""
     from hpec.slam.pipeline import SlamParams, run
@@ -325,7 +325,7 @@ def test_truncated_field_gives_the_trajectory_of_the_exact_one(tmp_path, shared_
     _euroc_copy(shared_data("euroc_v1_01"), root, frames=4)
     for bounds in ((None, "auto") if target.backend != "numpy" else (None,)):
         got = {}
-        for radius in (None, 9):  # 9: the CUDA default
+        for radius in (None, 9):  # 9: the least the localiser's cutoff allows
             p = SlamParams(backend=target.backend, device=target.device, paths=4, bounds=bounds, field_radius=radius)
             got[radius] = run(root, tmp_path / f"o{radius}{bounds}", p, write=False)
         assert [r["status"] for r in got[9]["rows"]] == [r["status"] for r in got[None]["rows"]]
@@ -338,11 +338,8 @@ def test_field_radius_checked():
     from hpec.slam.localise import DistanceField, register
     from hpec.slam.pipeline import SlamParams
 
-    assert SlamParams(backend="warp", device="cuda").field_voxels == 9  # "auto": truncated on CUDA
-    assert SlamParams(backend="taichi", device="cuda:0").field_voxels == 9
-    assert SlamParams(backend="warp").field_voxels is None and SlamParams(field_radius=None).field_voxels is None
-    assert SlamParams(field_radius=12).field_voxels == 12
-    for bad in (8, 0, True, "9", 2.5):
+    assert SlamParams().field_radius is None and SlamParams(field_radius=12).field_radius == 12
+    for bad in (8, 0, True, "9", 2.5, "auto"):
         with pytest.raises(ValueError, match="field_radius must be"):
             SlamParams(field_radius=bad)
     # a field truncated too near for the localiser's cutoff is refused, naming the radius it needs
