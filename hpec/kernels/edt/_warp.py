@@ -154,11 +154,6 @@ def _buffers(rt, shape) -> _Buffers:
     return b
 
 
-def release() -> None:
-    """Free the kept buffers (and the arrays their recorded launches last took)."""
-    _cache.clear()
-
-
 def field_rows(rt, m: np.ndarray, res: float, radius=None):
     if radius is not None:  # the mask up, then as a device mask
         mask = wp.array(m.astype(np.uint8), dtype=wp.uint8, device=rt.device)
