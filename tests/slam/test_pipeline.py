@@ -60,6 +60,11 @@ def test_slam_bad_input(tmp_path, capsys):
     assert "--goal must be x,y,z" in capsys.readouterr().err
     assert main(["slam", str(tmp_path), "-o", str(tmp_path / "o"), "--step-tol", "0"]) == 1
     assert "step_tol must be a number in (0, 0.01)" in capsys.readouterr().err
+    assert main(["slam", str(tmp_path), "-o", str(tmp_path / "o"), "--field-radius", "5"]) == 1
+    assert "field_radius must be None (exact) or a whole number of voxels >= 9" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as e:  # argparse: usage and a one-line error, exit 2
+        main(["slam", str(tmp_path), "-o", str(tmp_path / "o"), "--field-radius", "wide"])
+    assert e.value.code == 2 and "'exact' or a whole number of voxels, got 'wide'" in capsys.readouterr().err
 
 
 def _euroc_copy(src, dst, frames=3):
