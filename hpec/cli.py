@@ -12,16 +12,6 @@ SEARCH = PLAN = RECTIFY  # --search, --plan -> SlamParams.device_search, device_
 AHEAD = {"auto": None, "off": False, "on": True}  # --ahead -> SlamParams.stereo_ahead
 
 
-def _field_radius(text: str):
-    """--field-radius: 'exact' (None) or a whole number of voxels (SlamParams checks its range)."""
-    if text == "exact":
-        return None
-    try:
-        return int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'exact' or a whole number of voxels, got {text!r}") from None
-
-
 def _checked(convert, ok, expected: str):
     """An argparse type: ``convert`` the text, then require ``ok(value)``; errors say ``expected``."""
 
@@ -40,6 +30,8 @@ def _checked(convert, ok, expected: str):
 _positive_int = _checked(int, lambda v: v >= 1, "a positive integer")
 _nonneg_int = _checked(int, lambda v: v >= 0, "an integer >= 0")
 _nonneg_float = _checked(float, lambda v: 0 <= v < float("inf"), "a finite number of seconds >= 0")
+# --field-radius: 'exact' (None) or a whole number of voxels (SlamParams checks its range)
+_field_radius = _checked(lambda t: None if t == "exact" else int(t), lambda v: True, "'exact' or a whole number of voxels")
 
 
 def _add_bench_options(p: argparse.ArgumentParser, size: bool = True) -> None:

@@ -328,9 +328,12 @@ def merged_rows(patterns) -> list[dict]:
 
 # --------------------------------------------------------------------------- machines
 
-def _best(rows, device_name, kernel, metric, threads=None):
+def _best(rows, device_name, kernel, metric, threads=None, backend=None, layout=None):
+    """The largest value of a ceiling's rows on a device, of one thread count, backend and
+    layout (the params' ``layout``) where given."""
     v = [r["value"] for r in rows if r["device_name"] == device_name and r["kernel"] == kernel and r["metric"] == metric
-         and (threads is None or r.get("threads") == threads)]
+         and (threads is None or r.get("threads") == threads) and (backend is None or r.get("backend") == backend)
+         and (layout is None or _params(r).get("layout") == layout)]
     return max(v) if v else None
 
 
@@ -358,9 +361,7 @@ def thread_machines(rows, machines: dict[str, Machine]) -> dict[tuple[str, int],
                                   m.int_assumed)
             # the one-lane ceilings (peak kernel's scalar layout) of each backend that measured one
             for be in sorted({r.get("backend") for r in rows if r.get("device_name") == dev}):
-                F1 = max((r["value"] for r in rows if r["device_name"] == dev and r["kernel"] == "peak_fma"
-                          and r["metric"] == "throughput" and r.get("threads") == t and r.get("backend") == be
-                          and _params(r).get("layout") == "scalar"), default=None)
+                F1 = _best(rows, dev, "peak_fma", "throughput", t, backend=be, layout="scalar")
                 if F1 is not None:
                     out[dev, t, be, "scalar"] = Machine(
                         f"{dev}, {th}, one lane a thread", F1, m.int32_gops, B, m.power_w,

@@ -163,7 +163,7 @@ def register(points, field: DistanceField, T0, *, huber: float | None = None, ma
     delta = huber if huber is not None else 2 * field.resolution
     max_rms = max_rms if max_rms is not None else field.resolution
     cutoff = 3 * delta  # farther than this a point has no match in the map (ICP's correspondence distance)
-    if field.radius is not None and cutoff > (field.radius - TRUNCATION_MARGIN) * field.resolution * (1 + 1e-12):
+    if field.radius is not None and field.radius < field_radius_for(cutoff, field.resolution):
         raise ValueError(f"the field is truncated at {field.radius} voxels; a cutoff of {cutoff:g} m (3 Huber widths) "
                          f"needs radius >= {field_radius_for(cutoff, field.resolution)}")
     kp = rk.plan(p, field.buffer(backend, device), field.shape, field.origin, field.resolution, delta, cutoff,

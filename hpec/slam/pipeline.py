@@ -413,7 +413,7 @@ def run(source_path, out, params: SlamParams = SlamParams(), progress=None, writ
                     grid.insert_point_cloud(world, T[:3, 3], max_range=params.max_range)
                     ms["integrate"] = (time.perf_counter() - d) * 1e3
                     e = time.perf_counter()
-                    # on the device for a bounded map; truncated past the localiser's cutoff
+                    # on the device for a bounded map; exact unless field_radius truncates it
                     field_ = DistanceField.from_grid(grid, radius=params.field_radius) or field_
                     ms["field"] = (time.perf_counter() - e) * 1e3
                     T_prev2, T_prev = T_prev, T

@@ -123,18 +123,26 @@ def _rows(sq: wp.array3d(dtype=wp.int64), res: wp.float64, rows: wp.array2d(dtyp
 
 
 class _Buffers:
-    """A shape's working arrays (int64 distances in and out of a pass, the lines' parabola
-    indices and bounds; every element written before it is read, so never cleared) and the
-    recorded launches over them."""
+    """A shape's working arrays (int64 distances in and out of a pass; for the exact passes the
+    lines' parabola indices and bounds, made on their first use: the truncated passes need
+    none; every element written before it is read, so never cleared) and the recorded launches
+    over them."""
 
     def __init__(self, dev, shape):
-        nx, ny, nz = shape
-        lines, n = max(ny * nz, nx * nz, nx * ny), max(shape)
+        self.dev, self.shape = dev, shape
         self.f = wp.empty(shape, dtype=wp.int64, device=dev)
         self.g = wp.empty(shape, dtype=wp.int64, device=dev)
-        self.v = wp.empty((lines, n), dtype=wp.int32, device=dev)
-        self.z = wp.empty((lines, n + 1), dtype=wp.float64, device=dev)
+        self._vz = None
         self.launch = Relauncher().launch
+
+    def parabolas(self):
+        """(v, z): each line's parabola indices and the bounds between them."""
+        if self._vz is None:
+            nx, ny, nz = self.shape
+            lines, n = max(ny * nz, nx * nz, nx * ny), max(self.shape)
+            self._vz = (wp.empty((lines, n), dtype=wp.int32, device=self.dev),
+                        wp.empty((lines, n + 1), dtype=wp.float64, device=self.dev))
+        return self._vz
 
 
 _KEEP = 2  # shapes whose buffers are kept (a SLAM frame alternates the field's and the planner's)
@@ -154,10 +162,13 @@ def _buffers(rt, shape) -> _Buffers:
     return b
 
 
+def _device_mask(rt, m: np.ndarray):
+    return wp.array(m.astype(np.uint8), dtype=wp.uint8, device=rt.device)
+
+
 def field_rows(rt, m: np.ndarray, res: float, radius=None):
     if radius is not None:  # the mask up, then as a device mask
-        mask = wp.array(m.astype(np.uint8), dtype=wp.uint8, device=rt.device)
-        return field_rows_mask(rt, mask, m.shape, res, radius)
+        return field_rows_mask(rt, _device_mask(rt, m), m.shape, res, radius)
     b, sq = _squared_distance(rt, m)
     rows = wp.empty((m.size, 4), dtype=wp.float64, device=rt.device)
     b.launch(_rows, m.shape, [sq, wp.float64(res), rows], rt.device)
@@ -166,8 +177,7 @@ def field_rows(rt, m: np.ndarray, res: float, radius=None):
 
 def squared_distance(rt, m: np.ndarray, radius=None) -> np.ndarray:
     if radius is not None:
-        mask = wp.array(m.astype(np.uint8), dtype=wp.uint8, device=rt.device)
-        return _truncated(rt, mask, radius)[1].numpy()
+        return _truncated(rt, _device_mask(rt, m), radius)[1].numpy()
     return _squared_distance(rt, m)[1].numpy()
 
 
@@ -223,10 +233,11 @@ _INF = wp.int64(int(INF))
 def _passes(rt, b: _Buffers):
     """The three passes, x then y then z, from ``b.f`` (destroyed) into ``b.g``, returned."""
     f, g = b.f, b.g
+    v, z = b.parabolas()
     nx, ny, nz = f.shape
     for i, (src, dst, axis, length, count, stride) in enumerate(
             ((f, g, 0, nx, ny * nz, nz), (g, f, 1, ny, nx * nz, nz), (f, g, 2, nz, nx * ny, ny))):
-        b.launch(_pass, count, [src, dst, axis, length, stride, b.v, b.z, _INF], rt.device, slot=i)
+        b.launch(_pass, count, [src, dst, axis, length, stride, v, z, _INF], rt.device, slot=i)
     return g
 
 
