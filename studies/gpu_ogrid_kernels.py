@@ -8,7 +8,14 @@ persisting between frames as in a mapping run. CUDA activity timing (``wp.timing
 ``runs`` frames after a warm-up; also the wall time of the same frames synchronised once at the
 end, so launch gaps show beside the kernels' sum.
 
-Usage (project root):  python3 studies/gpu_ogrid_kernels.py OUT.json [RUNS]
+LAYOUT ``sparse``: the same frame into the block-sparse map (no bounds) through the API with device
+points (``hpec bench ogrid``'s ``hpec_sparse_device`` case: the scan's bounds found on the device,
+the touched blocks read back, new blocks given pool slots on the host, the report read), the map
+persisting between frames; besides the kernels, the host time of each of ``BlockMap.insert``'s
+phases (each synchronised at its end, in a separate pass, so the kernels and the wall above are
+not perturbed by it).
+
+Usage (project root):  python3 studies/gpu_ogrid_kernels.py OUT.json [RUNS] [dense|sparse]
 A dry run on a CPU (no kernel times there): HPEC_GPU_DEVICE=cpu python3 studies/gpu_ogrid_kernels.py /tmp/x.json 2
 """
 
@@ -27,18 +34,57 @@ from hpec.ogrid.bench import scan_bounds
 from hpec.ogrid.scenes import synthetic_room
 
 
-def main(path, runs=50):
+def phases(g, dev_pts, o, rng, runs, sync) -> dict:
+    """Mean host time (ms) of each phase of ``BlockMap.insert`` over ``runs`` frames, each phase
+    ended by ``sync`` (the phases as the method runs them)."""
+    from hpec.kernels import raycast
+
+    bm, res = g._blocks, g.resolution
+    t = {k: 0.0 for k in ("bounds", "mark", "touched", "slots", "apply", "counts")}
+    for _ in range(runs):
+        a = time.perf_counter()
+        c = raycast.scan_constants(o, res, rng)
+        mn, mx, _ = bm._mod.points_bounds(dev_pts)
+        wlo, wshape = raycast._scan_window(None, o, res, rng, extent=(mn, mx))
+        e = bm.EDGE
+        lo = (wlo // e) * e
+        win = bm._win
+        nb = np.asarray(win.shape, np.int64) // e
+        sync(); b = time.perf_counter(); t["bounds"] += b - a
+        win.mark(dev_pts, c, lo)
+        sync(); a = time.perf_counter(); t["mark"] += a - b
+        ids = win.touched_blocks(nb)
+        sync(); b = time.perf_counter(); t["touched"] += b - a
+        slots = bm._slots(raycast._box_keys(ids, lo // e, nb))
+        a = time.perf_counter(); t["slots"] += a - b
+        win.apply_pool(ids, slots, nb, bm._pool, g.sensor.hit, g.sensor.miss, *g.sensor.clamp)
+        sync(); b = time.perf_counter(); t["apply"] += b - a
+        win.read_counts()
+        t["counts"] += time.perf_counter() - b
+    return {k: 1e3 * v / runs for k, v in t.items()}
+
+
+def main(path, runs=50, layout="dense"):
     import warp as wp
 
     device = os.environ.get("HPEC_GPU_DEVICE", "cuda")
     rt = backends.get_runtime("warp", device)
     pts, o = synthetic_room()
     res, rng = 0.05, 5.6
-    g = OccupancyGrid(res, bounds=scan_bounds(pts, o, res, rng), backend="warp", device=device)
-    dev_pts = g._box.upload(finite_rows(pts)[0])
+    if layout not in ("dense", "sparse"):
+        raise SystemExit(f"layout must be dense or sparse, got {layout!r}")
+    if layout == "dense":
+        g = OccupancyGrid(res, bounds=scan_bounds(pts, o, res, rng), backend="warp", device=device)
+        dev_pts = g._box.upload(finite_rows(pts)[0])
 
-    def frame():
-        g._box.insert(dev_pts, o, res, rng, g.sensor, report=False)
+        def frame():
+            g._box.insert(dev_pts, o, res, rng, g.sensor, report=False)
+    else:
+        g = OccupancyGrid(res, backend="warp", device=device)
+        dev_pts = g._blocks.upload(finite_rows(pts)[0])
+
+        def frame():
+            g.insert_point_cloud(dev_pts, o, max_range=rng)
 
     for _ in range(3):
         frame()
@@ -58,15 +104,22 @@ def main(path, runs=50):
     per = dict(sorted(per.items(), key=lambda kv: -kv[1]))
     d = np.linalg.norm(pts - o, axis=1, keepdims=True)
     steps = ray_steps(o + (pts - o) * np.minimum(1.0, rng / d), o, res)
-    out = {"device": rt.device_name, "runs": runs, "wall_ms_per_frame": wall_ms, "gpu_ms_per_frame": per,
-           "gpu_ms_sum": sum(per.values()), "points": int(pts.shape[0]), "dda_steps": steps,
-           "box_voxels": int(np.prod(g._box.shape))}
-    print(f"{rt.device_name}: wall {wall_ms:.3f} ms a frame, kernels {out['gpu_ms_sum']:.3f} ms; {steps} DDA steps")
+    store = g._store
+    out = {"device": rt.device_name, "layout": layout, "runs": runs, "wall_ms_per_frame": wall_ms,
+           "gpu_ms_per_frame": per, "gpu_ms_sum": sum(per.values()), "points": int(pts.shape[0]), "dda_steps": steps,
+           "box_voxels": int(np.prod(store._win.shape if layout == "sparse" else store.shape))}
+    if layout == "sparse":
+        out["blocks"] = store.blocks
+        out["host_phase_ms"] = phases(g, dev_pts, o, rng, runs, rt.synchronize)
+    print(f"{rt.device_name} ({layout}): wall {wall_ms:.3f} ms a frame, kernels {out['gpu_ms_sum']:.3f} ms; "
+          f"{steps} DDA steps")
     for name, ms in per.items():
         print(f"  {ms:8.4f} ms  {name}")
+    for name, ms in out.get("host_phase_ms", {}).items():
+        print(f"  {ms:8.4f} ms  phase {name} (synchronised)")
     with open(path, "w") as f:
         json.dump(out, f, indent=1)
 
 
 if __name__ == "__main__":
-    main(sys.argv[1], *(int(a) for a in sys.argv[2:3]))
+    main(sys.argv[1], *(int(a) for a in sys.argv[2:3]), *sys.argv[3:4])

@@ -26,7 +26,8 @@ for w in $what; do
           --backend $be --device ${HPEC_GPU_DEVICE:-cuda} --repeats 10 --min-time 1 --json "$out/ogrid_scan_$be.json" || status=1
       done ;;
     ogridk)  # the insertion's per-kernel GPU times (Warp on CUDA), for the study's cost model
-      python3 studies/gpu_ogrid_kernels.py "$out/insert_kernels_warp.json" || status=1 ;;
+      python3 studies/gpu_ogrid_kernels.py "$out/insert_kernels_warp.json" || status=1
+      python3 studies/gpu_ogrid_kernels.py "$out/insert_kernels_sparse_warp.json" 50 sparse || status=1 ;;
     fiducial)
       for be in ${HPEC_GPU_BACKENDS:-warp taichi}; do
         python3 -m hpec.cli bench fiducial --backend $be --device ${HPEC_GPU_DEVICE:-cuda} --repeats 10 --min-time 1 \
