@@ -9,11 +9,11 @@ persisting between frames as in a mapping run. CUDA activity timing (``wp.timing
 end, so launch gaps show beside the kernels' sum.
 
 LAYOUT ``sparse``: the same frame into the block-sparse map (no bounds) through the API with device
-points (``hpec bench ogrid``'s ``hpec_sparse_device`` case: the scan's bounds found on the device,
-the touched blocks read back, new blocks given pool slots on the host, the report read), the map
-persisting between frames; besides the kernels, the host time of each of ``BlockMap.insert``'s
-phases (each synchronised at its end, in a separate pass, so the kernels and the wall above are
-not perturbed by it).
+points (``hpec bench ogrid``'s ``hpec_sparse_device`` case: the touched blocks and the counts read
+back, new blocks given pool slots on the host, the report made), the map persisting between
+frames (on a GPU its window is origin +- max_range, no bounds read back); besides the kernels,
+the host time of each of ``BlockMap.insert``'s phases (each synchronised at its end, in a
+separate pass, so the kernels and the wall above are not perturbed by it).
 
 Usage (project root):  python3 studies/gpu_ogrid_kernels.py OUT.json [RUNS] [dense|sparse]
 A dry run on a CPU (no kernel times there): HPEC_GPU_DEVICE=cpu python3 studies/gpu_ogrid_kernels.py /tmp/x.json 2
@@ -36,31 +36,34 @@ from hpec.ogrid.scenes import synthetic_room
 
 def phases(g, dev_pts, o, rng, runs, sync) -> dict:
     """Mean host time (ms) of each phase of ``BlockMap.insert`` over ``runs`` frames, each phase
-    ended by ``sync`` (the phases as the method runs them)."""
+    ended by ``sync`` (the phases as the method runs them: the points' bounds only where the map's
+    window is "points"; the counts come back with the touched blocks)."""
     from hpec.kernels import raycast
 
     bm, res = g._blocks, g.resolution
-    t = {k: 0.0 for k in ("bounds", "mark", "touched", "slots", "apply", "counts")}
+    t = {k: 0.0 for k in ("window", "mark", "touched", "slots", "apply")}
     for _ in range(runs):
         a = time.perf_counter()
         c = raycast.scan_constants(o, res, rng)
-        mn, mx, _ = bm._mod.points_bounds(dev_pts)
+        if bm.window == "range":
+            o32, r32 = np.asarray(o, np.float32), np.float32(rng)
+            mn, mx = o32 - r32, o32 + r32
+        else:
+            mn, mx, _ = bm._mod.points_bounds(dev_pts)
         wlo, wshape = raycast._scan_window(None, o, res, rng, extent=(mn, mx))
         e = bm.EDGE
         lo = (wlo // e) * e
         win = bm._win
         nb = np.asarray(win.shape, np.int64) // e
-        sync(); b = time.perf_counter(); t["bounds"] += b - a
+        sync(); b = time.perf_counter(); t["window"] += b - a
         win.mark(dev_pts, c, lo)
         sync(); a = time.perf_counter(); t["mark"] += a - b
-        ids = win.touched_blocks(nb)
+        ids, _ = win.touched_blocks(nb)
         sync(); b = time.perf_counter(); t["touched"] += b - a
         slots = bm._slots(raycast._box_keys(ids, lo // e, nb))
         a = time.perf_counter(); t["slots"] += a - b
         win.apply_pool(ids, slots, nb, bm._pool, g.sensor.hit, g.sensor.miss, *g.sensor.clamp)
-        sync(); b = time.perf_counter(); t["apply"] += b - a
-        win.read_counts()
-        t["counts"] += time.perf_counter() - b
+        sync(); t["apply"] += time.perf_counter() - a
     return {k: 1e3 * v / runs for k, v in t.items()}
 
 

@@ -11,11 +11,17 @@ from hpec.kernels import raycast
 from hpec.ogrid import OccupancyGrid, SensorModel
 
 
-def test_block_map_equals_numpy_over_growing_scans(accel_target, rng):
+# the scan window from the points' bounds (the CPU default) or origin +- max_range (a GPU's):
+# the same maps and reports either way
+WINDOWS = pytest.mark.parametrize("window", ["points", "range"])
+
+
+@WINDOWS
+def test_block_map_equals_numpy_over_growing_scans(accel_target, rng, window):
     sensor = SensorModel(prob_hit=0.9, prob_miss=0.3)  # reaches the clamps within a few scans
     ref = OccupancyGrid(0.06, sensor=sensor)
     dev = OccupancyGrid(0.06, sensor=sensor, backend=accel_target.backend, device=accel_target.device)
-    dev._blocks = raycast.BlockMap(backend=accel_target.backend, device=accel_target.device, blocks=2)
+    dev._blocks = raycast.BlockMap(backend=accel_target.backend, device=accel_target.device, blocks=2, window=window)
     extents = [0.5, 2.0, 1.0, 3.5, 3.5]  # the window grows twice; the pool from 2 blocks many times
     for i, ext in enumerate(extents):
         pts = rng.uniform([-ext, -ext, -0.5], [ext, ext, ext], (2500, 3))
@@ -60,17 +66,19 @@ def test_block_map_is_for_taichi_and_warp():
         raycast.BlockMap(backend="numpy")
 
 
-def test_block_map_takes_device_points(accel_target, rng):
+@WINDOWS
+def test_block_map_takes_device_points(accel_target, rng, window):
     host = OccupancyGrid(0.07, backend=accel_target.backend, device=accel_target.device)
     dev = OccupancyGrid(0.07, backend=accel_target.backend, device=accel_target.device)
-    for i in range(3):
+    dev._blocks = raycast.BlockMap(backend=accel_target.backend, device=accel_target.device, window=window)
+    for i in range(4):
         pts = rng.uniform([-2, -1.5, -1], [2, 1.5, 4], (3000, 3)).astype(np.float32)
         org = rng.uniform(-0.3, 0.3, 3)
         pts[4:8] = [np.nan, 0, 0]
         pts[9, 2] = -np.inf
-        if i == 2:  # a point outside OctoMap's key range: the window falls back to the points' ends
+        if i >= 2:  # a point outside OctoMap's key range: the window falls back to the points' ends
             pts[11] = [1.0e5, 0.5, 0.5]
-        mr = 2.5 if i % 2 else -1.0
+        mr = [-1.0, 2.5, -1.0, 1.0e5][i]  # the last: origin +- max_range leaves the key range too
         a = host.insert_point_cloud(pts.astype(np.float64), org, max_range=mr)
         b = dev.insert_point_cloud(dev._blocks.upload(pts), org, max_range=mr)
         assert dataclasses.asdict(a) == dataclasses.asdict(b) and b.non_finite == 5 and b.free_voxels > 1000

@@ -247,10 +247,15 @@ class BlockMap:
 
     EDGE = 8
 
-    def __init__(self, *, backend: str, device: str = "cpu", blocks: int = 1024):
+    def __init__(self, *, backend: str, device: str = "cpu", blocks: int = 1024, window: str | None = None):
         self.rt = backends.get_runtime(backend, device)
         if self.rt.backend == "numpy":
             raise ValueError("the block-sparse map runs on Taichi or Warp; numpy's unbounded map is the host-merged one")
+        if window not in (None, "points", "range"):
+            raise ValueError(f"window must be None, 'points' or 'range', got {window!r}")
+        # the scan window (see insert): "points" their bounding box, "range" origin +- max_range
+        # where there is one; None: "range" on a GPU, "points" elsewhere
+        self.window = window or ("range" if self.rt.is_cuda else "points")
         self._mod = backend_module(__name__, self.rt.backend)
         self._pool = self._mod.Pool(self.rt, blocks)
         self._bkeys = np.empty(0, np.int64)  # sorted packed block keys
@@ -296,18 +301,28 @@ class BlockMap:
     def insert(self, points, origin, res: float, max_range: float, sensor) -> np.ndarray:
         """Insert one scan: finite host points (N, 3), or a device array (from :meth:`upload` or
         :meth:`device_points`; its non-finite rows skipped and counted by the kernel, its
-        bounding box found on the device). The int64 counts of :meth:`BoxMap.insert`."""
+        bounding box found on the device). The int64 counts of :meth:`BoxMap.insert`. The scan
+        is marked into a window of stamps around it: the points' bounding box cut to origin +-
+        max_range, or with ``window`` "range" (a GPU's default) and a max_range the whole origin
+        +- max_range (no bounds read back); either holds every voxel the scan touches, so the
+        updates are the same."""
         c = scan_constants(origin, res, max_range)
         on_device = self.device_points(points) is not None
-        if on_device:
-            p = points
+        p = points if on_device else np.ascontiguousarray(np.asarray(points, np.float32).reshape(-1, 3))
+        if self.window == "range" and max_range >= 0:
+            # the scan's reach: on a GPU reading the points' bounds back costs more than the
+            # larger window's block scan (the same updates: any window holding the scan's
+            # voxels gives them)
+            o32, r32 = np.asarray(origin, np.float32), np.float32(max_range)
+            host = (lambda: finite_rows(backends.to_host(p))[0]) if on_device else p
+            wlo, wshape = _scan_window(host, origin, res, max_range, extent=(o32 - r32, o32 + r32))
+        elif on_device:
             mn, mx, finite = self._mod.points_bounds(p)
             if finite == 0:
                 return np.array([0] * 6 + [p.shape[0]], np.int64)
             wlo, wshape = _scan_window(lambda: finite_rows(backends.to_host(p))[0], origin, res, max_range,
                                        extent=(mn, mx))
         else:
-            p = np.ascontiguousarray(np.asarray(points, np.float32).reshape(-1, 3))
             wlo, wshape = _scan_window(p, origin, res, max_range)
         e = self.EDGE
         lo = (wlo // e) * e
@@ -321,14 +336,16 @@ class BlockMap:
         shape = np.asarray(win.shape, np.int64)
         win.mark(p if on_device else win.points(p), c, lo)
         nb = shape // e
-        ids = win.touched_blocks(nb)
-        if ids.size:
+        # one read: the touched blocks and the counts, for the report and the window check (a
+        # clipped ray only drops marks, so it is checked before the update)
+        ids, counts = win.touched_blocks(nb)
+        if ids.size and not (counts[2] or counts[3]):
             slots = self._slots(_box_keys(ids, lo // e, nb))  # the blocks' packed keys, as a box's voxels'
             hit, miss = sensor.hit, sensor.miss
             cmin, cmax = sensor.clamp
             win.apply_pool(ids, slots, nb, self._pool, hit, miss, cmin, cmax)
-        counts = win.read_counts()  # one read for the report and the window check (a clipped ray only drops marks)
         if counts[2] or counts[3]:
+            self._win = None  # its stamps not applied: the map is as before the scan
             raise RuntimeError(f"{counts[3]} rays and {counts[2]} points left their scan's window {lo.tolist()} + "
                                f"{shape.tolist()}: a bug in the window's bounds")
         return counts

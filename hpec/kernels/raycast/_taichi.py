@@ -292,18 +292,27 @@ def _block_voxel(b, v, n1, n2, nb1, nb2):
 
 @ti.kernel
 def _touched_blocks(stamp: ti.types.ndarray(dtype=ti.u8, ndim=1), flags: ti.types.ndarray(dtype=ti.u8, ndim=1),
-                    n1: ti.i32, n2: ti.i32, nb1: ti.i32, nb2: ti.i32, touched: ti.types.ndarray(dtype=ti.u8, ndim=1)):
+                    n1: ti.i32, n2: ti.i32, nb1: ti.i32, nb2: ti.i32, touched: ti.types.ndarray(dtype=ti.u8, ndim=1),
+                    counts: ti.types.ndarray(dtype=ti.i32, ndim=1)):
     # 1 for the window's 8^3 blocks with a stamped voxel (rows of 8 looked at only where the
-    # block flags of their ends are set)
+    # block flags of their ends are set), and the stamped voxels counted free / occupied (the
+    # report's updates: each stamped voxel gets one), so the counts are whole before the update
     for b in range(touched.shape[0]):
-        hit = ti.u8(0)
+        nv = ti.Vector([0, 0], dt=ti.i32)
         base = _block_base(b, n1, n2, nb1, nb2)
         for r in range(64):
             j = base + _row(r, n1, n2)
             if flags[j // BLOCK] != 0 or flags[(j + 7) // BLOCK] != 0:
                 for k in range(8):
-                    if stamp[j + k] != 0:
-                        hit = ti.u8(1)
+                    st = stamp[j + k]
+                    if st == 2:
+                        nv[1] += 1
+                    elif st != 0:
+                        nv[0] += 1
+        hit = ti.u8(0)
+        if nv[0] + nv[1] > 0:
+            hit = ti.u8(1)
+            _add_counts(counts, b, nv)
         touched[b] = hit
 
 
@@ -312,29 +321,25 @@ def _apply_pool_blocks(stamp: ti.types.ndarray(dtype=ti.u8, ndim=1), ids: ti.typ
                        slots: ti.types.ndarray(dtype=ti.i32, ndim=1), m: ti.i32, n1: ti.i32, n2: ti.i32, nb1: ti.i32,
                        nb2: ti.i32,
                        values: ti.types.ndarray(dtype=ti.f32, ndim=1), hit: ti.f32, miss: ti.f32, cmin: ti.f32,
-                       cmax: ti.f32, counts: ti.types.ndarray(dtype=ti.i32, ndim=1)):
-    # CPU: _apply_pool a thread a block, its rows of 8 found once, the counts summed locally
+                       cmax: ti.f32):
+    # CPU: _apply_pool a thread a block, its rows of 8 found once (the counts: _touched_blocks')
     for t in range(m):
-        nv = ti.Vector([0, 0], dt=ti.i32)
         base = ti.cast(slots[t], ti.i64) * 512
         b0 = _block_base(ids[t], n1, n2, nb1, nb2)
         for r in range(64):
-            nv += _update_run(stamp, values, b0 + _row(r, n1, n2), base + r * 8, 8, hit, miss, cmin, cmax)
-        _add_counts(counts, t, nv)
+            _update_run(stamp, values, b0 + _row(r, n1, n2), base + r * 8, 8, hit, miss, cmin, cmax)
 
 
 @ti.kernel
 def _apply_pool(stamp: ti.types.ndarray(dtype=ti.u8, ndim=1), ids: ti.types.ndarray(dtype=ti.i32, ndim=1),
                 slots: ti.types.ndarray(dtype=ti.i32, ndim=1), m: ti.i32, n1: ti.i32, n2: ti.i32, nb1: ti.i32, nb2: ti.i32,
-                values: ti.types.ndarray(dtype=ti.f32, ndim=1), hit: ti.f32, miss: ti.f32, cmin: ti.f32, cmax: ti.f32,
-                counts: ti.types.ndarray(dtype=ti.i32, ndim=1)):
+                values: ti.types.ndarray(dtype=ti.f32, ndim=1), hit: ti.f32, miss: ti.f32, cmin: ti.f32, cmax: ti.f32):
     # the update of the touched window blocks ids[t] into their pool blocks slots[t] (512
-    # float32 each, x-major), t < m, a thread a voxel
+    # float32 each, x-major), t < m, a thread a voxel (the counts: _touched_blocks')
     for t, v in ti.ndrange(m, 512):
         j = _block_voxel(ids[t], v, n1, n2, nb1, nb2)
         if stamp[j] != 0:
-            o = _update(stamp, values, j, ti.cast(slots[t], ti.i64) * 512 + v, hit, miss, cmin, cmax)
-            ti.atomic_add(counts[256 + 64 * o + v % 64], 1)
+            _update(stamp, values, j, ti.cast(slots[t], ti.i64) * 512 + v, hit, miss, cmin, cmax)
 
 
 @ti.kernel
@@ -621,13 +626,15 @@ class Volume:
         _occ_mask(self.values, *self.shape, *(int(v) for v in start), *(int(v) for v in shape), float(thr), mask)
         return mask
 
-    def touched_blocks(self, nb) -> np.ndarray:
-        """Indices (int64, ascending) of the window's 8^3 blocks (``nb`` per axis; the shape a
-        multiple of 8) with a stamped voxel."""
+    def touched_blocks(self, nb) -> tuple[np.ndarray, np.ndarray]:
+        """(indices (int64, ascending) of the window's 8^3 blocks (``nb`` per axis; the shape a
+        multiple of 8) with a stamped voxel, the scan's counts as :meth:`read_counts` gives
+        them, the free and occupied updates included)."""
         if self._touched is None or self._touched.shape[0] != int(np.prod(nb)):
             self._touched = ti.ndarray(ti.u8, shape=int(np.prod(nb)))  # every entry written by the kernel
-        _touched_blocks(self.stamp, self.flags, self.shape[1], self.shape[2], int(nb[1]), int(nb[2]), self._touched)
-        return np.flatnonzero(self._touched.to_numpy())
+        _touched_blocks(self.stamp, self.flags, self.shape[1], self.shape[2], int(nb[1]), int(nb[2]), self._touched,
+                        self.counts)
+        return np.flatnonzero(self._touched.to_numpy()), self.read_counts()
 
     def apply_pool(self, ids, slots, nb, pool, hit, miss, cmin, cmax) -> None:
         """The stamped voxels of window blocks ``ids`` into pool blocks ``slots``; stamps and
@@ -643,7 +650,7 @@ class Volume:
             dst.from_numpy(buf)
         (_apply_pool_blocks if self.on_host else _apply_pool)(
             self.stamp, *self._pairs, m, self.shape[1], self.shape[2], int(nb[1]), int(nb[2]), pool.values,
-            float(hit), float(miss), float(cmin), float(cmax), self.counts)
+            float(hit), float(miss), float(cmin), float(cmax))
         self.flags.fill(0)
 
     def read_counts(self) -> np.ndarray:

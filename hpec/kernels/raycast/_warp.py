@@ -319,18 +319,27 @@ def _block_voxel(b: int, v: int, n1: int, n2: int, nb1: int, nb2: int):
 
 @wp.kernel
 def _touched_blocks(stamp: wp.array(dtype=wp.uint8), flags: wp.array(dtype=wp.uint8), n1: int, n2: int, nb1: int,
-                    nb2: int, touched: wp.array(dtype=wp.uint8)):
+                    nb2: int, touched: wp.array(dtype=wp.uint8), counts: wp.array(dtype=wp.int32)):
     # 1 for the window's 8^3 blocks with a stamped voxel (rows of 8 looked at only where the
-    # block flags of their ends are set)
+    # block flags of their ends are set), and the stamped voxels counted free / occupied (the
+    # report's updates: each stamped voxel gets one), so the counts are whole before the update
     b = wp.tid()
-    hit = wp.uint8(0)
+    n_free = int(0)
+    n_occ = int(0)
     base = _block_base(b, n1, n2, nb1, nb2)
     for r in range(64):
         j = base + _row(r, n1, n2)
         if flags[j // BLOCK] != wp.uint8(0) or flags[(j + 7) // BLOCK] != wp.uint8(0):
             for k in range(8):
-                if stamp[j + k] != wp.uint8(0):
-                    hit = wp.uint8(1)
+                st = stamp[j + k]
+                if st == wp.uint8(2):
+                    n_occ += 1
+                elif st != wp.uint8(0):
+                    n_free += 1
+    hit = wp.uint8(0)
+    if n_free + n_occ > 0:
+        hit = wp.uint8(1)
+        _add_counts(counts, b, n_free, n_occ)
     touched[b] = hit
 
 
@@ -338,39 +347,31 @@ def _touched_blocks(stamp: wp.array(dtype=wp.uint8), flags: wp.array(dtype=wp.ui
 def _pool_voxel(stamp: wp.array(dtype=wp.uint8), ids: wp.array(dtype=wp.int32), slots: wp.array(dtype=wp.int32),
                 t: int, v: int, n1: int, n2: int, nb1: int, nb2: int, values: wp.array(dtype=wp.float32),
                 hit: wp.float32, miss: wp.float32, cmin: wp.float32, cmax: wp.float32):
-    # voxel v of touched window block ids[t] into pool block slots[t]: 0 untouched, 1 free, 2 occupied
+    # voxel v of touched window block ids[t] into pool block slots[t]
     j = _block_voxel(int(ids[t]), v, n1, n2, nb1, nb2)
-    if stamp[j] == wp.uint8(0):
-        return 0
-    return 1 + _update(stamp, values, j, int(slots[t]) * 512 + v, hit, miss, cmin, cmax)
+    if stamp[j] != wp.uint8(0):
+        _update(stamp, values, j, int(slots[t]) * 512 + v, hit, miss, cmin, cmax)
 
 
 @wp.kernel
 def _apply_pool_blocks(stamp: wp.array(dtype=wp.uint8), ids: wp.array(dtype=wp.int32), slots: wp.array(dtype=wp.int32),
                        n1: int, n2: int, nb1: int, nb2: int, values: wp.array(dtype=wp.float32), hit: wp.float32,
-                       miss: wp.float32, cmin: wp.float32, cmax: wp.float32, counts: wp.array(dtype=wp.int32)):
-    # CPU: a thread a touched block, its rows of 8 found once, the counts summed locally
+                       miss: wp.float32, cmin: wp.float32, cmax: wp.float32):
+    # CPU: a thread a touched block, its rows of 8 found once (the counts: _touched_blocks')
     t = wp.tid()
-    n_free = int(0)
-    n_occ = int(0)
     base = int(slots[t]) * 512
     b0 = _block_base(int(ids[t]), n1, n2, nb1, nb2)
     for r in range(64):
-        f, o = _update_run(stamp, values, b0 + _row(r, n1, n2), base + r * 8, 8, hit, miss, cmin, cmax)
-        n_free += f
-        n_occ += o
-    _add_counts(counts, t, n_free, n_occ)
+        _update_run(stamp, values, b0 + _row(r, n1, n2), base + r * 8, 8, hit, miss, cmin, cmax)
 
 
 @wp.kernel
 def _apply_pool_voxels(stamp: wp.array(dtype=wp.uint8), ids: wp.array(dtype=wp.int32), slots: wp.array(dtype=wp.int32),
                        n1: int, n2: int, nb1: int, nb2: int, values: wp.array(dtype=wp.float32), hit: wp.float32,
-                       miss: wp.float32, cmin: wp.float32, cmax: wp.float32, counts: wp.array(dtype=wp.int32)):
+                       miss: wp.float32, cmin: wp.float32, cmax: wp.float32):
     # GPU: a thread a voxel of the touched blocks
     i = wp.tid()
-    r = _pool_voxel(stamp, ids, slots, i // 512, i % 512, n1, n2, nb1, nb2, values, hit, miss, cmin, cmax)
-    if r > 0:
-        wp.atomic_add(counts, 192 + 64 * r + i % 64, 1)
+    _pool_voxel(stamp, ids, slots, i // 512, i % 512, n1, n2, nb1, nb2, values, hit, miss, cmin, cmax)
 
 
 @wp.func
@@ -541,6 +542,29 @@ def _pool_mask(values: wp.array(dtype=wp.float32), slots: wp.array(dtype=wp.int3
         mask[offs[i, 0] + v // 64, offs[i, 1] + (v // 8) % 8, offs[i, 2] + v % 8] = wp.uint8(1)
 
 
+def _read(cache: dict, dev, **arrays) -> list[np.ndarray]:
+    """Host views of device arrays on ``dev``, in the order given: on a GPU copied into pinned
+    host buffers (one a name, kept in ``cache`` for the next read) and one wait on the current
+    stream for all of them (``.numpy()`` would allocate and wait each); on the CPU the arrays
+    themselves. Valid until the next read of the same name."""
+    if str(dev).startswith("cpu"):
+        return [a.numpy() for a in arrays.values()]
+    out = []
+    for name, a in arrays.items():
+        h = cache.get(name)
+        if h is None or h.shape != a.shape or h.dtype != a.dtype:
+            h = cache[name] = wp.empty(a.shape, dtype=a.dtype, device="cpu", pinned=True)
+        wp.copy(h, a)
+        out.append(h)
+    wp.synchronize_stream(wp.get_stream(dev))
+    return [h.numpy() for h in out]
+
+
+def _sum_slots(counts: np.ndarray) -> np.ndarray:
+    """The 7 counters (int64) of a counts array spread over :data:`SLOTS` slots each."""
+    return counts.reshape(7, SLOTS).sum(axis=1).astype(np.int64)
+
+
 class Volume:
     """Stamps (uint8: 0 untouched, 1 free, 2 occupied in the scan being inserted), block flags
     (uint8 a :data:`BLOCK` voxels: some voxel stamped) and, for a map, float32 log-odds of a box
@@ -554,6 +578,8 @@ class Volume:
         self.flags = wp.zeros((cells + BLOCK - 1) // BLOCK, dtype=wp.uint8, device=self.dev)
         self.occ = wp.zeros(0, dtype=wp.int32, device=self.dev)
         self._touched = None  # a block-sparse map's touched-block flags, kept between scans
+        self._pairs = None  # its update's (window block ids, pool slots): device arrays and their host staging
+        self._host = {}  # pinned host copies of device arrays read back each scan (CUDA)
         self.values = wp.full(cells, UNKNOWN, dtype=wp.float32, device=self.dev) if with_values else None
         self.counts = wp.zeros(7 * SLOTS, dtype=wp.int32, device=self.dev)
         self._bbox = self._bbox0 = None  # occupied_bbox's result and the value it starts from
@@ -612,29 +638,44 @@ class Volume:
                     self.dev)
         return mask
 
-    def touched_blocks(self, nb) -> np.ndarray:
-        """Indices (int64, ascending) of the window's 8^3 blocks (``nb`` per axis; the shape a
-        multiple of 8) with a stamped voxel."""
+    def touched_blocks(self, nb) -> tuple[np.ndarray, np.ndarray]:
+        """(indices (int64, ascending) of the window's 8^3 blocks (``nb`` per axis; the shape a
+        multiple of 8) with a stamped voxel, the scan's counts as :meth:`read_counts` gives
+        them, the free and occupied updates included): one read of the device."""
         if self._touched is None or self._touched.shape[0] != int(np.prod(nb)):
             self._touched = wp.empty(int(np.prod(nb)), dtype=wp.uint8, device=self.dev)  # every entry written
-        wp.launch(_touched_blocks, dim=self._touched.shape[0], device=self.dev,
-                  inputs=[self.stamp, self.flags, self.shape[1], self.shape[2], int(nb[1]), int(nb[2]), self._touched])
-        return np.flatnonzero(self._touched.numpy())
+        self.launch(_touched_blocks, self._touched.shape[0], [self.stamp, self.flags, self.shape[1], self.shape[2],
+                                                              int(nb[1]), int(nb[2]), self._touched, self.counts],
+                    self.dev)
+        touched, counts = _read(self._host, self.dev, touched=self._touched, counts=self.counts)
+        return np.flatnonzero(touched), _sum_slots(counts)
 
     def apply_pool(self, ids, slots, nb, pool, hit, miss, cmin, cmax) -> None:
         """The stamped voxels of window blocks ``ids`` into pool blocks ``slots``; stamps and
-        flags cleared."""
-        args = [self.stamp, wp.array(np.asarray(ids, np.int32), dtype=wp.int32, device=self.dev),
-                wp.array(np.asarray(slots, np.int32), dtype=wp.int32, device=self.dev), self.shape[1], self.shape[2],
-                int(nb[1]), int(nb[2]), pool.values, float(hit), float(miss), float(cmin), float(cmax), self.counts]
-        if str(self.dev).startswith("cpu"):
-            wp.launch(_apply_pool_blocks, dim=len(ids), device=self.dev, inputs=args)
+        flags cleared. Nothing waits for the device: on a GPU the pairs go up from pinned
+        buffers that the next scan's :meth:`touched_blocks` writes again only after its wait."""
+        m = len(ids)
+        on_cpu = str(self.dev).startswith("cpu")
+        if self._pairs is None or self._pairs[0].shape[0] < m:  # kept between scans (no allocation a scan)
+            cap = max(m, 2 * (0 if self._pairs is None else self._pairs[0].shape[0]))
+            dev = [wp.empty(cap, dtype=wp.int32, device=self.dev) for _ in range(2)]
+            host = dev if on_cpu else [wp.empty(cap, dtype=wp.int32, device="cpu", pinned=True) for _ in range(2)]
+            self._pairs = (*dev, *host)
+        d_ids, d_slots, h_ids, h_slots = self._pairs
+        for h, d, v in ((h_ids, d_ids, ids), (h_slots, d_slots, slots)):
+            h.numpy()[:m] = v
+            if d is not h:
+                wp.copy(d, h, count=m)
+        args = [self.stamp, d_ids, d_slots, self.shape[1], self.shape[2], int(nb[1]), int(nb[2]), pool.values,
+                float(hit), float(miss), float(cmin), float(cmax)]
+        if on_cpu:
+            self.launch(_apply_pool_blocks, m, args, self.dev)
         else:
-            wp.launch(_apply_pool_voxels, dim=len(ids) * 512, device=self.dev, inputs=args)
+            self.launch(_apply_pool_voxels, m * 512, args, self.dev)
         self.flags.zero_()
 
     def read_counts(self) -> np.ndarray:
-        return self.counts.numpy().reshape(7, SLOTS).sum(axis=1).astype(np.int64)
+        return _sum_slots(_read(self._host, self.dev, counts=self.counts)[0])
 
     def read_stamps(self) -> np.ndarray:
         return self.stamp.numpy()
@@ -702,6 +743,9 @@ class Pool:
     def __init__(self, rt, blocks: int):
         self.dev = rt.device
         self.values = wp.full(max(1, int(blocks)) * 512, UNKNOWN, dtype=wp.float32, device=self.dev)
+        self._bounds = None  # block_bounds' output, kept while the pool's block count stays
+        self._host = {}  # its pinned host copy (CUDA)
+        self.launch = Relauncher().launch
 
     @property
     def capacity(self) -> int:
@@ -718,9 +762,12 @@ class Pool:
     def block_bounds(self, blocks: int, thr) -> np.ndarray:
         """(blocks, 6) int64: each of the first ``blocks`` blocks' local min and max voxel index
         above ``thr`` (max -1: none)."""
-        out = wp.empty((max(1, int(blocks)), 6), dtype=wp.int32, device=self.dev)
-        wp.launch(_pool_bounds, dim=int(blocks), device=self.dev, inputs=[self.values, float(thr), out])
-        return out.numpy()[: int(blocks)].astype(np.int64)
+        n = max(1, int(blocks))
+        if self._bounds is None or self._bounds.shape[0] != n:
+            self._bounds = wp.empty((n, 6), dtype=wp.int32, device=self.dev)
+        if blocks:
+            self.launch(_pool_bounds, int(blocks), [self.values, float(thr), self._bounds], self.dev)
+        return _read(self._host, self.dev, bounds=self._bounds)[0][: int(blocks)].astype(np.int64)
 
     def mask(self, slots, offsets, shape, thr):
         """3-D uint8 mask of ``shape``: 1 at the voxels above ``thr`` of blocks ``slots``, whose
