@@ -6,7 +6,8 @@ and what the host spends launching and waiting. Kernels inside a CUDA graph (the
 are not seen by the timer: the stereo's GPU time is not in the table.
 
     python studies/gpu_pipeline_kernels.py EUROC_FOLDER OUT.json
-(HPEC_GPU_DEVICE=cpu for a dry run here: no times there)
+(HPEC_GPU_DEVICE=cpu for a dry run here: no times there; HPEC_PIPELINE_BOUNDS=none runs the
+unbounded block-sparse map, `hpec slam`'s default, instead of the dense box)
 """
 
 from __future__ import annotations
@@ -25,8 +26,11 @@ def main(argv):
 
     from hpec.slam import pipeline
 
+    bounds = os.environ.get("HPEC_PIPELINE_BOUNDS", "auto")
+    if bounds not in ("auto", "none"):
+        raise SystemExit(f"HPEC_PIPELINE_BOUNDS must be auto or none, got {bounds!r}")
     params = pipeline.SlamParams(backend="warp", device=os.environ.get("HPEC_GPU_DEVICE", "cuda"),
-                                   bounds="auto")
+                                   bounds=None if bounds == "none" else "auto")
     with tempfile.TemporaryDirectory() as d:
         pipeline.run(folder, d, params, write=False)  # compiles and loads the kernels
         wp.timing_begin(cuda_filter=wp.TIMING_KERNEL | wp.TIMING_MEMCPY | wp.TIMING_MEMSET)
@@ -40,7 +44,8 @@ def main(argv):
         calls[name] = calls.get(name, 0) + 1
     per = dict(sorted(per.items(), key=lambda kv: -kv[1]))
     stage_means = {k: sum(t[k] for t in r["timing"][1:]) / max(1, n - 1) for k in r["timing"][0] if k != "frame"}
-    out = {"frames": n, "wall_ms_per_frame_timed": r["wall_s"] * 1e3 / n, "gpu_ms_per_frame": per,
+    out = {"map": "block-sparse (unbounded)" if params.bounds is None else "dense box (auto)", "frames": n,
+           "wall_ms_per_frame_timed": r["wall_s"] * 1e3 / n, "gpu_ms_per_frame": per,
            "launches_per_frame": {k: calls[k] / n for k in per}, "gpu_ms_per_frame_sum": sum(per.values()),
            "host_stage_ms_mean_frames_1_on": stage_means,
            "note": "SGM's kernels run in a CUDA graph, which the activity timer does not see"}

@@ -543,21 +543,24 @@ def _pool_mask(values: wp.array(dtype=wp.float32), slots: wp.array(dtype=wp.int3
 
 
 def _read(cache: dict, dev, **arrays) -> list[np.ndarray]:
-    """Host views of device arrays on ``dev``, in the order given: on a GPU copied into pinned
-    host buffers (one a name, kept in ``cache`` for the next read) and one wait on the current
+    """Host views of device arrays on ``dev``, in the order given (an ``(array, rows)`` pair
+    reads only its first rows): on a GPU copied into pinned host buffers (one a name, kept in
+    ``cache`` for the next read and grown only when too small) and one wait on the current
     stream for all of them (``.numpy()`` would allocate and wait each); on the CPU the arrays
     themselves. Valid until the next read of the same name."""
+    arrays = {k: v if isinstance(v, tuple) else (v, v.shape[0]) for k, v in arrays.items()}
     if str(dev).startswith("cpu"):
-        return [a.numpy() for a in arrays.values()]
+        return [a.numpy()[:rows] for a, rows in arrays.values()]
     out = []
-    for name, a in arrays.items():
+    for name, (a, rows) in arrays.items():
         h = cache.get(name)
-        if h is None or h.shape != a.shape or h.dtype != a.dtype:
+        if h is None or h.shape[0] < a.shape[0] or h.shape[1:] != a.shape[1:] or h.dtype != a.dtype:
             h = cache[name] = wp.empty(a.shape, dtype=a.dtype, device="cpu", pinned=True)
-        wp.copy(h, a)
-        out.append(h)
+        if rows:
+            wp.copy(h, a, count=rows * (a.size // max(1, a.shape[0])))
+        out.append((h, rows))
     wp.synchronize_stream(wp.get_stream(dev))
-    return [h.numpy() for h in out]
+    return [h.numpy()[:rows] for h, rows in out]
 
 
 def _sum_slots(counts: np.ndarray) -> np.ndarray:
@@ -762,12 +765,12 @@ class Pool:
     def block_bounds(self, blocks: int, thr) -> np.ndarray:
         """(blocks, 6) int64: each of the first ``blocks`` blocks' local min and max voxel index
         above ``thr`` (max -1: none)."""
-        n = max(1, int(blocks))
-        if self._bounds is None or self._bounds.shape[0] != n:
-            self._bounds = wp.empty((n, 6), dtype=wp.int32, device=self.dev)
-        if blocks:
-            self.launch(_pool_bounds, int(blocks), [self.values, float(thr), self._bounds], self.dev)
-        return _read(self._host, self.dev, bounds=self._bounds)[0][: int(blocks)].astype(np.int64)
+        n = int(blocks)
+        if self._bounds is None or self._bounds.shape[0] < n:  # the pool's capacity: reallocated as it grows
+            self._bounds = wp.empty((max(1, self.capacity, n), 6), dtype=wp.int32, device=self.dev)
+        if n:
+            self.launch(_pool_bounds, n, [self.values, float(thr), self._bounds], self.dev)
+        return _read(self._host, self.dev, bounds=(self._bounds, n))[0].astype(np.int64)
 
     def mask(self, slots, offsets, shape, thr):
         """3-D uint8 mask of ``shape``: 1 at the voxels above ``thr`` of blocks ``slots``, whose
