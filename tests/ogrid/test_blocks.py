@@ -98,3 +98,34 @@ def test_block_map_takes_device_points(accel_target, rng, window):
         wrong = ti.ndarray(ti.f32, shape=(4, 2))
     with pytest.raises(TypeError, match="float32 \\(N, 3\\)"):
         dev.insert_point_cloud(wrong, np.zeros(3))
+
+
+def test_pool_bounds_kernels_agree_with_numpy(rng):
+    # the Warp pool's per-block bounds: a thread a block (CPU) and a thread a slab with atomics
+    # (GPU), both run here on the CPU, against numpy
+    pytest.importorskip("warp")
+    import warp as wp
+
+    from hpec.kernels.raycast import _warp as kw
+
+    n = 9
+    v = np.full((n, 512), -1.0e30, np.float32)
+    v[1] = 1.0  # full block
+    for s in range(2, n):
+        idx = rng.choice(512, size=int(rng.integers(1, 40)), replace=False)
+        v[s, idx] = rng.uniform(-2, 2, idx.size)  # block 0 stays empty
+    vals = wp.array(v.reshape(-1), dtype=wp.float32, device="cpu")
+    local = np.stack(np.unravel_index(np.arange(512), (8, 8, 8)), axis=1)
+    for thr in (np.float32(0.0), np.float32(-1.0e29)):
+        want = np.tile([8, 8, 8, -1, -1, -1], (n, 1))
+        for s in range(n):
+            k = local[v[s] > thr]
+            if k.size:
+                want[s] = [*k.min(axis=0), *k.max(axis=0)]
+        a = wp.empty((n, 6), dtype=wp.int32, device="cpu")
+        wp.launch(kw._pool_bounds, dim=n, inputs=[vals, float(thr), a], device="cpu")
+        b = wp.empty((n, 6), dtype=wp.int32, device="cpu")
+        wp.launch(kw._pool_bounds_init, dim=n, inputs=[b], device="cpu")
+        wp.launch(kw._pool_bounds_slabs, dim=(n, 8), inputs=[vals, float(thr), b], device="cpu")
+        np.testing.assert_array_equal(a.numpy(), want)
+        np.testing.assert_array_equal(b.numpy(), want)

@@ -533,6 +533,42 @@ def _pool_bounds(values: wp.array(dtype=wp.float32), thr: wp.float32, out: wp.ar
 
 
 @wp.kernel
+def _pool_bounds_init(out: wp.array2d(dtype=wp.int32)):
+    s = wp.tid()
+    for k in range(3):
+        out[s, k] = 8
+        out[s, 3 + k] = -1
+
+
+@wp.kernel
+def _pool_bounds_slabs(values: wp.array(dtype=wp.float32), thr: wp.float32, out: wp.array2d(dtype=wp.int32)):
+    # GPU: _pool_bounds a thread a slab (the 64 voxels of one x index a) of a block, into
+    # bounds set by _pool_bounds_init, by atomic minima and maxima (the same result in any
+    # order): a thread a block runs 512 serial loads on ~1 warp an SM, latency-bound
+    s, a = wp.tid()
+    lo1 = int(8)
+    lo2 = int(8)
+    hi1 = int(-1)
+    hi2 = int(-1)
+    base = s * 512 + a * 64
+    for v in range(64):
+        if values[base + v] > thr:
+            b = v // 8
+            c = v % 8
+            lo1 = wp.min(lo1, b)
+            lo2 = wp.min(lo2, c)
+            hi1 = wp.max(hi1, b)
+            hi2 = wp.max(hi2, c)
+    if hi1 >= 0:
+        wp.atomic_min(out, s, 0, a)
+        wp.atomic_min(out, s, 1, lo1)
+        wp.atomic_min(out, s, 2, lo2)
+        wp.atomic_max(out, s, 3, a)
+        wp.atomic_max(out, s, 4, hi1)
+        wp.atomic_max(out, s, 5, hi2)
+
+
+@wp.kernel
 def _pool_mask(values: wp.array(dtype=wp.float32), slots: wp.array(dtype=wp.int32),
                offs: wp.array2d(dtype=wp.int32), thr: wp.float32, mask: wp.array3d(dtype=wp.uint8)):
     # 1 in the (zeroed) mask at the voxels above thr of pool blocks slots[i], block i's voxel
@@ -768,8 +804,11 @@ class Pool:
         n = int(blocks)
         if self._bounds is None or self._bounds.shape[0] < n:  # the pool's capacity: reallocated as it grows
             self._bounds = wp.empty((max(1, self.capacity, n), 6), dtype=wp.int32, device=self.dev)
-        if n:
+        if n and str(self.dev).startswith("cpu"):
             self.launch(_pool_bounds, n, [self.values, float(thr), self._bounds], self.dev)
+        elif n:
+            self.launch(_pool_bounds_init, n, [self._bounds], self.dev)
+            self.launch(_pool_bounds_slabs, (n, 8), [self.values, float(thr), self._bounds], self.dev)
         return _read(self._host, self.dev, bounds=(self._bounds, n))[0].astype(np.int64)
 
     def mask(self, slots, offsets, shape, thr):
@@ -778,7 +817,7 @@ class Pool:
         mask = wp.zeros(tuple(int(v) for v in shape), dtype=wp.uint8, device=self.dev)
         s = wp.array(np.asarray(slots, np.int32), dtype=wp.int32, device=self.dev)
         o = wp.array(np.ascontiguousarray(offsets, np.int32), dtype=wp.int32, device=self.dev)
-        wp.launch(_pool_mask, dim=(len(slots), 512), device=self.dev, inputs=[self.values, s, o, float(thr), mask])
+        self.launch(_pool_mask, (len(slots), 512), [self.values, s, o, float(thr), mask], self.dev)
         return mask
 
     def write(self, values: np.ndarray) -> None:
