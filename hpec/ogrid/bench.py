@@ -10,6 +10,7 @@ from hpec import backends, system
 from hpec.bench import Case, Work
 from hpec.kernels._bench import versions_for
 from hpec.kernels._checks import finite_rows
+from hpec.kernels import raycast
 from hpec.kernels.raycast import TREE_MAX, pack
 from hpec.ogrid import OccupancyGrid
 
@@ -90,15 +91,20 @@ def cases(points, origin, *, res: float, max_range: float, backend: str, device:
             return g
 
         # As the dense case: the map persists between frames; scored on a fresh map of one frame.
-        kind = "host-merged sorted keys" if rt.backend == "numpy" else "block-sparse, 8^3 blocks on the device"
+        # The block map's scan window (its memory is in memory_bytes): the points' box, or on a
+        # GPU origin +- max_range (hpec.kernels.raycast.BlockMap)
+        window = "origin +- max_range" if raycast.BlockMap.default_window(rt.is_cuda) == "range" and max_range >= 0 \
+            else "the points' box"
+        kind = "host-merged sorted keys" if rt.backend == "numpy" else \
+            f"block-sparse, 8^3 blocks on the device, scan window {window}"
         out.append(Case(impl="hpec_sparse", prepare=lambda: {"grid": fresh_sparse()},
                         run=lambda st: st["grid"].insert_point_cloud(pts, o, max_range=max_range),
                         fetch=lambda st: fresh_sparse(), score=score_ours,
                         params={**params, "discretize": False, "layout": f"sparse ({kind}), API call (host points, "
                                 "report read)", **rt.notes}, label="hpec_sparse", **common))
         if rt.is_cuda:
-            # The API call with the points already on the device: the block map finds the scan's
-            # bounding box there; it still reads the counts and the touched blocks back.
+            # The API call with the points already on the device: one read a scan (the touched
+            # blocks and the counts).
             def prepare_sparse_device():
                 g = fresh_sparse()
                 return {"grid": g, "points": g._blocks.upload(finite_rows(pts)[0])}

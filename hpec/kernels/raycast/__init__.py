@@ -253,14 +253,18 @@ class BlockMap:
             raise ValueError("the block-sparse map runs on Taichi or Warp; numpy's unbounded map is the host-merged one")
         if window not in (None, "points", "range"):
             raise ValueError(f"window must be None, 'points' or 'range', got {window!r}")
-        # the scan window (see insert): "points" their bounding box, "range" origin +- max_range
-        # where there is one; None: "range" on a GPU, "points" elsewhere
-        self.window = window or ("range" if self.rt.is_cuda else "points")
+        self.window = window or self.default_window(self.rt.is_cuda)
         self._mod = backend_module(__name__, self.rt.backend)
         self._pool = self._mod.Pool(self.rt, blocks)
         self._bkeys = np.empty(0, np.int64)  # sorted packed block keys
         self._bslot = np.empty(0, np.int64)  # their pool slots
         self._win = None
+
+    @staticmethod
+    def default_window(cuda: bool) -> str:
+        """The scan window (see :meth:`insert`): "points" their bounding box, "range" origin +-
+        max_range where there is one; "range" on a GPU, "points" elsewhere."""
+        return "range" if cuda else "points"
 
     @property
     def blocks(self) -> int:
