@@ -25,6 +25,15 @@ def check_array(name: str, x: Any, *, dtype, ndim: int, finite: bool = True) -> 
     return np.ascontiguousarray(x)
 
 
+def real_array(name: str, x: Any) -> np.ndarray:
+    """``x`` as float64, after checking it holds real numbers (integers or floats): complex
+    values would lose their imaginary part and strings or objects fail with numpy's message."""
+    a = x if isinstance(x, np.ndarray) else np.asarray(x)
+    if a.dtype.kind not in "iuf":
+        raise TypeError(f"{name} must be real numbers (integer or float), got {a.dtype}")
+    return a.astype(np.float64, copy=False)
+
+
 def finite_rows(x: np.ndarray) -> tuple[np.ndarray, int]:
     """(the rows of a float (N, K) array whose values are all finite, how many rows were dropped).
     No copy when every value is finite (one pass); else a column-wise test (a row reduction

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hpec.kernels import raycast
-from hpec.kernels._checks import check_count, finite_rows
+from hpec.kernels._checks import check_count, finite_rows, real_array
 
 
 def logodds(p: float) -> np.float32:
@@ -174,7 +174,7 @@ class OccupancyGrid:
         box leaves OctoMap's key range) and the kernel skips and counts the non-finite points;
         ``discretize`` needs host points.
         """
-        o = np.asarray(origin, dtype=np.float64)
+        o = real_array("origin", origin)
         if o.shape != (3,) or not np.isfinite(o).all():
             raise ValueError(f"origin must be 3 finite numbers, got {np.asarray(origin).tolist()}")
         if isinstance(max_range, bool) or not isinstance(max_range, (int, float)) or math.isnan(max_range):
@@ -185,7 +185,7 @@ class OccupancyGrid:
         if not isinstance(points, (np.ndarray, list, tuple)) and hasattr(points, "__cuda_array_interface__"):
             raise TypeError(f"device arrays ({type(points).__name__}) go into a map of the same backend and device "
                             f"(Taichi / Warp); this map is {self.backend}: pass numpy points")
-        pts = np.asarray(points, dtype=np.float64)
+        pts = real_array("points", points)
         if pts.ndim != 2 or pts.shape[1] != 3:
             raise ValueError(f"points must have shape (N, 3), got {pts.shape}")
         report = InsertionReport(points=int(pts.shape[0]))
@@ -304,7 +304,7 @@ class OccupancyGrid:
 
     def log_odds(self, points) -> np.ndarray:
         """float32 log-odds at each point's voxel, NaN where unknown."""
-        p = np.asarray(points, dtype=np.float64)
+        p = real_array("points", points)
         if p.ndim != 2 or p.shape[1] != 3:
             raise ValueError(f"points must have shape (N, 3), got {p.shape}")
         if not np.isfinite(p).all():
@@ -343,8 +343,8 @@ class OccupancyGrid:
             (hit (N,) bool, ends (N, 3) float32): for a hit the occupied voxel's centre; otherwise
             the centre of the voxel where the walk stopped (unknown, past max_range or the edge).
         """
-        o = np.atleast_2d(np.asarray(origins, np.float64))
-        d = np.atleast_2d(np.asarray(directions, np.float64))
+        o = np.atleast_2d(real_array("origins", origins))
+        d = np.atleast_2d(real_array("directions", directions))
         if o.shape[-1] != 3 or d.shape[-1] != 3 or o.ndim != 2 or d.ndim != 2:
             raise ValueError(f"origins and directions must be (N, 3), got {o.shape} and {d.shape}")
         o, d = np.broadcast_arrays(o, d)
