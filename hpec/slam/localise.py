@@ -21,6 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hpec.kernels._checks import real_array
+
 
 class DistanceField:
     """The field of a box of the map: ``shape`` (X, Y, Z) voxels, ``origin`` the world
@@ -148,15 +150,25 @@ def register(points, field: DistanceField, T0, *, huber: float | None = None, ma
     from hpec.kernels import register as rk
 
     on_dev_points = rk.on_device(points)
-    p = points if on_dev_points else np.asarray(points, np.float64)
+    p = points if on_dev_points else real_array("points", points)
     shape = tuple(p.shape)
     if len(shape) != 2 or shape[1] != 3 or shape[0] < 6:
         raise ValueError(f"points must be (N, 3) with N >= 6, got {shape}")
     if not on_dev_points and not np.isfinite(p).all():
         raise ValueError("points must be finite")
-    T = np.array(T0, np.float64)
+    T = real_array("T0", T0).copy()
     if T.shape != (4, 4) or not np.isfinite(T).all():
         raise ValueError(f"T0 must be a finite 4x4 matrix, got shape {T.shape}")
+    R = T[:3, :3]
+    if not (np.allclose(R.T @ R, np.eye(3), atol=1e-5) and np.linalg.det(R) > 0
+            and np.allclose(T[3], [0.0, 0.0, 0.0, 1.0], rtol=0, atol=1e-9)):
+        raise ValueError("T0 must be a rigid transform: an orthonormal rotation (det +1, to 1e-5) and a last row "
+                         "0, 0, 0, 1")
+    for name, v in (("huber", huber), ("max_rms", max_rms)):
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 < v < math.inf):
+            raise ValueError(f"{name} must be None or a positive number of metres, got {v!r}")
+    if isinstance(min_inliers, bool) or not isinstance(min_inliers, (int, float)) or not 0 <= min_inliers <= 1:
+        raise ValueError(f"min_inliers must be a share from 0 to 1, got {min_inliers!r}")
     rk.check_search(tol, max_iterations)
     if on_device not in (None, True, False):
         raise ValueError(f"on_device must be True, False or None, got {on_device!r}")

@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from hpec.kernels.wavefront import LENGTHS, OFFSETS, check_costs
+from hpec.kernels.wavefront import LENGTHS, OFFSETS, check_cell, check_costs
 
 UNKNOWN, FREE, OCCUPIED = -1, 0, 1
 
@@ -65,9 +65,7 @@ def cost_grid(state, resolution: float, robot_radius: float = 0.0, *, unknown: s
 def astar(cost, start, goal) -> tuple[list[tuple[int, int, int]], float]:
     """(path of cells from start to goal, its cost); ValueError if unreachable."""
     c, g = check_costs(cost, goal)
-    s = tuple(int(v) for v in start)
-    if len(s) != 3 or any(not 0 <= s[i] < c.shape[i] for i in range(3)):
-        raise ValueError(f"start {start!r} outside the grid {c.shape}")
+    s = check_cell(start, c.shape)
     if not np.isfinite(c[s]):
         raise ValueError(f"start {s} lies in an obstacle (infinite cost)")
     cmin = float(c.min())  # the cheapest cell: finite, as the goal's is (inf sorts above every number)

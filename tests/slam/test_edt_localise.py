@@ -141,6 +141,15 @@ def test_divergence_is_reported(scene):
         register(np.full((10, 3), np.nan), field, far)
     with pytest.raises(ValueError, match="4x4"):
         register(pc, field, np.eye(3))
+    with pytest.raises(ValueError, match="rigid transform"):
+        register(pc, field, 2 * far)  # scaled: not a rotation, last row 0, 0, 0, 2
+    with pytest.raises(TypeError, match="points must be real"):
+        register(pc.astype(complex), field, far)
+    for name in ("huber", "max_rms"):
+        with pytest.raises(ValueError, match=f"{name} must be None or a positive"):
+            register(pc, field, far, **{name: -0.1})
+    with pytest.raises(ValueError, match="min_inliers must be a share"):
+        register(pc, field, far, min_inliers=1.5)
 
 
 def test_normal_equations_agree_across_backends(target, scene, rng):

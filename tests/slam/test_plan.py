@@ -96,6 +96,12 @@ def test_route_bad_input(accel_target, rng):
         route(c, wall, free, **kw)
     with pytest.raises(ValueError, match="outside the grid"):
         route(c, (99, 0, 0), free, **kw)
+    with pytest.raises(ValueError, match="whole grid indices"):
+        route(c, (free[0] + 0.5, free[1], free[2]), free, **kw)
+    with pytest.raises(TypeError, match="goal must be 3 whole numbers"):
+        route(c, free, "abc", **kw)
+    with pytest.raises(ValueError, match="whole grid indices"):
+        astar(c, free, (free[0], free[1] + 0.25, free[2]))
     with pytest.raises(ValueError, match="check_every"):
         route(c, free, free, check_every=0, **kw)
     with pytest.raises(ValueError, match="do not fit"):

@@ -21,6 +21,7 @@ the planning box never crosses to the host."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -40,9 +41,7 @@ def check_costs(cost, goal) -> tuple[np.ndarray, tuple]:
         raise ValueError(f"cost must be a non-empty 3-D grid, got shape {c.shape}")
     if np.isnan(c).any() or (c <= 0).any():
         raise ValueError("cell costs must be positive (inf for walls), not NaN or <= 0")
-    g = tuple(int(v) for v in goal)
-    if len(g) != 3 or any(not 0 <= g[i] < c.shape[i] for i in range(3)):
-        raise ValueError(f"goal {goal!r} outside the grid {c.shape}")
+    g = check_cell(goal, c.shape, "goal")
     if not np.isfinite(c[g]):
         raise ValueError(f"goal {g} lies in a wall (infinite cost)")
     return np.ascontiguousarray(c), g
@@ -103,7 +102,7 @@ def route(cost, start, goal, *, backend: str = "numpy", device: str = "cpu", che
     """Least-cost 26-connected path from ``start`` to ``goal`` on a host cost grid (see the
     module docstring); ValueError when unreachable, or start or goal in a wall."""
     c, g = check_costs(cost, goal)
-    s = _check_start(start, c.shape)
+    s = check_cell(start, c.shape)
     _check_every(check_every)
     rt = backends.get_runtime(backend, device)
     mod = backend_module(__name__, rt.backend)
@@ -131,7 +130,7 @@ def route_on_masks(known, wall, mask_shape, offset, shape, start, goal, *, unkno
         raise ValueError(f"the masks {mask_shape} at {off} do not fit in the grid {shape}")
     if not (unknown_cost >= 1):
         raise ValueError(f"unknown_cost must be >= 1 (inf: walls), got {unknown_cost!r}")
-    s, g = _check_start(start, shape), _check_start(goal, shape, "goal")
+    s, g = check_cell(start, shape), check_cell(goal, shape, "goal")
     _check_every(check_every)
     rt = backends.get_runtime(backend, device)
     if rt.backend == "numpy":
@@ -207,10 +206,20 @@ def sweep_limit(shape, check_every: int) -> int:
     return int(np.prod(shape)) + 2 * check_every
 
 
-def _check_start(start, shape, name: str = "start") -> tuple:
-    s = tuple(int(v) for v in start)
-    if len(s) != 3 or any(not 0 <= s[i] < shape[i] for i in range(3)):
-        raise ValueError(f"{name} {start!r} outside the grid {tuple(shape)}")
+def check_cell(cell, shape, name: str = "start") -> tuple:
+    """``cell`` as a tuple of 3 ints: three whole numbers (ints, or floats with no fraction)
+    inside a grid of ``shape``; TypeError / ValueError naming ``name`` otherwise."""
+    try:
+        v = list(cell)
+    except TypeError:
+        raise TypeError(f"{name} must be 3 whole numbers (grid indices), got {cell!r}") from None
+    if len(v) != 3 or any(isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)) for x in v):
+        raise TypeError(f"{name} must be 3 whole numbers (grid indices), got {cell!r}")
+    if any(not (math.isfinite(x) and float(x).is_integer()) for x in v):
+        raise ValueError(f"{name} {cell!r} must be whole grid indices")
+    s = tuple(int(x) for x in v)
+    if any(not 0 <= s[i] < shape[i] for i in range(3)):
+        raise ValueError(f"{name} {cell!r} outside the grid {tuple(shape)}")
     return s
 
 
