@@ -22,6 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
+from hpec.kernels._checks import real_array
+
 
 SCALAR_POINTS = 16  # undistort up to this many points on Python floats (numpy's call overhead dominates)
 
@@ -85,12 +87,14 @@ class Camera:
     def from_matrix(cls, K, dist=None, size=(640, 480)) -> "Camera":
         """From a 3x3 camera matrix (no skew), OpenCV distortion (4, 5 or more coefficients;
         only k1 k2 p1 p2 k3 are modelled, others must be 0) and (width, height)."""
-        K = np.asarray(K, np.float64)
+        K = real_array("K", K)
         if K.shape != (3, 3) or not np.isfinite(K).all():
             raise ValueError(f"K must be a finite 3x3 matrix, got shape {K.shape}")
         if abs(K[0, 1]) > 1e-12 or np.any(K[2] != [0, 0, 1]) or K[1, 0] != 0:
             raise ValueError("K must be [[fx, 0, cx], [0, fy, cy], [0, 0, 1]] (no skew)")
-        d = np.zeros(5) if dist is None else np.asarray(dist, np.float64).ravel()
+        d = np.zeros(5) if dist is None else real_array("dist", dist).ravel()
+        if not np.isfinite(d).all():
+            raise ValueError("dist must be finite (no NaN or inf)")
         if d.size < 4:
             raise ValueError(f"dist needs at least 4 coefficients (k1, k2, p1, p2), got {d.size}")
         if d.size > 5 and np.any(d[5:] != 0):

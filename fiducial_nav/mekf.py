@@ -27,13 +27,25 @@ from dataclasses import dataclass
 import numpy as np
 
 from fiducial_nav.so3 import exp_so3, log_so3, skew  # noqa: F401 - part of this module's API
+from hpec.kernels._checks import real_array
+
+
+def check_rotation(R, name: str = "R") -> np.ndarray:
+    """``R`` as a float64 3x3 rotation matrix (finite, orthonormal to 1e-6, det +1);
+    TypeError / ValueError naming ``name`` otherwise."""
+    Rm = real_array(name, R)
+    if Rm.shape != (3, 3) or not np.isfinite(Rm).all():
+        raise ValueError(f"{name} must be a finite 3x3 rotation matrix, got shape {Rm.shape}")
+    if np.abs(Rm @ Rm.T - np.eye(3)).max() > 1e-6 or np.linalg.det(Rm) < 0:
+        raise ValueError(f"{name} must be a rotation matrix (orthonormal to 1e-6, det +1)")
+    return Rm
 
 
 def quaternion_from_matrix(R) -> np.ndarray:
     """Unit quaternion (w, x, y, z), w >= 0, of a rotation matrix."""
     from scipy.spatial.transform import Rotation
 
-    x, y, z, w = Rotation.from_matrix(R).as_quat()
+    x, y, z, w = Rotation.from_matrix(check_rotation(R)).as_quat()
     q = np.array([w, x, y, z])
     return q if w >= 0 else -q
 
@@ -122,8 +134,10 @@ class MEKF:
         return np.sqrt(np.diag(self.P))
 
     def initialise(self, R, t) -> None:
+        """Start the filter at pose (R, t) (a rotation and a finite 3-vector), at rest."""
+        Rm, tm = self._check_measurement(R, t, "the initial pose")
         pr = self.params
-        self.p, self.R = np.array(t, np.float64).reshape(3), np.array(R, np.float64)
+        self.p, self.R = tm.copy(), Rm.copy()
         self.v, self.w = np.zeros(3), np.zeros(3)
         self.P = np.diag([pr.pos_sigma**2] * 3 + [pr.init_vel_sigma**2] * 3 + [pr.att_sigma**2] * 3
                          + [pr.init_rate_sigma**2] * 3)
@@ -166,16 +180,14 @@ class MEKF:
         self.P = (self.P + self.P.T) / 2
 
     @staticmethod
-    def _check_measurement(R_meas, t_meas):
-        Rm_ = np.asarray(R_meas, np.float64)
-        tm = np.asarray(t_meas, np.float64).reshape(-1)
+    def _check_measurement(R_meas, t_meas, what: str = "a measurement"):
+        Rm_ = real_array("R", R_meas)
+        tm = real_array("t", t_meas).reshape(-1)
         if Rm_.shape != (3, 3) or tm.shape != (3,):
-            raise ValueError(f"a measurement is a 3x3 rotation and a 3-vector, got {Rm_.shape} and {tm.shape}")
+            raise ValueError(f"{what} is a 3x3 rotation and a 3-vector, got {Rm_.shape} and {tm.shape}")
         if not (np.isfinite(Rm_).all() and np.isfinite(tm).all()):
-            raise ValueError("measurement must be finite (no NaN or inf)")
-        if np.abs(Rm_ @ Rm_.T - np.eye(3)).max() > 1e-6 or np.linalg.det(Rm_) < 0:
-            raise ValueError("R_meas must be a rotation matrix")
-        return Rm_, tm
+            raise ValueError(f"{what} must be finite (no NaN or inf)")
+        return check_rotation(Rm_, f"R of {what}"), tm
 
     def _gate_result(self, nis: float, Rm_, tm) -> UpdateResult | None:
         """The result of a gated-out measurement (counted; a restart after too many), or None

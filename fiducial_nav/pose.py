@@ -35,15 +35,20 @@ import numpy as np
 from fiducial_nav.camera import Camera
 from fiducial_nav.so3 import exp_so3
 from fiducial_nav.target import _succ
+from hpec.kernels._checks import real_array
 
 
 def absolute_orientation(P, Q) -> tuple[np.ndarray, np.ndarray]:
     """(R, t) minimising sum |R P_i + t - Q_i|² over rotations (det R = +1), for (N, 3) arrays, N >= 3."""
-    P, Q = np.asarray(P, np.float64), np.asarray(Q, np.float64)
+    P, Q = real_array("P", P), real_array("Q", Q)
     if P.shape != Q.shape or P.ndim != 2 or P.shape[1] != 3 or P.shape[0] < 3:
         raise ValueError(f"P and Q must both be (N, 3) with N >= 3, got {P.shape} and {Q.shape}")
     if not (np.isfinite(P).all() and np.isfinite(Q).all()):
         raise ValueError("P and Q must be finite")
+    for name, X in (("P", P), ("Q", Q)):
+        sv = np.linalg.svd(X - X.mean(axis=0), compute_uv=False)
+        if sv[1] <= 1e-12 * max(sv[0], 1e-300):
+            raise ValueError(f"{name}'s points are coincident or collinear: the rotation is not determined")
     return _absolute_orientation(P, Q)
 
 
@@ -89,13 +94,16 @@ def _object_error(v, P, R, t) -> float:
 
 def haralick(rays, points, R0=None, t0=None, *, max_iterations: int = 50, tol: float = 1e-12):
     """(R, t, error, iterations, converged) by the iteration in the module docstring."""
-    v = np.asarray(rays, np.float64)
-    P = np.asarray(points, np.float64)
+    v = real_array("rays", rays)
+    P = real_array("points", points)
     if v.shape != P.shape or v.ndim != 2 or v.shape[1] != 3 or v.shape[0] < 3:
         raise ValueError(f"rays and points must both be (N, 3) with N >= 3, got {v.shape} and {P.shape}")
     if not (np.isfinite(v).all() and np.isfinite(P).all()):
         raise ValueError("rays and points must be finite")
-    v = v / np.linalg.norm(v, axis=1, keepdims=True)
+    norms = np.linalg.norm(v, axis=1, keepdims=True)
+    if not (norms > 0).all():
+        raise ValueError(f"rays must be non-zero directions, got {int((norms == 0).sum())} zero ray(s)")
+    v = v / norms
     if isinstance(max_iterations, bool) or not isinstance(max_iterations, int) or max_iterations < 1:
         raise ValueError(f"max_iterations must be a positive integer, got {max_iterations!r}")
     if R0 is None and np.ptp(P[:, 2]) < 1e-12 and v.shape[0] >= 4:

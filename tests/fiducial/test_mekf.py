@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
-from fiducial_nav.mekf import MEKF, MEKFParams, exp_so3, log_so3, noisy_measurement, sample_trajectory
+from fiducial_nav.mekf import MEKF, MEKFParams, exp_so3, log_so3, noisy_measurement, quaternion_from_matrix, sample_trajectory
 
 DT = 0.1
 
@@ -111,6 +111,19 @@ def test_bad_measurements_leave_the_state_alone():
         with pytest.raises(ValueError, match=msg):
             f.update(R, t)
     assert all(np.array_equal(a, b) for a, b in zip(before, (f.p, f.R, f.P)))
+
+
+def test_bad_initial_pose_and_rotations():
+    f = MEKF()
+    for R, t, err, msg in ((np.eye(3), [np.nan, 0, 1], ValueError, "initial pose must be finite"),
+                           (3 * np.eye(3), [0, 0, 1], ValueError, "rotation matrix"),
+                           (np.eye(3), [0, 1], ValueError, "3x3 rotation and a 3-vector"),
+                           (np.eye(3).astype(complex), [0, 0, 1], TypeError, "real numbers")):
+        with pytest.raises(err, match=msg):
+            f.initialise(R, t)
+    assert not f.initialised
+    with pytest.raises(ValueError, match="rotation matrix"):
+        quaternion_from_matrix(2 * np.eye(3))
 
 
 @pytest.mark.parametrize("kw, msg", [({"pos_sigma": 0}, "pos_sigma"), ({"accel_psd": float("nan")}, "accel_psd"),

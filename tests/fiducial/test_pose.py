@@ -125,3 +125,19 @@ def rotation_about(axis, angle):
 
     a = np.asarray(axis, np.float64)
     return exp_so3(a / np.linalg.norm(a) * angle)
+
+
+def test_absolute_orientation_and_haralick_bad_input(rng):
+    P = rng.normal(size=(6, 3))
+    with pytest.raises(ValueError, match="coincident or collinear"):
+        absolute_orientation(np.zeros((5, 3)), np.zeros((5, 3)))
+    with pytest.raises(ValueError, match="coincident or collinear"):
+        absolute_orientation(P, np.outer(np.arange(6.0), [1.0, 2.0, 3.0]))  # a line
+    with pytest.raises(TypeError, match="P must be real"):
+        absolute_orientation(P.astype(complex), P)
+    absolute_orientation(P * [1, 1, 0], P * [1, 1, 0])  # coplanar (the planar target): fine
+    rays = P + [0, 0, 5.0]
+    with pytest.raises(ValueError, match="non-zero directions"):
+        haralick(np.vstack([rays[:5], np.zeros(3)]), P)
+    with pytest.raises(TypeError, match="rays must be real"):
+        haralick(rays.astype(complex), P)
