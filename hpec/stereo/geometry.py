@@ -9,9 +9,11 @@ from pathlib import Path
 
 import numpy as np
 
+from hpec.kernels._checks import real_array
+
 
 def _matrix(name: str, a, shape) -> np.ndarray:
-    a = np.asarray(a, np.float64)
+    a = real_array(name, a)
     if a.shape != shape:
         raise ValueError(f"{name} must have shape {shape}, got {a.shape}")
     if not np.isfinite(a).all():
@@ -152,7 +154,7 @@ class Rectifier:
 
 def depth_from_disparity(disparity: np.ndarray, focal: float, baseline: float) -> np.ndarray:
     """Depth (same units as ``baseline``) = focal * baseline / d; NaN where d is NaN or <= 0."""
-    d = np.asarray(disparity, np.float32)
+    d = real_array("disparity", disparity).astype(np.float32)
     if d.ndim != 2:
         raise ValueError(f"disparity must be 2-D, got shape {d.shape}")
     if not (np.isfinite(focal) and focal > 0 and np.isfinite(baseline) and baseline > 0):
@@ -169,10 +171,13 @@ def points_from_disparity(disparity: np.ndarray, Q: np.ndarray, image: np.ndarra
     in [0, 1] when ``image`` is given; pixels with no disparity (NaN or <= 0) are left out."""
     import cv2
 
-    d = np.asarray(disparity, np.float32)
+    d = real_array("disparity", disparity).astype(np.float32)
     if d.ndim != 2:
         raise ValueError(f"disparity must be 2-D, got shape {d.shape}")
     Q = _matrix("Q", Q, (4, 4))
+    if max_depth is not None and (isinstance(max_depth, bool) or not isinstance(max_depth, (int, float))
+                                  or not 0 < max_depth < float("inf")):
+        raise ValueError(f"max_depth must be None or a positive finite depth, got {max_depth!r}")
     valid = d > 0
     xyz = cv2.reprojectImageTo3D(np.where(valid, d, 0).astype(np.float32), Q)
     valid &= np.isfinite(xyz).all(axis=2)
@@ -181,6 +186,10 @@ def points_from_disparity(disparity: np.ndarray, Q: np.ndarray, image: np.ndarra
     pts = xyz[valid].astype(np.float64)
     if image is None:
         return pts, None
+    image = np.asarray(image)
+    if image.dtype.kind not in "uf" or image.ndim not in (2, 3):
+        raise TypeError(f"image must be a grey or colour (H, W[, C]) array of unsigned integers or floats, got "
+                        f"{image.dtype} {image.shape}")
     if image.shape[:2] != d.shape:
         raise ValueError(f"image must match the disparity's shape {d.shape}, got {image.shape[:2]}")
     img = image if image.ndim == 3 else np.repeat(image[..., None], 3, axis=2)

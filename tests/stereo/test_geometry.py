@@ -90,6 +90,14 @@ def test_bad_input(tmp_path, calib):
         g.StereoCalibration(np.eye(2), calib.D1, calib.K2, calib.D2, calib.R, calib.T, calib.image_size)
     with pytest.raises(ValueError, match="focal and baseline must be positive"):
         g.depth_from_disparity(np.ones((2, 2)), 0, 1)
+    with pytest.raises(TypeError, match="disparity must be real"):
+        g.depth_from_disparity(np.ones((2, 2), complex), 400, 0.1)
+    with pytest.raises(TypeError, match="Q must be real"):
+        g.points_from_disparity(np.ones((2, 2), np.float32), np.eye(4, dtype=complex))
+    with pytest.raises(ValueError, match="max_depth must be None or a positive"):
+        g.points_from_disparity(np.ones((2, 2), np.float32), np.eye(4), max_depth=float("nan"))
+    with pytest.raises(TypeError, match="image must be a grey or colour"):
+        g.points_from_disparity(np.ones((2, 2), np.float32), np.eye(4), image=np.zeros((2, 2), bool))
     with pytest.raises(ValueError, match=r"points must have shape \(N, 3\)"):
         g.point_cloud(np.zeros((4, 2)))
     with pytest.raises(ValueError, match="colors must be"):
