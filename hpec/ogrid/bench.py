@@ -82,7 +82,8 @@ def cases(points, origin, *, res: float, max_range: float, backend: str, device:
 
     def score_ours(grid):
         k, v = grid.keys()
-        return {"voxel_agreement": (agreement(k, v, *ref), "%"), "memory_bytes": (float(grid.memory_bytes()), "B")}
+        return {"voxel_agreement": (agreement(k, v, *ref), "%"), "memory_bytes": (float(grid.memory_bytes()), "B"),
+                "scratch_bytes": (float(grid.scratch_bytes()), "B")}  # the part of memory_bytes that is scan scratch
 
     if layout in ("sparse", "both"):
         def fresh_sparse():

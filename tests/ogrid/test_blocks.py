@@ -41,6 +41,7 @@ def test_block_map_equals_numpy_over_growing_scans(accel_target, rng, window):
     cells = int(np.prod(blocks._win.shape))
     assert blocks.memory_bytes() == blocks._pool.capacity * 2048 + 16 * blocks.blocks + cells + -(-cells // 256)
     assert dev.memory_bytes() == blocks.memory_bytes()
+    assert dev.scratch_bytes() == cells + -(-cells // 256) and ref.scratch_bytes() == 0
     # queries read the host view of the pool
     p = rng.uniform(-2, 2, (500, 3))
     np.testing.assert_array_equal(dev.log_odds(p), ref.log_odds(p))

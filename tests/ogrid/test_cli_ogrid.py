@@ -26,6 +26,8 @@ def test_bench_ogrid_rows(tmp_path):
         assert {"ms_median", "mpoints_per_s", "voxel_agreement", "memory_bytes", "speedup_vs_octomap",
                 "speedup_vs_octomap_discretize"} <= set(ours), impl
         assert ours["voxel_agreement"]["value"] == 100.0, impl
+        assert 0 <= ours["scratch_bytes"]["value"] < ours["memory_bytes"]["value"], impl
+    assert {x["metric"]: x["value"] for x in rows if x["impl"] == "hpec_dense"}["scratch_bytes"] == 0
     assert {x["impl"] for x in rows} == {"octomap", "octomap_discretize", "hpec_sparse", "hpec_dense"}
 
 

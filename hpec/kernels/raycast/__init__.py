@@ -272,8 +272,12 @@ class BlockMap:
 
     def memory_bytes(self) -> int:
         """The pool as allocated (2048 B a block), the host index (16 B a block) and the window."""
-        win = 0 if self._win is None else _volume_bytes(self._win.shape, False)
-        return self._pool.capacity * 2048 + 16 * self.blocks + win
+        return self._pool.capacity * 2048 + 16 * self.blocks + self.scratch_bytes()
+
+    def scratch_bytes(self) -> int:
+        """The scan window's stamps and block flags (kept between scans; on a GPU, with a
+        max_range, the whole origin +- max_range box: 13.8 MB at 5 cm and 5.6 m)."""
+        return 0 if self._win is None else _volume_bytes(self._win.shape, False)
 
     def _slots(self, bkeys: np.ndarray) -> np.ndarray:
         """Pool slots of packed block keys (unique), new blocks allocated (the pool grown)."""
