@@ -47,6 +47,21 @@ def test_block_map_equals_numpy_over_growing_scans(accel_target, rng, window):
     np.testing.assert_array_equal(dev.log_odds(p), ref.log_odds(p))
 
 
+@WINDOWS
+def test_block_map_window_at_the_edge_of_the_key_space(accel_target, rng, window):
+    # origin +- max_range leaves OctoMap's key range (+-3276.8 m at 10 cm): the window falls back
+    # to the points' ends, some of which lie outside it (dropped and counted)
+    ref = OccupancyGrid(0.1)
+    dev = OccupancyGrid(0.1, backend=accel_target.backend, device=accel_target.device)
+    dev._blocks = raycast.BlockMap(backend=accel_target.backend, device=accel_target.device, window=window)
+    org = np.array([3272.0, 0.3, -0.2])
+    pts = org + rng.uniform([-4, -3, -2], [6, 3, 2], (2000, 3))
+    a, b = ref.insert_point_cloud(pts, org, max_range=8.0), dev.insert_point_cloud(pts, org, max_range=8.0)
+    assert dataclasses.asdict(a) == dataclasses.asdict(b) and b.outside > 50 and b.free_voxels > 500
+    for x, y, name in zip(ref.keys(), dev.keys(), ("keys", "log-odds")):
+        np.testing.assert_array_equal(y, x, err_msg=name)
+
+
 def test_block_map_save_load(accel_target, rng, tmp_path):
     g = OccupancyGrid(0.1, backend=accel_target.backend, device=accel_target.device)
     g.insert_point_cloud(rng.uniform(-2, 2, (2000, 3)), np.zeros(3))

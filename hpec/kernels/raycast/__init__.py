@@ -44,6 +44,10 @@ def reduce_bounds(b: np.ndarray, finite: np.ndarray):
     return b[:, :3].min(axis=0), b[:, 3:].max(axis=0), int(finite.sum())
 
 
+# the most voxels (1 B of stamp each) a "range" scan window may take: 64 Mi, origin +- 10 m at 5 cm
+RANGE_WINDOW_CELLS = 2**26
+
+
 def _check_cells(shape, what: str) -> int:
     cells = int(np.prod(np.asarray(shape, np.int64)))
     if cells > MAX_BOX_CELLS:
@@ -312,15 +316,16 @@ class BlockMap:
         bounding box found on the device). The int64 counts of :meth:`BoxMap.insert`. The scan
         is marked into a window of stamps around it: the points' bounding box cut to origin +-
         max_range, or with ``window`` "range" (a GPU's default) and a max_range the whole origin
-        +- max_range (no bounds read back); either holds every voxel the scan touches, so the
-        updates are the same."""
+        +- max_range (no bounds read back) where that holds at most :data:`RANGE_WINDOW_CELLS`
+        voxels; either holds every voxel the scan touches, so the updates are the same."""
         c = scan_constants(origin, res, max_range)
         on_device = self.device_points(points) is not None
         p = points if on_device else np.ascontiguousarray(np.asarray(points, np.float32).reshape(-1, 3))
-        if self.window == "range" and max_range >= 0:
+        if self.window == "range" and 0 <= max_range and (2 * max_range / res + 5) ** 3 <= RANGE_WINDOW_CELLS:
             # the scan's reach: on a GPU reading the points' bounds back costs more than the
             # larger window's block scan (the same updates: any window holding the scan's
-            # voxels gives them)
+            # voxels gives them); a reach of more than RANGE_WINDOW_CELLS voxels takes the
+            # points' box instead, as "points" does, rather than that much scratch
             o32, r32 = np.asarray(origin, np.float32), np.float32(max_range)
             host = (lambda: finite_rows(backends.to_host(p))[0]) if on_device else p
             wlo, wshape = _scan_window(host, origin, res, max_range, extent=(o32 - r32, o32 + r32))
