@@ -145,3 +145,49 @@ def test_pool_bounds_kernels_agree_with_numpy(rng):
         wp.launch(kw._pool_bounds_slabs, dim=(n, 8), inputs=[vals, float(thr), b], device="cpu")
         np.testing.assert_array_equal(a.numpy(), want)
         np.testing.assert_array_equal(b.numpy(), want)
+
+
+@pytest.mark.parametrize("backend", ["taichi", "warp"])
+def test_pool_update_kernels_agree(backend, rng):
+    # the block map's update a thread a touched block (CPU) and a thread a voxel (GPU), both run
+    # here on the CPU from the same stamps: the same log-odds, the stamps cleared
+    pytest.importorskip(backend)
+    from hpec import backends
+    from hpec.kernels.raycast import _taichi, _warp
+
+    mod = {"taichi": _taichi, "warp": _warp}[backend]
+    rt = backends.get_runtime(backend, "cpu")
+    st = np.zeros(16**3, np.uint8)
+    idx = rng.choice(st.size, 300, replace=False)
+    st[idx] = rng.integers(1, 3, idx.size)
+    nb = np.array([2, 2, 2])
+    got, slots = [], None
+    for per_voxel in (False, True):
+        vol = mod.Volume(rt, (16, 16, 16), with_values=False)
+        flags = np.zeros(vol.flags.shape[0], np.uint8)
+        flags[np.unique(idx // 256)] = 1
+        if backend == "taichi":
+            vol.stamp.from_numpy(st)
+            vol.flags.from_numpy(flags)
+        else:
+            vol.stamp.assign(st)
+            vol.flags.assign(flags)
+        ids, counts = vol.touched_blocks(nb)
+        pool = mod.Pool(rt, 8)
+        slots = rng.permutation(ids.size) if slots is None else slots  # the same slots for both kernels
+        args = (0.85, -0.4, -2.0, 3.5)
+        if backend == "taichi":
+            vol.on_host = not per_voxel
+            vol.apply_pool(ids, slots, nb, pool, *args)
+        else:
+            import warp as wp
+
+            a = [vol.stamp, wp.array(ids.astype(np.int32)), wp.array(slots.astype(np.int32)), 16, 16, 2, 2,
+                 pool.values, *args]
+            k, dim = (mod._apply_pool_voxels, ids.size * 512) if per_voxel else (mod._apply_pool_blocks, ids.size)
+            wp.launch(k, dim=dim, inputs=a, device="cpu")
+        got.append((ids, counts, pool.read(8), vol.read_stamps()))
+        assert counts[4] + counts[5] == idx.size and counts[5] == int((st == 2).sum())
+        assert not got[-1][3].any()
+    for x, y in zip(*got):
+        np.testing.assert_array_equal(y, x)
