@@ -4,6 +4,7 @@ import csv
 import json
 import math
 
+import numpy as np
 import pytest
 import yaml
 
@@ -293,3 +294,23 @@ def test_one_lane_cpu_code_is_set_against_the_scalar_ceiling():
     o2 = comparison_table(no_scalar, workload_costs(), {"CPU X": whole}, thread_machines(no_scalar, {"CPU X": whole}))[0]
     assert "one-lane" not in o2["roofline_basis"]
     assert o["predicted_ms"] == pytest.approx(3 * o2["predicted_ms"], rel=1e-9)  # compute-bound: a third the peak
+
+
+def test_plan_bytes_counts_pinned_warp_arrays_as_host():
+    from hpec.profiles.memory import plan_bytes
+
+    class FakeWarpArray:  # the attributes plan_bytes reads of a wp.array
+        def __init__(self, capacity, pinned):
+            self.capacity, self.pinned = capacity, pinned
+
+    FakeWarpArray.__module__ = "warp._src.types"
+
+    class Plan:
+        pass
+
+    Plan.__module__ = "hpec.kernels.fake"
+    p = Plan()
+    p.buffers = [FakeWarpArray(400, False), FakeWarpArray(64, True)]
+    p.host = np.zeros(10)
+    p.again = p.buffers[0]  # counted once
+    assert plan_bytes(p) == {"device": 400, "host": 64 + 80}

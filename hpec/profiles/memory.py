@@ -1,6 +1,7 @@
 """Memory footprint of a kernel plan: the bytes of every device buffer (Taichi ndarray, Warp
 array) and host numpy array the plan holds, found by walking its attributes (nested lists,
-tuples, dicts and plans included, each buffer counted once)."""
+tuples, dicts and plans included, each buffer counted once). Pinned Warp arrays (a GPU plan's
+staging buffers for read-backs and uploads) count as host bytes."""
 
 from __future__ import annotations
 
@@ -24,6 +25,12 @@ def _nbytes(obj) -> int | None:
     return None
 
 
+def _on_host(obj) -> bool:
+    """A framework buffer in pinned host memory (a Warp array with ``pinned``: a GPU plan's
+    staging buffer for its read-backs and uploads), counted as host bytes."""
+    return (type(obj).__module__ or "").startswith("warp") and bool(getattr(obj, "pinned", False))
+
+
 def plan_bytes(plan) -> dict[str, int]:
     """{"device": bytes in framework buffers, "host": bytes in numpy arrays} held by ``plan``."""
     seen, out = set(), {"device": 0, "host": 0}
@@ -34,7 +41,7 @@ def plan_bytes(plan) -> dict[str, int]:
         seen.add(id(o))
         n = _nbytes(o)
         if n is not None:
-            out["host" if isinstance(o, np.ndarray) else "device"] += n
+            out["host" if isinstance(o, np.ndarray) or _on_host(o) else "device"] += n
             return
         if isinstance(o, dict):
             for v in o.values():
