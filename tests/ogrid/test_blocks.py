@@ -147,16 +147,15 @@ def test_pool_bounds_kernels_agree_with_numpy(rng):
         np.testing.assert_array_equal(b.numpy(), want)
 
 
-@pytest.mark.parametrize("backend", ["taichi", "warp"])
-def test_pool_update_kernels_agree(backend, rng):
+def test_pool_update_kernels_agree(accel_target, rng):
     # the block map's update a thread a touched block (CPU) and a thread a voxel (GPU), both run
     # here on the CPU from the same stamps: the same log-odds, the stamps cleared
-    pytest.importorskip(backend)
-    from hpec import backends
-    from hpec.kernels.raycast import _taichi, _warp
+    if accel_target.device != "cpu":
+        pytest.skip("runs the GPU kernel on the CPU beside the CPU one")
+    from hpec.kernels import raycast
 
-    mod = {"taichi": _taichi, "warp": _warp}[backend]
-    rt = backends.get_runtime(backend, "cpu")
+    backend, rt = accel_target.backend, accel_target
+    mod = raycast.backend_module(raycast.__name__, backend)
     st = np.zeros(16**3, np.uint8)
     idx = rng.choice(st.size, 300, replace=False)
     st[idx] = rng.integers(1, 3, idx.size)
