@@ -17,6 +17,7 @@ integrate that frame. (On 3DMatch, frames 1 and 2 against frame 0: 99 % inliers;
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
@@ -165,9 +166,9 @@ def register(points, field: DistanceField, T0, *, huber: float | None = None, ma
         raise ValueError("T0 must be a rigid transform: an orthonormal rotation (det +1, to 1e-5) and a last row "
                          "0, 0, 0, 1")
     for name, v in (("huber", huber), ("max_rms", max_rms)):
-        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 < v < math.inf):
+        if v is not None and (isinstance(v, bool) or not isinstance(v, numbers.Real) or not 0 < v < math.inf):
             raise ValueError(f"{name} must be None or a positive number of metres, got {v!r}")
-    if isinstance(min_inliers, bool) or not isinstance(min_inliers, (int, float)) or not 0 <= min_inliers <= 1:
+    if isinstance(min_inliers, bool) or not isinstance(min_inliers, numbers.Real) or not 0 <= min_inliers <= 1:
         raise ValueError(f"min_inliers must be a share from 0 to 1, got {min_inliers!r}")
     rk.check_search(tol, max_iterations)
     if on_device not in (None, True, False):

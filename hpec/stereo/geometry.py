@@ -4,6 +4,7 @@ Open3D point cloud, and a loader for the EuRoC MAV ``sensor.yaml`` pair."""
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -175,7 +176,7 @@ def points_from_disparity(disparity: np.ndarray, Q: np.ndarray, image: np.ndarra
     if d.ndim != 2:
         raise ValueError(f"disparity must be 2-D, got shape {d.shape}")
     Q = _matrix("Q", Q, (4, 4))
-    if max_depth is not None and (isinstance(max_depth, bool) or not isinstance(max_depth, (int, float))
+    if max_depth is not None and (isinstance(max_depth, bool) or not isinstance(max_depth, numbers.Real)
                                   or not 0 < max_depth < float("inf")):
         raise ValueError(f"max_depth must be None or a positive finite depth, got {max_depth!r}")
     valid = d > 0
