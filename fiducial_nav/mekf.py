@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fiducial_nav.so3 import exp_so3, log_so3, skew  # noqa: F401 - part of this module's API
+from fiducial_nav.so3 import exp_so3, is_rotation, log_so3, skew  # noqa: F401 - part of this module's API
 from hpec.kernels._checks import real_array
 
 
@@ -36,7 +36,7 @@ def check_rotation(R, name: str = "R") -> np.ndarray:
     Rm = real_array(name, R)
     if Rm.shape != (3, 3) or not np.isfinite(Rm).all():
         raise ValueError(f"{name} must be a finite 3x3 rotation matrix, got shape {Rm.shape}")
-    if np.abs(Rm @ Rm.T - np.eye(3)).max() > 1e-6 or np.linalg.det(Rm) < 0:
+    if not is_rotation(Rm):
         raise ValueError(f"{name} must be a rotation matrix (orthonormal to 1e-6, det +1)")
     return Rm
 
@@ -187,7 +187,9 @@ class MEKF:
             raise ValueError(f"{what} is a 3x3 rotation and a 3-vector, got {Rm_.shape} and {tm.shape}")
         if not (np.isfinite(Rm_).all() and np.isfinite(tm).all()):
             raise ValueError(f"{what} must be finite (no NaN or inf)")
-        return check_rotation(Rm_, f"R of {what}"), tm
+        if not is_rotation(Rm_):
+            raise ValueError(f"R of {what} must be a rotation matrix (orthonormal to 1e-6, det +1)")
+        return Rm_, tm
 
     def _gate_result(self, nis: float, Rm_, tm) -> UpdateResult | None:
         """The result of a gated-out measurement (counted; a restart after too many), or None

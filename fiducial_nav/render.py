@@ -16,6 +16,7 @@ from typing import Callable
 import numpy as np
 
 from fiducial_nav.camera import Camera
+from fiducial_nav.so3 import is_rotation
 
 
 @dataclass(frozen=True)
@@ -45,7 +46,7 @@ def _check_pose(R, t) -> tuple[np.ndarray, np.ndarray]:
     t = np.asarray(t, np.float64).reshape(-1)
     if R.shape != (3, 3) or t.shape != (3,) or not (np.isfinite(R).all() and np.isfinite(t).all()):
         raise ValueError(f"pose needs a finite 3x3 R and 3-vector t, got {R.shape} and {t.shape}")
-    if np.abs(R @ R.T - np.eye(3)).max() > 1e-6 or np.linalg.det(R) < 0:
+    if not is_rotation(R):
         raise ValueError("R must be a rotation matrix")
     return R, t
 

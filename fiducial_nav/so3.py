@@ -1,10 +1,16 @@
-"""Rotations: the skew matrix, and SO(3)'s exponential and (principal) logarithm maps."""
+"""Rotations: the skew matrix, SO(3)'s exponential and (principal) logarithm maps, and the test
+the inputs' checks share."""
 
 from __future__ import annotations
 
 import math
 
 import numpy as np
+
+
+def is_rotation(R: np.ndarray, tol: float = 1e-6) -> bool:
+    """True for a finite float 3x3 ``R`` that is orthonormal to ``tol`` with determinant +1."""
+    return bool(np.abs(R @ R.T - np.eye(3)).max() <= tol and np.linalg.det(R) > 0)
 
 
 def skew(w) -> np.ndarray:

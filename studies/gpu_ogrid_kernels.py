@@ -45,7 +45,7 @@ def phases(g, dev_pts, o, rng, runs, sync) -> dict:
     for _ in range(runs):
         a = time.perf_counter()
         c = raycast.scan_constants(o, res, rng)
-        if bm.window == "range":
+        if bm.window_for(bm.window, res, rng) == "range":
             o32, r32 = np.asarray(o, np.float32), np.float32(rng)
             mn, mx = o32 - r32, o32 + r32
         else:

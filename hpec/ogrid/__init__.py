@@ -166,7 +166,7 @@ class OccupancyGrid:
         """The part of :meth:`memory_bytes` that is per-scan scratch rather than map: the
         block-sparse map's scan window (stamps and flags, kept between scans); 0 for the others
         (the dense box's stamps are the box's own)."""
-        return self._blocks.scratch_bytes() if self._box is None and self._blocks is not None else 0
+        return self._blocks.scratch_bytes() if self._blocks is not None else 0
 
     def insert_point_cloud(self, points, origin, max_range: float = -1.0, discretize: bool = False) -> InsertionReport:
         """Insert one scan (see the module docstring). ``points`` (N, 3), ``origin`` (3,), metres.

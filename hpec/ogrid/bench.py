@@ -94,10 +94,12 @@ def cases(points, origin, *, res: float, max_range: float, backend: str, device:
         # As the dense case: the map persists between frames; scored on a fresh map of one frame.
         # The block map's scan window (its memory is in memory_bytes): the points' box, or on a
         # GPU origin +- max_range (hpec.kernels.raycast.BlockMap)
-        window = "origin +- max_range" if raycast.BlockMap.default_window(rt.is_cuda) == "range" and max_range >= 0 \
-            else "the points' box"
-        kind = "host-merged sorted keys" if rt.backend == "numpy" else \
-            f"block-sparse, 8^3 blocks on the device, scan window {window}"
+        if rt.backend == "numpy":
+            kind = "host-merged sorted keys"
+        else:
+            window = raycast.BlockMap.window_for(raycast.BlockMap.default_window(rt.is_cuda), res, max_range)
+            kind = "block-sparse, 8^3 blocks on the device, scan window " + \
+                ("origin +- max_range" if window == "range" else "the points' box")
         out.append(Case(impl="hpec_sparse", prepare=lambda: {"grid": fresh_sparse()},
                         run=lambda st: st["grid"].insert_point_cloud(pts, o, max_range=max_range),
                         fetch=lambda st: fresh_sparse(), score=score_ours,

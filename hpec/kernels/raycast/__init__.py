@@ -44,6 +44,14 @@ def reduce_bounds(b: np.ndarray, finite: np.ndarray):
     return b[:, :3].min(axis=0), b[:, 3:].max(axis=0), int(finite.sum())
 
 
+COUNT_SLOTS = 64  # each of the devices' 7 counters spread over this many slots (atomics kept off one address)
+
+
+def sum_slots(counts: np.ndarray) -> np.ndarray:
+    """The 7 counters (int64) of a device counts array, (7 * COUNT_SLOTS,) slots, on the host."""
+    return np.asarray(counts).reshape(7, COUNT_SLOTS).sum(axis=1).astype(np.int64)
+
+
 # the most voxels (1 B of stamp each) a "range" scan window may take: 64 Mi, origin +- 10 m at 5 cm
 RANGE_WINDOW_CELLS = 2**26
 
@@ -270,6 +278,14 @@ class BlockMap:
         max_range where there is one; "range" on a GPU, "points" elsewhere."""
         return "range" if cuda else "points"
 
+    @staticmethod
+    def window_for(window: str, res: float, max_range: float) -> str:
+        """The window a scan at ``res`` with ``max_range`` is marked into by a map of ``window``:
+        "range" (origin +- max_range) where that is "range", there is a max_range and that box
+        holds at most :data:`RANGE_WINDOW_CELLS` voxels; "points" (their bounding box) otherwise."""
+        fits = 0 <= max_range and (2 * max_range / res + 5) ** 3 <= RANGE_WINDOW_CELLS
+        return "range" if window == "range" and fits else "points"
+
     @property
     def blocks(self) -> int:
         return int(self._bkeys.size)
@@ -321,11 +337,10 @@ class BlockMap:
         c = scan_constants(origin, res, max_range)
         on_device = self.device_points(points) is not None
         p = points if on_device else np.ascontiguousarray(np.asarray(points, np.float32).reshape(-1, 3))
-        if self.window == "range" and 0 <= max_range and (2 * max_range / res + 5) ** 3 <= RANGE_WINDOW_CELLS:
+        if self.window_for(self.window, res, max_range) == "range":
             # the scan's reach: on a GPU reading the points' bounds back costs more than the
             # larger window's block scan (the same updates: any window holding the scan's
-            # voxels gives them); a reach of more than RANGE_WINDOW_CELLS voxels takes the
-            # points' box instead, as "points" does, rather than that much scratch
+            # voxels gives them); a longer reach takes the points' box rather than that much scratch
             o32, r32 = np.asarray(origin, np.float32), np.float32(max_range)
             host = (lambda: finite_rows(backends.to_host(p))[0]) if on_device else p
             wlo, wshape = _scan_window(host, origin, res, max_range, extent=(o32 - r32, o32 + r32))
@@ -352,15 +367,15 @@ class BlockMap:
         # one read: the touched blocks and the counts, for the report and the window check (a
         # clipped ray only drops marks, so it is checked before the update)
         ids, counts = win.touched_blocks(nb)
-        if ids.size and not (counts[2] or counts[3]):
-            slots = self._slots(_box_keys(ids, lo // e, nb))  # the blocks' packed keys, as a box's voxels'
-            hit, miss = sensor.hit, sensor.miss
-            cmin, cmax = sensor.clamp
-            win.apply_pool(ids, slots, nb, self._pool, hit, miss, cmin, cmax)
         if counts[2] or counts[3]:
             self._win = None  # its stamps not applied: the map is as before the scan
             raise RuntimeError(f"{counts[3]} rays and {counts[2]} points left their scan's window {lo.tolist()} + "
                                f"{shape.tolist()}: a bug in the window's bounds")
+        if ids.size:
+            slots = self._slots(_box_keys(ids, lo // e, nb))  # the blocks' packed keys, as a box's voxels'
+            hit, miss = sensor.hit, sensor.miss
+            cmin, cmax = sensor.clamp
+            win.apply_pool(ids, slots, nb, self._pool, hit, miss, cmin, cmax)
         return counts
 
     def _bases(self) -> np.ndarray:

@@ -7,11 +7,10 @@ rounded, the DDA, free stamps), ``_mark_occ`` (the end voxels' occupied stamps) 
 import numpy as np
 
 from hpec.backends import import_taichi
-from hpec.kernels.raycast import bound_chunks, reduce_bounds
+from hpec.kernels.raycast import COUNT_SLOTS as SLOTS, bound_chunks, reduce_bounds, sum_slots
 
 ti = import_taichi()
 
-SLOTS = 64
 UNKNOWN = -1.0e30
 BLOCK = 256  # voxels (consecutive linear indices) a block flag covers
 
@@ -654,7 +653,7 @@ class Volume:
         self.flags.fill(0)
 
     def read_counts(self) -> np.ndarray:
-        return self.counts.to_numpy().reshape(7, SLOTS).sum(axis=1).astype(np.int64)
+        return sum_slots(self.counts.to_numpy())
 
     def read_stamps(self) -> np.ndarray:
         return self.stamp.to_numpy()

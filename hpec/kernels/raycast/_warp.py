@@ -16,11 +16,10 @@ import numpy as np
 
 from hpec.backends import import_warp
 from hpec.kernels._warp_launch import Relauncher
-from hpec.kernels.raycast import bound_chunks, reduce_bounds
+from hpec.kernels.raycast import COUNT_SLOTS as SLOTS, bound_chunks, reduce_bounds, sum_slots
 
 wp = import_warp()
 
-SLOTS = 64
 UNKNOWN = -1.0e30  # log-odds of a voxel never updated (the host shows NaN)
 BLOCK = 256  # voxels (consecutive linear indices) a block flag covers
 
@@ -599,11 +598,6 @@ def _read(cache: dict, dev, **arrays) -> list[np.ndarray]:
     return [h.numpy()[:rows] for h, rows in out]
 
 
-def _sum_slots(counts: np.ndarray) -> np.ndarray:
-    """The 7 counters (int64) of a counts array spread over :data:`SLOTS` slots each."""
-    return counts.reshape(7, SLOTS).sum(axis=1).astype(np.int64)
-
-
 class Volume:
     """Stamps (uint8: 0 untouched, 1 free, 2 occupied in the scan being inserted), block flags
     (uint8 a :data:`BLOCK` voxels: some voxel stamped) and, for a map, float32 log-odds of a box
@@ -687,7 +681,7 @@ class Volume:
                                                               int(nb[1]), int(nb[2]), self._touched, self.counts],
                     self.dev)
         touched, counts = _read(self._host, self.dev, touched=self._touched, counts=self.counts)
-        return np.flatnonzero(touched), _sum_slots(counts)
+        return np.flatnonzero(touched), sum_slots(counts)
 
     def apply_pool(self, ids, slots, nb, pool, hit, miss, cmin, cmax) -> None:
         """The stamped voxels of window blocks ``ids`` into pool blocks ``slots``; stamps and
@@ -714,7 +708,7 @@ class Volume:
         self.flags.zero_()
 
     def read_counts(self) -> np.ndarray:
-        return _sum_slots(_read(self._host, self.dev, counts=self.counts)[0])
+        return sum_slots(_read(self._host, self.dev, counts=self.counts)[0])
 
     def read_stamps(self) -> np.ndarray:
         return self.stamp.numpy()
