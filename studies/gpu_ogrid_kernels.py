@@ -37,11 +37,12 @@ from hpec.ogrid.scenes import synthetic_room
 def phases(g, dev_pts, o, rng, runs, sync) -> dict:
     """Mean host time (ms) of each phase of ``BlockMap.insert`` over ``runs`` frames, each phase
     ended by ``sync`` (the phases as the method runs them: the points' bounds only where the map's
-    window is "points"; the counts come back with the touched blocks)."""
+    window is "points"; the allocation, the update and the one read of counts and index state
+    together as "update")."""
     from hpec.kernels import raycast
 
     bm, res = g._blocks, g.resolution
-    t = {k: 0.0 for k in ("window", "mark", "touched", "slots", "apply")}
+    t = {k: 0.0 for k in ("window", "mark", "touched", "update")}
     for _ in range(runs):
         a = time.perf_counter()
         c = raycast.scan_constants(o, res, rng)
@@ -54,16 +55,17 @@ def phases(g, dev_pts, o, rng, runs, sync) -> dict:
         e = bm.EDGE
         lo = (wlo // e) * e
         win = bm._win
-        nb = np.asarray(win.shape, np.int64) // e
+        nb, blo = np.asarray(win.shape, np.int64) // e, lo // e
+        pages = raycast.window_pages(blo, nb)
         sync(); b = time.perf_counter(); t["window"] += b - a
         win.mark(dev_pts, c, lo)
         sync(); a = time.perf_counter(); t["mark"] += a - b
-        ids, _ = win.touched_blocks(nb)
+        win.touched_blocks(nb, blo, bm._pool)
         sync(); b = time.perf_counter(); t["touched"] += b - a
-        slots = bm._slots(raycast._box_keys(ids, lo // e, nb))
-        a = time.perf_counter(); t["slots"] += a - b
-        win.apply_pool(ids, slots, nb, bm._pool, g.sensor.hit, g.sensor.miss, *g.sensor.clamp)
-        sync(); t["apply"] += time.perf_counter() - a
+        _, state = win.update_pool(nb, blo, pages, bm._pool, g.sensor.hit, g.sensor.miss, *g.sensor.clamp)
+        if state[3] or state[4]:
+            raise RuntimeError("the pool or the index filled up during the phase timing (warm-up too short)")
+        sync(); t["update"] += time.perf_counter() - b
     return {k: 1e3 * v / runs for k, v in t.items()}
 
 

@@ -16,7 +16,7 @@ def test_insertion_cost_counts():
     assert c.flops == 10 * (25 + 15 + 12 + 2) + 1000 + 200
     assert c.int_ops == 10 * 20 + 1000 * 3 + 20 + 512
     assert raycast.insertion_cost(10, 1000, 5000, 200).int_ops == c.int_ops - 512 + 200  # swept defaults to touched
-    # the block map: its window's blocks looked at, the touched ones' pairs uploaded
+    # the block map: its window's blocks looked at, the touched ones' index entries and pairs
     b = raycast.insertion_cost(10, 1000, 5000, 200, swept=3 * 512, window_blocks=40, touched_blocks=3)
     assert b.int_ops == c.int_ops - 512 + 3 * 512 + 128 * 40
-    assert b.bytes_min == c.bytes_min + 40 + 8 * 3
+    assert b.bytes_min == c.bytes_min + 40 + 24 * 3

@@ -26,7 +26,9 @@ def test_block_map_equals_numpy_over_growing_scans(accel_target, rng, window):
     for i, ext in enumerate(extents):
         pts = rng.uniform([-ext, -ext, -0.5], [ext, ext, ext], (2500, 3))
         pts[:3] = np.nan
-        org = rng.uniform(-0.3, 0.3, 3) + [5.0 * (i == 4), 0.0, 0.0]  # the last scan elsewhere
+        # the last scan elsewhere, across a page of the block index (pages of 64 blocks, the
+        # origin's from -32 to 31: 15.36 m at 6 cm)
+        org = rng.uniform(-0.3, 0.3, 3) + [16.0 * (i == 4), 0.0, 0.0]
         mr = 2.5 if i % 2 else -1.0
         a = ref.insert_point_cloud(pts, org, max_range=mr)
         b = dev.insert_point_cloud(pts, org, max_range=mr)
@@ -37,9 +39,12 @@ def test_block_map_equals_numpy_over_growing_scans(accel_target, rng, window):
     lo, hi = sensor.clamp
     assert (ref.keys()[1] == hi).any() and (ref.keys()[1] == lo).any()
     blocks = dev._blocks
-    assert blocks.blocks == np.unique(raycast.pack(raycast.unpack(ref.keys()[0]) // 8)).size
+    bkeys = np.unique(raycast.unpack(ref.keys()[0]) // 8, axis=0)
+    assert blocks.blocks == bkeys.shape[0]
+    assert blocks._pool.page_capacity >= np.unique(raycast.index_page(bkeys)[0], axis=0).shape[0] == 2
     cells = int(np.prod(blocks._win.shape))
-    assert blocks.memory_bytes() == blocks._pool.capacity * 2048 + 16 * blocks.blocks + cells + -(-cells // 256)
+    assert blocks.memory_bytes() == (blocks._pool.capacity * 2060 + raycast.index_bytes(blocks._pool.page_capacity)
+                                     + cells + -(-cells // 256))
     assert dev.memory_bytes() == blocks.memory_bytes()
     assert dev.scratch_bytes() == cells + -(-cells // 256) and ref.scratch_bytes() == 0
     # queries read the host view of the pool
@@ -148,8 +153,10 @@ def test_pool_bounds_kernels_agree_with_numpy(rng):
 
 
 def test_pool_update_kernels_agree(accel_target, rng):
-    # the block map's update a thread a touched block (CPU) and a thread a voxel (GPU), both run
-    # here on the CPU from the same stamps: the same log-odds, the stamps cleared
+    # the block map's device allocation and update, a thread a touched block (CPU) and a thread
+    # a voxel (GPU: a fixed number of threads stepping through the voxels), both run here on the
+    # CPU from the same stamps: the same log-odds by block key, the stamps cleared, the index
+    # pointing each touched block at its slot
     if accel_target.device != "cpu":
         pytest.skip("runs the GPU kernel on the CPU beside the CPU one")
     from hpec.kernels import raycast
@@ -160,7 +167,9 @@ def test_pool_update_kernels_agree(accel_target, rng):
     idx = rng.choice(st.size, 300, replace=False)
     st[idx] = rng.integers(1, 3, idx.size)
     nb = np.array([2, 2, 2])
-    got, slots = [], None
+    blo = np.array([4127, 31, 1000])  # the window's blocks straddle index pages on two axes
+    pages = raycast.window_pages(blo, nb)
+    got = []
     for per_voxel in (False, True):
         vol = mod.Volume(rt, (16, 16, 16), with_values=False)
         flags = np.zeros(vol.flags.shape[0], np.uint8)
@@ -171,22 +180,56 @@ def test_pool_update_kernels_agree(accel_target, rng):
         else:
             vol.stamp.assign(st)
             vol.flags.assign(flags)
-        ids, counts = vol.touched_blocks(nb)
-        pool = mod.Pool(rt, 8)
-        slots = rng.permutation(ids.size) if slots is None else slots  # the same slots for both kernels
-        args = (0.85, -0.4, -2.0, 3.5)
-        if backend == "taichi":
-            vol.on_host = not per_voxel
-            vol.apply_pool(ids, slots, nb, pool, *args)
-        else:
-            import warp as wp
-
-            a = [vol.stamp, wp.array(ids.astype(np.int32)), wp.array(slots.astype(np.int32)), 16, 16, 2, 2,
-                 pool.values, *args]
-            k, dim = (mod._apply_pool_voxels, ids.size * 512) if per_voxel else (mod._apply_pool_blocks, ids.size)
-            wp.launch(k, dim=dim, inputs=a, device="cpu")
-        got.append((ids, counts, pool.read(8), vol.read_stamps()))
+        pool = mod.Pool(rt, 8, pages=4)
+        vol.per_voxel = per_voxel
+        vol.touched_blocks(nb, blo, pool)
+        counts, state = vol.update_pool(nb, blo, pages, pool, 0.85, -0.4, -2.0, 3.5)
+        n = int(state[0])
+        keys = pool.read_keys(n)
+        order = np.lexsort(keys.T[::-1])
+        got.append((counts, keys[order], pool.read(n).reshape(n, 512)[order], vol.read_stamps()))
         assert counts[4] + counts[5] == idx.size and counts[5] == int((st == 2).sum())
         assert not got[-1][3].any()
+        touched = np.unique(np.stack(np.unravel_index(idx, (16, 16, 16)), axis=1) // 8, axis=0)
+        np.testing.assert_array_equal(keys[order], touched + blo)
+        page, local = raycast.index_page(keys)
+        assert state[1] == np.unique(page, axis=0).shape[0] == 4 and not state[3:].any()
+        top = pool.top.numpy() if backend == "warp" else pool.top.to_numpy()
+        pg = pool.pages.numpy() if backend == "warp" else pool.pages.to_numpy()
+        for s in range(n):
+            p = top[np.ravel_multi_index(tuple(page[s]), (raycast.INDEX_TOP,) * 3)]
+            assert pg[p * 64**3 + np.ravel_multi_index(tuple(local[s]), (64,) * 3)] == s
     for x, y in zip(*got):
+        np.testing.assert_array_equal(y, x)
+
+
+def test_block_map_window_check_leaves_the_map_as_it_was(accel_target, rng, monkeypatch):
+    # a window too small for its scan (a bug the check exists for): RuntimeError, nothing
+    # allocated or applied on the device, and the next scan goes in as the reference's
+    ref = OccupancyGrid(0.1)
+    dev = OccupancyGrid(0.1, backend=accel_target.backend, device=accel_target.device)
+    dev._blocks = raycast.BlockMap(backend=accel_target.backend, device=accel_target.device, window="points")
+    pts, org = rng.uniform(-2, 2, (1500, 3)), np.zeros(3)
+    ref.insert_point_cloud(pts, org)
+    dev.insert_point_cloud(pts, org)
+    before = dev.keys()
+    real = raycast._scan_window
+    far = np.array([20.0, 0.0, 0.0])  # a scan into new index pages and blocks
+
+    def shifted(*a, **k):  # the window moved by half the scan's reach
+        lo, shape = real(*a, **k)
+        return lo + shape // 2, shape
+
+    monkeypatch.setattr(raycast, "_scan_window", shifted)
+    with pytest.raises(RuntimeError, match="left their scan's window"):
+        dev.insert_point_cloud(far + pts, far)
+    monkeypatch.setattr(raycast, "_scan_window", real)
+    bm = dev._blocks
+    top = bm._pool.top.numpy() if accel_target.backend == "warp" else bm._pool.top.to_numpy()
+    assert bm.blocks == np.unique(raycast.unpack(before[0]) // 8, axis=0).shape[0] and not (top == -2).any()
+    for x, y in zip(before, dev.keys()):
+        np.testing.assert_array_equal(y, x)
+    a, b = ref.insert_point_cloud(far + pts, far), dev.insert_point_cloud(far + pts, far)
+    assert dataclasses.asdict(a) == dataclasses.asdict(b)
+    for x, y in zip(ref.keys(), dev.keys()):
         np.testing.assert_array_equal(y, x)

@@ -55,6 +55,39 @@ def sum_slots(counts: np.ndarray) -> np.ndarray:
 # the most voxels (1 B of stamp each) a "range" scan window may take: 64 Mi, origin +- 10 m at 5 cm
 RANGE_WINDOW_CELLS = 2**26
 
+# The block map's index on the device: OctoMap's 2^16 keys a axis are KEY_BLOCKS blocks of 8,
+# grouped in pages of INDEX_PAGE^3 blocks, offset by half a page so that the key space's centre
+# (the world origin, where most maps start) lies mid-page, not on a corner of eight; a top array
+# of INDEX_TOP^3 int32 page numbers (8.2 MiB; -1 none, -2 wanted by the scan being inserted) and
+# pages of INDEX_PAGE^3 int32 pool slots (1 MiB each; -1 none). The kernels allocate pages and
+# blocks with atomic counters, so a scan's insertion never waits for the host. Its int32 state
+# (INDEX_STATE entries): blocks, pages, the scan's (block, slot) pairs, blocks refused (pool
+# full), pages refused, the scan's window check.
+KEY_BLOCKS = 65536 // 8
+INDEX_PAGE = 64
+INDEX_SHIFT = INDEX_PAGE // 2  # added to a block key before paging
+INDEX_TOP = (KEY_BLOCKS + INDEX_SHIFT - 1) // INDEX_PAGE + 1
+INDEX_STATE = 8
+APPLY_THREADS = 2**18  # threads of a GPU's update of the touched blocks (each steps through the voxels)
+
+
+def index_page(bkeys) -> tuple[np.ndarray, np.ndarray]:
+    """(page coordinates, coordinates in the page) of block keys (..., 3), as the kernels page them."""
+    k = np.asarray(bkeys, np.int64) + INDEX_SHIFT
+    return k // INDEX_PAGE, k % INDEX_PAGE
+
+
+def window_pages(blo, nb) -> tuple[np.ndarray, np.ndarray]:
+    """(first page (3,), pages a axis (3,)) of the index pages holding a window's blocks in
+    OctoMap's key space (``nb`` a axis from block key ``blo``)."""
+    lo = index_page(np.clip(blo, 0, KEY_BLOCKS - 1))[0]
+    return lo, index_page(np.clip(np.asarray(blo) + nb - 1, 0, KEY_BLOCKS - 1))[0] - lo + 1
+
+
+def index_bytes(page_capacity: int) -> int:
+    """Device bytes of a block map's index with room for ``page_capacity`` pages."""
+    return 4 * INDEX_TOP**3 + 4 * INDEX_PAGE**3 * int(page_capacity) + 4 * INDEX_STATE
+
 
 def _check_cells(shape, what: str) -> int:
     cells = int(np.prod(np.asarray(shape, np.int64)))
@@ -249,13 +282,16 @@ _LOCAL = np.stack(np.meshgrid(np.arange(8), np.arange(8), np.arange(8), indexing
 class BlockMap:
     """Block-sparse float32 log-odds on a Taichi / Warp device, growing without bound: blocks of
     8^3 voxels (x-major), allocated on first touch in a pool of device memory that doubles when
-    full, found through a host index of packed block keys (voxel key // 8, sorted; numpy
-    searches it once per scan for the scan's blocks).
+    full, found through a two-level index on the device (see :data:`INDEX_PAGE`: block key =
+    voxel key // 8 -> page -> pool slot).
 
     :meth:`insert` marks a scan into a window box of stamps around it (the dense map's kernels,
-    so OctoMap's decisions are the same), finds the window's touched blocks on the device, gives
-    the new ones pool slots on the host and applies the updates into the pool on the device. The
-    window (uint8 stamps, block flags) is kept and reused while the scans fit in it."""
+    so OctoMap's decisions are the same), finds the window's touched blocks, allocates the
+    missing index pages and pool blocks and applies the updates into the pool, all on the
+    device, then reads the counts back once (on a GPU the host never waits mid-scan). Where the
+    pool or the index is full the refused blocks are counted, the host grows the arrays and the
+    allocation and update run again for those blocks. The window (uint8 stamps, block flags) is
+    kept and reused while the scans fit in it."""
 
     EDGE = 8
 
@@ -268,8 +304,7 @@ class BlockMap:
         self.window = window or self.default_window(self.rt.is_cuda)
         self._mod = backend_module(__name__, self.rt.backend)
         self._pool = self._mod.Pool(self.rt, blocks)
-        self._bkeys = np.empty(0, np.int64)  # sorted packed block keys
-        self._bslot = np.empty(0, np.int64)  # their pool slots
+        self._n = 0  # blocks allocated: the index's count, read back with each scan
         self._win = None
 
     @staticmethod
@@ -288,35 +323,17 @@ class BlockMap:
 
     @property
     def blocks(self) -> int:
-        return int(self._bkeys.size)
+        return self._n
 
     def memory_bytes(self) -> int:
-        """The pool as allocated (2048 B a block), the host index (16 B a block) and the window."""
-        return self._pool.capacity * 2048 + 16 * self.blocks + self.scratch_bytes()
+        """The pool as allocated (2048 B of log-odds and 12 B of key a block), the device index
+        (8.2 MiB of top, 1 MiB a page) and the window."""
+        return self._pool.capacity * 2060 + index_bytes(self._pool.page_capacity) + self.scratch_bytes()
 
     def scratch_bytes(self) -> int:
         """The scan window's stamps and block flags (kept between scans; on a GPU, with a
         max_range, the whole origin +- max_range box: 13.8 MB at 5 cm and 5.6 m)."""
         return 0 if self._win is None else _volume_bytes(self._win.shape, False)
-
-    def _slots(self, bkeys: np.ndarray) -> np.ndarray:
-        """Pool slots of packed block keys (unique), new blocks allocated (the pool grown)."""
-        pos = np.searchsorted(self._bkeys, bkeys)
-        found = np.zeros(bkeys.shape, bool)
-        if self._bkeys.size:
-            found = self._bkeys[np.minimum(pos, self._bkeys.size - 1)] == bkeys
-        slots = np.empty(bkeys.shape, np.int64)
-        slots[found] = self._bslot[pos[found]]
-        new = bkeys[~found]
-        if new.size:
-            n = self.blocks
-            slots[~found] = np.arange(n, n + new.size)
-            if n + new.size > self._pool.capacity:
-                self._pool.grow(max(2 * self._pool.capacity, n + new.size))
-            keys = np.concatenate([self._bkeys, new])
-            order = np.argsort(keys, kind="stable")
-            self._bkeys, self._bslot = keys[order], np.concatenate([self._bslot, slots[~found]])[order]
-        return slots
 
     def device_points(self, points):
         """As :meth:`BoxMap.device_points`."""
@@ -363,26 +380,37 @@ class BlockMap:
         win = self._win
         shape = np.asarray(win.shape, np.int64)
         win.mark(p if on_device else win.points(p), c, lo)
-        nb = shape // e
-        # one read: the touched blocks and the counts, for the report and the window check (a
-        # clipped ray only drops marks, so it is checked before the update)
-        ids, counts = win.touched_blocks(nb)
-        if counts[2] or counts[3]:
-            self._win = None  # its stamps not applied: the map is as before the scan
-            raise RuntimeError(f"{counts[3]} rays and {counts[2]} points left their scan's window {lo.tolist()} + "
-                               f"{shape.tolist()}: a bug in the window's bounds")
-        if ids.size:
-            slots = self._slots(_box_keys(ids, lo // e, nb))  # the blocks' packed keys, as a box's voxels'
-            hit, miss = sensor.hit, sensor.miss
-            cmin, cmax = sensor.clamp
-            win.apply_pool(ids, slots, nb, self._pool, hit, miss, cmin, cmax)
+        nb, blo = shape // e, lo // e
+        win.touched_blocks(nb, blo, self._pool)
+        pages = window_pages(blo, nb)
+        while True:
+            # one read: the counts for the report and the window check (a clipped ray only drops
+            # marks; where it failed the device allocated and applied nothing) and the index state
+            counts, state = win.update_pool(nb, blo, pages, self._pool, sensor.hit, sensor.miss, *sensor.clamp)
+            if counts[2] or counts[3]:
+                self._win = None  # its stamps not applied: the map is as before the scan
+                raise RuntimeError(f"{counts[3]} rays and {counts[2]} points left their scan's window "
+                                   f"{lo.tolist()} + {shape.tolist()}: a bug in the window's bounds")
+            if not (state[3] or state[4]):
+                break
+            self._grow(state)
+        self._n = int(state[0])
         return counts
+
+    def _grow(self, state) -> None:
+        """Room for the blocks and pages a scan's allocation refused (state 3 and 4: the pool
+        and the index at least doubled), the counters set back to what was handed out."""
+        pool = self._pool
+        cap, pcap = pool.capacity, pool.page_capacity
+        if state[3]:
+            pool.grow(max(2 * cap, cap + int(state[3])))
+        if state[4]:
+            pool.grow_pages(max(2 * pcap, pcap + int(state[4])))
+        pool.set_state([min(int(state[0]), cap), min(int(state[1]), pcap)] + [0] * (INDEX_STATE - 2))
 
     def _bases(self) -> np.ndarray:
         """(blocks, 3) int64 packed-key coordinates of each pool slot's voxel (0, 0, 0)."""
-        base = np.empty((self.blocks, 3), np.int64)
-        base[self._bslot] = unpack(self._bkeys) * self.EDGE
-        return base
+        return self._pool.read_keys(self.blocks) * self.EDGE
 
     def occupied_mask(self, threshold, pad: int):
         """As :meth:`BoxMap.occupied_mask`, built on the device from the pool: each block's
@@ -402,9 +430,9 @@ class BlockMap:
         key, and the packed keys of the lowest and highest such voxel in each), from the device's
         per-block bounds."""
         n = self.blocks
-        bb = self._pool.block_bounds(n, thr) if n else np.zeros((0, 6), np.int64)
+        bb, keys = self._pool.block_bounds(n, thr) if n else (np.zeros((0, 6), np.int64), np.zeros((0, 3), np.int64))
         slots = np.flatnonzero(bb[:, 3] >= 0)
-        base = self._bases()[slots]
+        base = keys[slots] * self.EDGE
         return slots, base, base + bb[slots, :3], base + bb[slots, 3:]
 
     def known_mask(self, pad: int = 0):
@@ -438,14 +466,22 @@ class BlockMap:
         return keys[order], v[slot, local][order]
 
     def set_contents(self, keys: np.ndarray, values: np.ndarray) -> None:
-        """Replace the map by these voxels (packed keys) and log-odds."""
+        """Replace the map by these voxels (packed keys) and log-odds: pool slots in block-key
+        order, the index built on the host."""
         k = unpack(np.asarray(keys, np.int64))
-        bk = pack(k // self.EDGE)
-        self._bkeys, self._bslot = np.empty(0, np.int64), np.empty(0, np.int64)
-        ub, inv = np.unique(bk, return_inverse=True)
-        self._pool = self._mod.Pool(self.rt, max(1024, ub.size))
-        slots = self._slots(ub)
+        ub, inv = np.unique(pack(k // self.EDGE), return_inverse=True)
+        n = ub.size
+        bk = unpack(ub)
+        page, local = index_page(bk)
+        pk, pinv = np.unique(pack(page), return_inverse=True)
+        top = np.full(INDEX_TOP**3, -1, np.int32)
+        top[np.ravel_multi_index(tuple(unpack(pk).T), (INDEX_TOP,) * 3)] = np.arange(pk.size)
+        pages = np.full(max(1, pk.size) * INDEX_PAGE**3, -1, np.int32)
+        pages[pinv * INDEX_PAGE**3 + np.ravel_multi_index(tuple(local.T), (INDEX_PAGE,) * 3)] = np.arange(n)
+        self._pool = self._mod.Pool(self.rt, max(1024, n), pages=max(1, pk.size))
         local = ((k % self.EDGE) * np.array([64, 8, 1])).sum(axis=1)
-        v = np.full(max(1, ub.size) * 512, np.float32(-1.0e30), np.float32)
-        v[slots[inv] * 512 + local] = np.asarray(values, np.float32)
+        v = np.full(max(1, n) * 512, np.float32(-1.0e30), np.float32)
+        v[inv * 512 + local] = np.asarray(values, np.float32)
         self._pool.write(v)
+        self._pool.write_index(bk, top, pages, [n, pk.size] + [0] * (INDEX_STATE - 2))
+        self._n = n

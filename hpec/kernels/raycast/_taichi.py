@@ -7,12 +7,16 @@ rounded, the DDA, free stamps), ``_mark_occ`` (the end voxels' occupied stamps) 
 import numpy as np
 
 from hpec.backends import import_taichi
-from hpec.kernels.raycast import COUNT_SLOTS as SLOTS, bound_chunks, reduce_bounds, sum_slots
+from hpec.kernels.raycast import (
+    APPLY_THREADS, COUNT_SLOTS as SLOTS, INDEX_PAGE as PAGE_EDGE, INDEX_SHIFT as SHIFT, INDEX_STATE, INDEX_TOP as TOP,
+    KEY_BLOCKS, bound_chunks, reduce_bounds, sum_slots,
+)
 
 ti = import_taichi()
 
 UNKNOWN = -1.0e30
 BLOCK = 256  # voxels (consecutive linear indices) a block flag covers
+PAGE_CELLS = PAGE_EDGE**3  # entries of a page of the block index
 
 
 @ti.func
@@ -289,13 +293,26 @@ def _block_voxel(b, v, n1, n2, nb1, nb2):
     return _block_base(b, n1, n2, nb1, nb2) + _row(v // 8, n1, n2) + v % 8
 
 
+@ti.func
+def _page(k0, k1, k2):
+    # the block index's top entry of block key (k0, k1, k2) (keys >= 0, paged from -SHIFT)
+    return (((k0 + SHIFT) // PAGE_EDGE) * TOP + (k1 + SHIFT) // PAGE_EDGE) * TOP + (k2 + SHIFT) // PAGE_EDGE
+
+
+@ti.func
+def _page_entry(k0, k1, k2):
+    # the block's entry in its page of the index
+    return (((k0 + SHIFT) % PAGE_EDGE) * PAGE_EDGE + (k1 + SHIFT) % PAGE_EDGE) * PAGE_EDGE + (k2 + SHIFT) % PAGE_EDGE
+
+
 @ti.kernel
 def _touched_blocks(stamp: ti.types.ndarray(dtype=ti.u8, ndim=1), flags: ti.types.ndarray(dtype=ti.u8, ndim=1),
-                    n1: ti.i32, n2: ti.i32, nb1: ti.i32, nb2: ti.i32, touched: ti.types.ndarray(dtype=ti.u8, ndim=1),
+                    n1: ti.i32, n2: ti.i32, nb1: ti.i32, nb2: ti.i32, bl0: ti.i32, bl1: ti.i32, bl2: ti.i32,
+                    top: ti.types.ndarray(dtype=ti.i32, ndim=1), touched: ti.types.ndarray(dtype=ti.u8, ndim=1),
                     counts: ti.types.ndarray(dtype=ti.i32, ndim=1)):
-    # 1 for the window's 8^3 blocks with a stamped voxel (rows of 8 looked at only where the
-    # block flags of their ends are set), and the stamped voxels counted free / occupied (the
-    # report's updates: each stamped voxel gets one), so the counts are whole before the update
+    # as Warp's: the touched blocks flagged, their free / occupied updates counted, the missing
+    # index pages they need marked wanted (-2); a touched block outside OctoMap's keys counted
+    # as a ray that left the window
     for b in range(touched.shape[0]):
         nv = ti.Vector([0, 0], dt=ti.i32)
         base = _block_base(b, n1, n2, nb1, nb2)
@@ -312,7 +329,71 @@ def _touched_blocks(stamp: ti.types.ndarray(dtype=ti.u8, ndim=1), flags: ti.type
         if nv[0] + nv[1] > 0:
             hit = ti.u8(1)
             _add_counts(counts, b, nv)
+            k0, k1, k2 = bl0 + b // (nb1 * nb2), bl1 + (b // nb2) % nb1, bl2 + b % nb2
+            if ti.min(ti.min(k0, k1), k2) >= 0 and ti.max(ti.max(k0, k1), k2) < KEY_BLOCKS:
+                p = _page(k0, k1, k2)
+                if top[p] == -1:  # every writer writes the same -2
+                    top[p] = -2
+            else:
+                ti.atomic_add(counts[3 * SLOTS + b % SLOTS], 1)
         touched[b] = hit
+
+
+@ti.kernel
+def _alloc_pages(top: ti.types.ndarray(dtype=ti.i32, ndim=1), counts: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                 state: ti.types.ndarray(dtype=ti.i32, ndim=1), p0: ti.i32, p1: ti.i32, p2: ti.i32, pn0: ti.i32,
+                 pn1: ti.i32, pn2: ti.i32, page_cap: ti.i32):
+    # as Warp's: a page numbered for each wanted top entry of the window's pages while there is
+    # room (refused and counted in state[4] otherwise); the window check into state[5] (where
+    # it failed, the marks undone); the scan's pair count cleared
+    bad = 0
+    ti.loop_config(serialize=True)
+    for s in range(2 * SLOTS, 4 * SLOTS):
+        bad += counts[s]
+    state[2] = 0
+    state[5] = bad
+    for t in range(pn0 * pn1 * pn2):
+        p = ((p0 + t // (pn1 * pn2)) * TOP + p1 + (t // pn2) % pn1) * TOP + p2 + t % pn2
+        if top[p] == -2:
+            if bad != 0:
+                top[p] = -1
+            else:
+                q = ti.atomic_add(state[1], 1)
+                if q < page_cap:
+                    top[p] = q
+                else:
+                    ti.atomic_add(state[4], 1)
+
+
+@ti.kernel
+def _alloc_blocks(touched: ti.types.ndarray(dtype=ti.u8, ndim=1), top: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                  pages: ti.types.ndarray(dtype=ti.i32, ndim=1), keys: ti.types.ndarray(dtype=ti.i32, ndim=2),
+                  state: ti.types.ndarray(dtype=ti.i32, ndim=1), bl0: ti.i32, bl1: ti.i32, bl2: ti.i32, nb1: ti.i32,
+                  nb2: ti.i32, cap: ti.i32, ids: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                  slots: ti.types.ndarray(dtype=ti.i32, ndim=1)):
+    # as Warp's: a touched block's pool slot from the index, new blocks numbered while the pool
+    # has room (refused and counted in state[3], left touched), keys kept, pairs appended
+    ok = state[5] == 0
+    for b in range(touched.shape[0]):
+        if ok and touched[b] != 0:
+            k0, k1, k2 = bl0 + b // (nb1 * nb2), bl1 + (b // nb2) % nb1, bl2 + b % nb2
+            q = top[_page(k0, k1, k2)]
+            if q >= 0:
+                e = q * PAGE_CELLS + _page_entry(k0, k1, k2)
+                s = pages[e]
+                if s < 0:
+                    s = ti.atomic_add(state[0], 1)
+                    if s >= cap:
+                        ti.atomic_add(state[3], 1)
+                        s = -1
+                    else:
+                        pages[e] = s
+                        keys[s, 0], keys[s, 1], keys[s, 2] = k0, k1, k2
+                if s >= 0:
+                    t = ti.atomic_add(state[2], 1)
+                    ids[t] = b
+                    slots[t] = s
+                    touched[b] = ti.u8(0)
 
 
 @ti.kernel
@@ -330,15 +411,21 @@ def _apply_pool_blocks(stamp: ti.types.ndarray(dtype=ti.u8, ndim=1), ids: ti.typ
 
 
 @ti.kernel
-def _apply_pool(stamp: ti.types.ndarray(dtype=ti.u8, ndim=1), ids: ti.types.ndarray(dtype=ti.i32, ndim=1),
-                slots: ti.types.ndarray(dtype=ti.i32, ndim=1), m: ti.i32, n1: ti.i32, n2: ti.i32, nb1: ti.i32, nb2: ti.i32,
-                values: ti.types.ndarray(dtype=ti.f32, ndim=1), hit: ti.f32, miss: ti.f32, cmin: ti.f32, cmax: ti.f32):
-    # the update of the touched window blocks ids[t] into their pool blocks slots[t] (512
-    # float32 each, x-major), t < m, a thread a voxel (the counts: _touched_blocks')
-    for t, v in ti.ndrange(m, 512):
-        j = _block_voxel(ids[t], v, n1, n2, nb1, nb2)
-        if stamp[j] != 0:
-            _update(stamp, values, j, ti.cast(slots[t], ti.i64) * 512 + v, hit, miss, cmin, cmax)
+def _apply_pairs(stamp: ti.types.ndarray(dtype=ti.u8, ndim=1), ids: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                 slots: ti.types.ndarray(dtype=ti.i32, ndim=1), state: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                 n1: ti.i32, n2: ti.i32, nb1: ti.i32, nb2: ti.i32, values: ti.types.ndarray(dtype=ti.f32, ndim=1),
+                 hit: ti.f32, miss: ti.f32, cmin: ti.f32, cmax: ti.f32, stride: ti.i32):
+    # GPU: the update of the pairs _alloc_blocks appended (state[2], never read by the host), a
+    # thread a voxel: ``stride`` threads stepping through the voxels ``stride`` apart
+    for i0 in range(stride):
+        m = state[2] * 512
+        i = i0
+        while i < m:
+            t, v = i // 512, i % 512
+            j = _block_voxel(ids[t], v, n1, n2, nb1, nb2)
+            if stamp[j] != 0:
+                _update(stamp, values, j, ti.cast(slots[t], ti.i64) * 512 + v, hit, miss, cmin, cmax)
+            i += stride
 
 
 @ti.kernel
@@ -568,7 +655,8 @@ class Volume:
         self.flags = ti.ndarray(ti.u8, shape=(cells + BLOCK - 1) // BLOCK)
         self.flags.fill(0)
         self.occ = ti.ndarray(ti.i32, shape=1)
-        self._pairs = None  # (window block ids, pool slots) of a block-sparse map's update
+        self._pairs = None  # (window block ids, pool slots) of a block-sparse map's update, written on the device
+        self.per_voxel = rt.is_cuda  # the pool update a thread a voxel (GPU) or a block
         self._touched = None  # its touched-block flags
         self.values = None
         if with_values:
@@ -625,32 +713,34 @@ class Volume:
         _occ_mask(self.values, *self.shape, *(int(v) for v in start), *(int(v) for v in shape), float(thr), mask)
         return mask
 
-    def touched_blocks(self, nb) -> tuple[np.ndarray, np.ndarray]:
-        """(indices (int64, ascending) of the window's 8^3 blocks (``nb`` per axis; the shape a
-        multiple of 8) with a stamped voxel, the scan's counts as :meth:`read_counts` gives
-        them, the free and occupied updates included)."""
-        if self._touched is None or self._touched.shape[0] != int(np.prod(nb)):
-            self._touched = ti.ndarray(ti.u8, shape=int(np.prod(nb)))  # every entry written by the kernel
-        _touched_blocks(self.stamp, self.flags, self.shape[1], self.shape[2], int(nb[1]), int(nb[2]), self._touched,
-                        self.counts)
-        return np.flatnonzero(self._touched.to_numpy()), self.read_counts()
+    def touched_blocks(self, nb, blo, pool) -> None:
+        """As Warp's: the touched blocks flagged and counted, their missing index pages marked."""
+        n = int(np.prod(nb))
+        if self._touched is None or self._touched.shape[0] != n:  # every entry written by the kernel
+            self._touched = ti.ndarray(ti.u8, shape=n)
+            self._pairs = (ti.ndarray(ti.i32, shape=n), ti.ndarray(ti.i32, shape=n))
+        _touched_blocks(self.stamp, self.flags, self.shape[1], self.shape[2], int(nb[1]), int(nb[2]),
+                        *(int(v) for v in blo), pool.top, self._touched, self.counts)
 
-    def apply_pool(self, ids, slots, nb, pool, hit, miss, cmin, cmax) -> None:
-        """The stamped voxels of window blocks ``ids`` into pool blocks ``slots``; stamps and
-        flags cleared."""
-        m = len(ids)
-        if self._pairs is None or self._pairs[0].shape[0] < m:  # kept between scans (no allocation a scan)
-            cap = max(m, 2 * (0 if self._pairs is None else self._pairs[0].shape[0]))
-            self._pairs = (ti.ndarray(ti.i32, shape=cap), ti.ndarray(ti.i32, shape=cap))
-        cap = self._pairs[0].shape[0]
-        for dst, src in zip(self._pairs, (ids, slots)):
-            buf = np.zeros(cap, np.int32)
-            buf[:m] = src
-            dst.from_numpy(buf)
-        (_apply_pool_blocks if self.on_host else _apply_pool)(
-            self.stamp, *self._pairs, m, self.shape[1], self.shape[2], int(nb[1]), int(nb[2]), pool.values,
-            float(hit), float(miss), float(cmin), float(cmax))
+    def update_pool(self, nb, blo, pages, pool, hit, miss, cmin, cmax) -> tuple[np.ndarray, np.ndarray]:
+        """As Warp's: pages and slots allocated, the touched blocks applied; (counts, state)."""
+        (p0, pn) = pages
+        ids, slots = self._pairs
+        _alloc_pages(pool.top, self.counts, pool.state, *(int(v) for v in p0), *(int(v) for v in pn),
+                     pool.page_capacity)
+        _alloc_blocks(self._touched, pool.top, pool.pages, pool.keys, pool.state, *(int(v) for v in blo), int(nb[1]),
+                      int(nb[2]), pool.capacity, ids, slots)
+        args = (self.shape[1], self.shape[2], int(nb[1]), int(nb[2]), pool.values, float(hit), float(miss),
+                float(cmin), float(cmax))
+        if self.per_voxel:
+            stride = min(APPLY_THREADS, self._touched.shape[0] * 512)
+            _apply_pairs(self.stamp, ids, slots, pool.state, *args, stride)
+        else:  # the CPU: the pair count read, a thread a pair
+            m = int(pool.state.to_numpy()[2])
+            if m:
+                _apply_pool_blocks(self.stamp, ids, slots, m, *args)
         self.flags.fill(0)
+        return self.read_counts(), pool.state.to_numpy().astype(np.int64)
 
     def read_counts(self) -> np.ndarray:
         return sum_slots(self.counts.to_numpy())
@@ -667,31 +757,71 @@ class Volume:
 
 class Pool:
     """float32 log-odds of a block-sparse map's blocks (512 voxels each, x-major), UNKNOWN where
-    never updated, in one Taichi ndarray that grows by copying on the device."""
+    never updated, in one Taichi ndarray that grows by copying on the device; each block's key
+    and the block index beside it (as Warp's)."""
 
-    def __init__(self, rt, blocks: int):
-        self.values = ti.ndarray(ti.f32, shape=max(1, int(blocks)) * 512)
+    def __init__(self, rt, blocks: int, pages: int = 1):
+        cap = max(1, int(blocks))
+        self.values = ti.ndarray(ti.f32, shape=cap * 512)
         self.values.fill(UNKNOWN)
+        self.keys = ti.ndarray(ti.i32, shape=(cap, 3))
+        self.keys.fill(0)
+        self.top = ti.ndarray(ti.i32, shape=TOP**3)
+        self.top.fill(-1)
+        self.pages = ti.ndarray(ti.i32, shape=max(1, int(pages)) * PAGE_CELLS)
+        self.pages.fill(-1)
+        self.state = ti.ndarray(ti.i32, shape=INDEX_STATE)
+        self.state.fill(0)
 
     @property
     def capacity(self) -> int:
         return self.values.shape[0] // 512
+
+    @property
+    def page_capacity(self) -> int:
+        return self.pages.shape[0] // PAGE_CELLS
 
     def grow(self, blocks: int) -> None:
         new = ti.ndarray(ti.f32, shape=int(blocks) * 512)
         new.fill(UNKNOWN)
         _copy_f32(self.values, new)
         self.values = new
+        keys = np.zeros((int(blocks), 3), np.int32)
+        keys[: self.keys.shape[0]] = self.keys.to_numpy()
+        self.keys = ti.ndarray(ti.i32, shape=keys.shape)
+        self.keys.from_numpy(keys)
+
+    def grow_pages(self, pages: int) -> None:
+        new = np.full(int(pages) * PAGE_CELLS, -1, np.int32)
+        new[: self.pages.shape[0]] = self.pages.to_numpy()
+        self.pages = ti.ndarray(ti.i32, shape=new.shape[0])
+        self.pages.from_numpy(new)
+
+    def set_state(self, state) -> None:
+        self.state.from_numpy(np.asarray(state, np.int32))
 
     def read(self, blocks: int) -> np.ndarray:
         return self.values.to_numpy()[: int(blocks) * 512]
 
-    def block_bounds(self, blocks: int, thr) -> np.ndarray:
-        """(blocks, 6) int64: each of the first ``blocks`` blocks' local min and max voxel index
-        above ``thr`` (max -1: none)."""
+    def read_keys(self, blocks: int) -> np.ndarray:
+        return self.keys.to_numpy()[: int(blocks)].astype(np.int64)
+
+    def write_index(self, keys: np.ndarray, top: np.ndarray, pages: np.ndarray, state) -> None:
+        """As Warp's."""
+        k = np.zeros((self.capacity, 3), np.int32)
+        k[: len(keys)] = keys
+        self.keys.from_numpy(k)
+        self.top.from_numpy(np.asarray(top, np.int32))
+        self.pages = ti.ndarray(ti.i32, shape=len(pages))
+        self.pages.from_numpy(np.asarray(pages, np.int32))
+        self.set_state(state)
+
+    def block_bounds(self, blocks: int, thr) -> tuple[np.ndarray, np.ndarray]:
+        """(blocks, 6) int64 local bounds above ``thr`` (max -1: none) and (blocks, 3) int64
+        block keys of the first ``blocks`` blocks."""
         out = ti.ndarray(ti.i32, shape=(max(1, int(blocks)), 6))
         _pool_bounds(self.values, int(blocks), float(thr), out)
-        return out.to_numpy()[: int(blocks)].astype(np.int64)
+        return out.to_numpy()[: int(blocks)].astype(np.int64), self.read_keys(blocks)
 
     def mask(self, slots, offsets, shape, thr):
         """Flat uint8 mask of ``shape``: 1 at the voxels above ``thr`` of blocks ``slots``, whose

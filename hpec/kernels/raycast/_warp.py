@@ -16,12 +16,16 @@ import numpy as np
 
 from hpec.backends import import_warp
 from hpec.kernels._warp_launch import Relauncher
-from hpec.kernels.raycast import COUNT_SLOTS as SLOTS, bound_chunks, reduce_bounds, sum_slots
+from hpec.kernels.raycast import (
+    APPLY_THREADS, COUNT_SLOTS as SLOTS, INDEX_PAGE as PAGE_EDGE, INDEX_SHIFT as SHIFT, INDEX_STATE, INDEX_TOP as TOP,
+    KEY_BLOCKS, bound_chunks, reduce_bounds, sum_slots,
+)
 
 wp = import_warp()
 
 UNKNOWN = -1.0e30  # log-odds of a voxel never updated (the host shows NaN)
 BLOCK = 256  # voxels (consecutive linear indices) a block flag covers
+PAGE_CELLS = PAGE_EDGE**3  # entries of a page of the block index
 
 
 @wp.func
@@ -316,12 +320,33 @@ def _block_voxel(b: int, v: int, n1: int, n2: int, nb1: int, nb2: int):
     return _block_base(b, n1, n2, nb1, nb2) + _row(v // 8, n1, n2) + v % 8
 
 
+@wp.func
+def _page(k0: int, k1: int, k2: int):
+    # the block index's top entry of block key (k0, k1, k2) (keys >= 0, paged from -SHIFT)
+    return (((k0 + SHIFT) // PAGE_EDGE) * TOP + (k1 + SHIFT) // PAGE_EDGE) * TOP + (k2 + SHIFT) // PAGE_EDGE
+
+
+@wp.func
+def _page_entry(k0: int, k1: int, k2: int):
+    # the block's entry in its page of the index
+    return (((k0 + SHIFT) % PAGE_EDGE) * PAGE_EDGE + (k1 + SHIFT) % PAGE_EDGE) * PAGE_EDGE + (k2 + SHIFT) % PAGE_EDGE
+
+
+@wp.func
+def _in_keys(k0: int, k1: int, k2: int):
+    return wp.min(wp.min(k0, k1), k2) >= 0 and wp.max(wp.max(k0, k1), k2) < KEY_BLOCKS
+
+
 @wp.kernel
 def _touched_blocks(stamp: wp.array(dtype=wp.uint8), flags: wp.array(dtype=wp.uint8), n1: int, n2: int, nb1: int,
-                    nb2: int, touched: wp.array(dtype=wp.uint8), counts: wp.array(dtype=wp.int32)):
+                    nb2: int, bl0: int, bl1: int, bl2: int, top: wp.array(dtype=wp.int32),
+                    touched: wp.array(dtype=wp.uint8), counts: wp.array(dtype=wp.int32)):
     # 1 for the window's 8^3 blocks with a stamped voxel (rows of 8 looked at only where the
-    # block flags of their ends are set), and the stamped voxels counted free / occupied (the
-    # report's updates: each stamped voxel gets one), so the counts are whole before the update
+    # block flags of their ends are set), the stamped voxels counted free / occupied (the
+    # report's updates: each stamped voxel gets one), so the counts are whole before the
+    # update, and the index pages of touched blocks marked wanted (-2) where missing. The
+    # window's block 0 has block key (bl0, bl1, bl2); a touched block outside OctoMap's keys
+    # (it cannot be: no ray reaches there) is counted as a ray that left the window
     b = wp.tid()
     n_free = int(0)
     n_occ = int(0)
@@ -339,7 +364,79 @@ def _touched_blocks(stamp: wp.array(dtype=wp.uint8), flags: wp.array(dtype=wp.ui
     if n_free + n_occ > 0:
         hit = wp.uint8(1)
         _add_counts(counts, b, n_free, n_occ)
+        k0 = bl0 + b // (nb1 * nb2)
+        k1 = bl1 + (b // nb2) % nb1
+        k2 = bl2 + b % nb2
+        if _in_keys(k0, k1, k2):
+            p = _page(k0, k1, k2)
+            if top[p] == -1:  # every writer writes the same -2
+                top[p] = -2
+        else:
+            wp.atomic_add(counts, 3 * SLOTS + b % SLOTS, 1)
     touched[b] = hit
+
+
+@wp.kernel
+def _alloc_pages(top: wp.array(dtype=wp.int32), counts: wp.array(dtype=wp.int32), state: wp.array(dtype=wp.int32),
+                 p0: int, p1: int, p2: int, pn1: int, pn2: int, page_cap: int):
+    # a thread a top entry of the window's pages (from page (p0, p1, p2), pn1 x pn2 a slab):
+    # a page for each one wanted, numbered by an atomic counter (state[1]) while there is
+    # room (page_cap), refused and counted otherwise (state[4]). The scan's window check (rays
+    # and points that left it, counts 2 and 3) goes to state[5]; where it failed nothing is
+    # allocated and the wanted marks are undone. Thread 0 clears the scan's pair count
+    t = wp.tid()
+    bad = int(0)
+    for s in range(2 * SLOTS, 4 * SLOTS):
+        bad += counts[s]
+    if t == 0:
+        state[2] = 0
+        state[5] = bad
+    p = ((p0 + t // (pn1 * pn2)) * TOP + p1 + (t // pn2) % pn1) * TOP + p2 + t % pn2
+    if top[p] == -2:
+        if bad != 0:
+            top[p] = -1
+        else:
+            q = wp.atomic_add(state, 1, 1)
+            if q < page_cap:
+                top[p] = q
+            else:
+                wp.atomic_add(state, 4, 1)
+
+
+@wp.kernel
+def _alloc_blocks(touched: wp.array(dtype=wp.uint8), top: wp.array(dtype=wp.int32), pages: wp.array(dtype=wp.int32),
+                  keys: wp.array2d(dtype=wp.int32), state: wp.array(dtype=wp.int32), bl0: int, bl1: int, bl2: int,
+                  nb1: int, nb2: int, cap: int, ids: wp.array(dtype=wp.int32), slots: wp.array(dtype=wp.int32)):
+    # a thread a window block: a touched one's pool slot from the index, a new block numbered
+    # by an atomic counter (state[0]) while the pool has room (cap; refused and counted in
+    # state[3] otherwise, and left touched for the next try, as is a block whose page was
+    # refused), its key kept (keys[slot]); the (block, slot) pair appended (state[2]) for the
+    # update and the block's touched flag cleared. Nothing where the window check failed.
+    # Slots are handed out in the order threads get there: the map's contents do not depend on it
+    b = wp.tid()
+    if touched[b] == wp.uint8(0) or state[5] != 0:
+        return
+    k0 = bl0 + b // (nb1 * nb2)
+    k1 = bl1 + (b // nb2) % nb1
+    k2 = bl2 + b % nb2
+    q = top[_page(k0, k1, k2)]
+    if q < 0:
+        return
+    e = q * PAGE_CELLS + _page_entry(k0, k1, k2)
+    s = pages[e]
+    if s < 0:
+        s = wp.atomic_add(state, 0, 1)
+        if s >= cap:
+            wp.atomic_add(state, 3, 1)
+            return
+        pages[e] = s
+        keys[s, 0] = k0
+        keys[s, 1] = k1
+        keys[s, 2] = k2
+    t = wp.atomic_add(state, 2, 1)
+    ids[t] = b
+    slots[t] = s
+    touched[b] = wp.uint8(0)
 
 
 @wp.func
@@ -365,12 +462,17 @@ def _apply_pool_blocks(stamp: wp.array(dtype=wp.uint8), ids: wp.array(dtype=wp.i
 
 
 @wp.kernel
-def _apply_pool_voxels(stamp: wp.array(dtype=wp.uint8), ids: wp.array(dtype=wp.int32), slots: wp.array(dtype=wp.int32),
-                       n1: int, n2: int, nb1: int, nb2: int, values: wp.array(dtype=wp.float32), hit: wp.float32,
-                       miss: wp.float32, cmin: wp.float32, cmax: wp.float32):
-    # GPU: a thread a voxel of the touched blocks
+def _apply_pairs(stamp: wp.array(dtype=wp.uint8), ids: wp.array(dtype=wp.int32), slots: wp.array(dtype=wp.int32),
+                 state: wp.array(dtype=wp.int32), n1: int, n2: int, nb1: int, nb2: int,
+                 values: wp.array(dtype=wp.float32), hit: wp.float32, miss: wp.float32, cmin: wp.float32,
+                 cmax: wp.float32, stride: int):
+    # GPU: a thread a voxel of the pairs _alloc_blocks appended (state[2] of them, a count the
+    # host never reads): ``stride`` threads, each stepping through the voxels ``stride`` apart
     i = wp.tid()
-    _pool_voxel(stamp, ids, slots, i // 512, i % 512, n1, n2, nb1, nb2, values, hit, miss, cmin, cmax)
+    m = state[2] * 512
+    while i < m:
+        _pool_voxel(stamp, ids, slots, i // 512, i % 512, n1, n2, nb1, nb2, values, hit, miss, cmin, cmax)
+        i += stride
 
 
 @wp.func
@@ -611,7 +713,8 @@ class Volume:
         self.flags = wp.zeros((cells + BLOCK - 1) // BLOCK, dtype=wp.uint8, device=self.dev)
         self.occ = wp.zeros(0, dtype=wp.int32, device=self.dev)
         self._touched = None  # a block-sparse map's touched-block flags, kept between scans
-        self._pairs = None  # its update's (window block ids, pool slots): device arrays and their host staging
+        self._pairs = None  # its update's (window block ids, pool slots), written on the device
+        self.per_voxel = not str(self.dev).startswith("cpu")  # the pool update a thread a voxel (GPU) or a block
         self._host = {}  # pinned host copies of device arrays read back each scan (CUDA)
         self.values = wp.full(cells, UNKNOWN, dtype=wp.float32, device=self.dev) if with_values else None
         self.counts = wp.zeros(7 * SLOTS, dtype=wp.int32, device=self.dev)
@@ -671,41 +774,44 @@ class Volume:
                     self.dev)
         return mask
 
-    def touched_blocks(self, nb) -> tuple[np.ndarray, np.ndarray]:
-        """(indices (int64, ascending) of the window's 8^3 blocks (``nb`` per axis; the shape a
-        multiple of 8) with a stamped voxel, the scan's counts as :meth:`read_counts` gives
-        them, the free and occupied updates included): one read of the device."""
-        if self._touched is None or self._touched.shape[0] != int(np.prod(nb)):
-            self._touched = wp.empty(int(np.prod(nb)), dtype=wp.uint8, device=self.dev)  # every entry written
-        self.launch(_touched_blocks, self._touched.shape[0], [self.stamp, self.flags, self.shape[1], self.shape[2],
-                                                              int(nb[1]), int(nb[2]), self._touched, self.counts],
-                    self.dev)
-        touched, counts = _read(self._host, self.dev, touched=self._touched, counts=self.counts)
-        return np.flatnonzero(touched), sum_slots(counts)
+    def touched_blocks(self, nb, blo, pool) -> None:
+        """Flag the window's 8^3 blocks (``nb`` per axis, the shape a multiple of 8; block 0
+        has block key ``blo``) with a stamped voxel, count the scan's free and occupied updates
+        and mark the missing index pages of ``pool`` the touched blocks need. Nothing waits."""
+        n = int(np.prod(nb))
+        if self._touched is None or self._touched.shape[0] != n:  # every entry written by the kernel
+            self._touched = wp.empty(n, dtype=wp.uint8, device=self.dev)
+            self._pairs = tuple(wp.empty(n, dtype=wp.int32, device=self.dev) for _ in range(2))
+        self.launch(_touched_blocks, n, [self.stamp, self.flags, self.shape[1], self.shape[2], int(nb[1]), int(nb[2]),
+                                         *(int(v) for v in blo), pool.top, self._touched, self.counts], self.dev)
 
-    def apply_pool(self, ids, slots, nb, pool, hit, miss, cmin, cmax) -> None:
-        """The stamped voxels of window blocks ``ids`` into pool blocks ``slots``; stamps and
-        flags cleared. Nothing waits for the device: on a GPU the pairs go up from pinned
-        buffers that the next scan's :meth:`touched_blocks` writes again only after its wait."""
-        m = len(ids)
-        on_cpu = str(self.dev).startswith("cpu")
-        if self._pairs is None or self._pairs[0].shape[0] < m:  # kept between scans (no allocation a scan)
-            cap = max(m, 2 * (0 if self._pairs is None else self._pairs[0].shape[0]))
-            dev = [wp.empty(cap, dtype=wp.int32, device=self.dev) for _ in range(2)]
-            host = dev if on_cpu else [wp.empty(cap, dtype=wp.int32, device="cpu", pinned=True) for _ in range(2)]
-            self._pairs = (*dev, *host)
-        d_ids, d_slots, h_ids, h_slots = self._pairs
-        for h, d, v in ((h_ids, d_ids, ids), (h_slots, d_slots, slots)):
-            h.numpy()[:m] = v
-            if d is not h:
-                wp.copy(d, h, count=m)
-        args = [self.stamp, d_ids, d_slots, self.shape[1], self.shape[2], int(nb[1]), int(nb[2]), pool.values,
+    def update_pool(self, nb, blo, pages, pool, hit, miss, cmin, cmax) -> tuple[np.ndarray, np.ndarray]:
+        """After :meth:`touched_blocks`: the index's pages (``pages``: (first page (3,), pages
+        per axis (3,)) around the window) and pool slots for the touched blocks allocated on the
+        device, their stamped voxels applied into the pool (stamps and flags cleared). Returns
+        the scan's counts (as :meth:`read_counts`) and the index state (int64), one read. A
+        block the pool or the index had no room for is left touched and counted in the state:
+        grow the pool and call again."""
+        (p0, pn) = pages
+        ids, slots = self._pairs
+        n = self._touched.shape[0]
+        self.launch(_alloc_pages, int(np.prod(pn)), [pool.top, self.counts, pool.state, *(int(v) for v in p0),
+                                                     int(pn[1]), int(pn[2]), pool.page_capacity], self.dev)
+        self.launch(_alloc_blocks, n, [self._touched, pool.top, pool.pages, pool.keys, pool.state,
+                                       *(int(v) for v in blo), int(nb[1]), int(nb[2]), pool.capacity, ids, slots],
+                    self.dev)
+        args = [self.stamp, ids, slots, self.shape[1], self.shape[2], int(nb[1]), int(nb[2]), pool.values,
                 float(hit), float(miss), float(cmin), float(cmax)]
-        if on_cpu:
-            self.launch(_apply_pool_blocks, m, args, self.dev)
-        else:
-            self.launch(_apply_pool_voxels, m * 512, args, self.dev)
+        if self.per_voxel:
+            stride = min(APPLY_THREADS, n * 512)
+            self.launch(_apply_pairs, stride, args[:3] + [pool.state] + args[3:] + [stride], self.dev)
+        else:  # the CPU: the pair count read in place, a thread a pair
+            m = int(pool.state.numpy()[2])
+            if m:
+                self.launch(_apply_pool_blocks, m, args, self.dev)
         self.flags.zero_()
+        counts, state = _read(self._host, self.dev, counts=self.counts, state=pool.state)
+        return sum_slots(counts), state.astype(np.int64)
 
     def read_counts(self) -> np.ndarray:
         return sum_slots(_read(self._host, self.dev, counts=self.counts)[0])
@@ -771,11 +877,17 @@ def own_points(dev, pts):
 
 class Pool:
     """float32 log-odds of a block-sparse map's blocks (512 voxels each, x-major), UNKNOWN where
-    never updated, in one Warp array that grows by copying on the device."""
+    never updated, in one Warp array that grows by copying on the device; each block's key
+    (int32 (3,), by slot) and the block index (see ``raycast.INDEX_PAGE``) beside it."""
 
-    def __init__(self, rt, blocks: int):
+    def __init__(self, rt, blocks: int, pages: int = 1):
         self.dev = rt.device
-        self.values = wp.full(max(1, int(blocks)) * 512, UNKNOWN, dtype=wp.float32, device=self.dev)
+        cap = max(1, int(blocks))
+        self.values = wp.full(cap * 512, UNKNOWN, dtype=wp.float32, device=self.dev)
+        self.keys = wp.zeros((cap, 3), dtype=wp.int32, device=self.dev)
+        self.top = wp.full(TOP**3, -1, dtype=wp.int32, device=self.dev)
+        self.pages = wp.full(max(1, int(pages)) * PAGE_CELLS, -1, dtype=wp.int32, device=self.dev)
+        self.state = wp.zeros(INDEX_STATE, dtype=wp.int32, device=self.dev)
         self._bounds = None  # block_bounds' output, kept while the pool's block count stays
         self._host = {}  # its pinned host copy (CUDA)
         self.launch = Relauncher().launch
@@ -784,17 +896,46 @@ class Pool:
     def capacity(self) -> int:
         return self.values.shape[0] // 512
 
+    @property
+    def page_capacity(self) -> int:
+        return self.pages.shape[0] // PAGE_CELLS
+
     def grow(self, blocks: int) -> None:
         new = wp.full(int(blocks) * 512, UNKNOWN, dtype=wp.float32, device=self.dev)
         wp.copy(new, self.values, count=self.values.shape[0])
         self.values = new
+        keys = wp.zeros((int(blocks), 3), dtype=wp.int32, device=self.dev)
+        wp.copy(keys, self.keys, count=self.keys.size)
+        self.keys = keys
+
+    def grow_pages(self, pages: int) -> None:
+        new = wp.full(int(pages) * PAGE_CELLS, -1, dtype=wp.int32, device=self.dev)
+        wp.copy(new, self.pages, count=self.pages.shape[0])
+        self.pages = new
+
+    def set_state(self, state) -> None:
+        self.state.assign(np.asarray(state, np.int32))
 
     def read(self, blocks: int) -> np.ndarray:
         return self.values.numpy()[: int(blocks) * 512]
 
-    def block_bounds(self, blocks: int, thr) -> np.ndarray:
-        """(blocks, 6) int64: each of the first ``blocks`` blocks' local min and max voxel index
-        above ``thr`` (max -1: none)."""
+    def read_keys(self, blocks: int) -> np.ndarray:
+        """(blocks, 3) int64 block keys of the first ``blocks`` slots."""
+        return self.keys.numpy()[: int(blocks)].astype(np.int64)
+
+    def write_index(self, keys: np.ndarray, top: np.ndarray, pages: np.ndarray, state) -> None:
+        """Replace the index: block keys by slot (n, 3), top (INDEX_TOP^3,), pages (a whole number
+        of pages, within :attr:`page_capacity`) and state."""
+        k = np.zeros((self.capacity, 3), np.int32)
+        k[: len(keys)] = keys
+        self.keys.assign(k)
+        self.top.assign(np.asarray(top, np.int32))
+        self.pages = wp.array(np.asarray(pages, np.int32), dtype=wp.int32, device=self.dev)
+        self.set_state(state)
+
+    def block_bounds(self, blocks: int, thr) -> tuple[np.ndarray, np.ndarray]:
+        """((blocks, 6) int64: each of the first ``blocks`` blocks' local min and max voxel index
+        above ``thr`` (max -1: none), their block keys (blocks, 3) int64), one read."""
         n = int(blocks)
         if self._bounds is None or self._bounds.shape[0] < n:  # the pool's capacity: reallocated as it grows
             self._bounds = wp.empty((max(1, self.capacity, n), 6), dtype=wp.int32, device=self.dev)
@@ -803,7 +944,8 @@ class Pool:
         elif n:
             self.launch(_pool_bounds_init, n, [self._bounds], self.dev)
             self.launch(_pool_bounds_slabs, (n, 8), [self.values, float(thr), self._bounds], self.dev)
-        return _read(self._host, self.dev, bounds=(self._bounds, n))[0].astype(np.int64)
+        bb, keys = _read(self._host, self.dev, bounds=(self._bounds, n), keys=(self.keys, n))
+        return bb.astype(np.int64), keys.astype(np.int64)
 
     def mask(self, slots, offsets, shape, thr):
         """3-D uint8 mask of ``shape``: 1 at the voxels above ``thr`` of blocks ``slots``, whose

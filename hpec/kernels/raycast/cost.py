@@ -21,8 +21,10 @@ write, one float add, two compares (clamp) and a stamp cleared.
 The block-sparse map (``BlockMap``) marks into a window box the same way, then looks at each of
 the window's 8^3 blocks (``window_blocks``): 64 rows, two block-flag loads and compares each;
 for each touched block (``touched_blocks``) its 512 voxels' stamps are read and compared (that
-is its ``swept``), a (block, slot) pair of int32 goes up and a touched flag (1 B a window block)
-comes back to the host.
+is its ``swept``), and on the device its two index entries (top and page, int32) are read and
+its (block, slot) pair of int32 written and read by the update (24 B); the touched flags (1 B a
+window block) are counted once. A new block's allocation (an
+atomic add and its 12 B key) and a new page's are left out: a scan adds few.
 
 Bytes are the fewest a frame must move through DRAM: the points (12 B each) and their end
 indices (4 B written, 4 B read), the stamps of the touched voxels written once and cleared
@@ -58,5 +60,5 @@ def insertion_cost(n_rays: int, steps: int, box_cells: int = 0, touched: int = 0
         ops={"fadd": n_rays * 25 + steps + touched, "fmul": n_rays * 15, "fdiv": n_rays * 12,
              "fsqrt": n_rays * 2, "fcmp": n_rays * 30 + steps * 5 + touched * 2,
              "int_add": n_rays * 12 + steps * 1, "int_cmp": n_rays * 8 + steps * 2 + flags + swept + blocks_cmp},
-        bytes_min=20 * n_rays + 2 * touched + flags + 8 * touched + int(window_blocks) + 8 * int(touched_blocks),
+        bytes_min=20 * n_rays + 2 * touched + flags + 8 * touched + int(window_blocks) + 24 * int(touched_blocks),
     )
