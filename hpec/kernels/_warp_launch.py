@@ -18,12 +18,14 @@ from hpec.backends import import_warp
 wp = import_warp()
 
 
+_SCALARS = (int, float, bool)
+
+
 def _same(a, b) -> bool:
     if a is b:
         return True
-    if isinstance(a, (bool, numbers.Number)) and isinstance(b, (bool, numbers.Number)):
-        return type(a) is type(b) and a == b
-    return False
+    t = type(a)  # numbers of one type and value (the common scalars first: no ABC check for them)
+    return t is type(b) and (t in _SCALARS or isinstance(a, numbers.Number)) and a == b
 
 
 class Relauncher:

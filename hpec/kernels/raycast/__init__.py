@@ -13,6 +13,8 @@ decisions exactly and deterministically.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from hpec import backends
@@ -138,6 +140,24 @@ def _scan_window(p, origin, res: float, max_range: float, extent=None):
         klo, khi = allk.min(axis=0), allk.max(axis=0)
     lo = klo - 2
     return lo, khi + 3 - lo
+
+
+def _range_window(c: dict, res: float):
+    """(lo, shape) int64 (3,) of :func:`_scan_window` for the box origin +- max_range (float32
+    arithmetic, as there) from a scan's :func:`scan_constants` ``c`` in scalar Python (a GPU
+    scan's set-up waits on it); None where the box leaves OctoMap's key range."""
+    r = c["max_range32"]
+    inv = 1.0 / res
+    lo, hi = [], []
+    for v in c["o"]:
+        klo = math.floor(inv * float(np.float32(v - r))) + TREE_MAX
+        khi = math.floor(inv * float(np.float32(v + r))) + TREE_MAX
+        if not (0 <= klo < 2 * TREE_MAX and 0 <= khi < 2 * TREE_MAX):
+            return None
+        lo.append(klo - 2)
+        hi.append(khi + 3)
+    lo = np.array(lo, np.int64)
+    return lo, np.array(hi, np.int64) - lo
 
 
 def scan_update(points: np.ndarray, origin: np.ndarray, res: float, max_range: float = -1.0, *,
@@ -354,10 +374,13 @@ class BlockMap:
         c = scan_constants(origin, res, max_range)
         on_device = self.device_points(points) is not None
         p = points if on_device else np.ascontiguousarray(np.asarray(points, np.float32).reshape(-1, 3))
-        if self.window_for(self.window, res, max_range) == "range":
+        got = self.window_for(self.window, res, max_range) == "range" and _range_window(c, res)
+        if got:
             # the scan's reach: on a GPU reading the points' bounds back costs more than the
             # larger window's block scan (the same updates: any window holding the scan's
             # voxels gives them); a longer reach takes the points' box rather than that much scratch
+            wlo, wshape = got
+        elif self.window_for(self.window, res, max_range) == "range":  # the reach leaves the key space
             o32, r32 = np.asarray(origin, np.float32), np.float32(max_range)
             host = (lambda: finite_rows(backends.to_host(p))[0]) if on_device else p
             wlo, wshape = _scan_window(host, origin, res, max_range, extent=(o32 - r32, o32 + r32))
@@ -369,18 +392,19 @@ class BlockMap:
                                        extent=(mn, mx))
         else:
             wlo, wshape = _scan_window(p, origin, res, max_range)
-        e = self.EDGE
-        lo = (wlo // e) * e
-        shape = -(-(wlo + wshape - lo) // e) * e
-        _check_cells(shape, "the scan's window")
-        if self._win is None or np.any(shape > np.asarray(self._win.shape)):
+        e = self.EDGE  # the window in whole blocks, in Python ints (the first kernel waits on this)
+        lo = [(int(v) // e) * e for v in wlo]
+        shape = [-(-(int(a) + int(n) - b) // e) * e for a, n, b in zip(wlo, wshape, lo)]
+        if shape[0] * shape[1] * shape[2] > MAX_BOX_CELLS:
+            _check_cells(shape, "the scan's window")
+        if self._win is None or any(a > b for a, b in zip(shape, self._win.shape)):
             grown = shape if self._win is None else np.maximum(shape, self._win.shape)
             self._win = None  # the old window's memory first
             self._win = self._mod.Volume(self.rt, grown, with_values=False)
         win = self._win
-        shape = np.asarray(win.shape, np.int64)
+        shape = list(win.shape)
         win.mark(p if on_device else win.points(p), c, lo)
-        nb, blo = shape // e, lo // e
+        nb, blo = [v // e for v in shape], [v // e for v in lo]
         win.touched_blocks(nb, blo, self._pool)
         pages = window_pages(blo, nb)
         while True:
@@ -390,7 +414,7 @@ class BlockMap:
             if counts[2] or counts[3]:
                 self._win = None  # its stamps not applied: the map is as before the scan
                 raise RuntimeError(f"{counts[3]} rays and {counts[2]} points left their scan's window "
-                                   f"{lo.tolist()} + {shape.tolist()}: a bug in the window's bounds")
+                                   f"{lo} + {shape}: a bug in the window's bounds")
             if not (state[3] or state[4]):
                 break
             self._grow(state)

@@ -9,6 +9,8 @@ Keys are packed into one int64 each (``k0 << 32 | k1 << 16 | k2``) for set opera
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 TREE_MAX = 32768  # OctoMap's tree_max_val for depth 16
@@ -159,17 +161,18 @@ def scan_constants(origin: np.ndarray, res: float, max_range: float) -> dict:
     compiler's fused multiply-adds change nothing. The border offsets ``(centre +- res/2) - o``
     are formed here, so a kernel's double arithmetic is one division per axis and adds.
     """
-    o = np.asarray(origin, np.float32)
-    ko, ok = coord_to_key(o, res)
-    if not ok:
-        raise ValueError(f"origin {o.tolist()} lies outside OctoMap's key range at resolution {res}")
-    kc = key_to_coord(ko, res)
-    half = np.float64(np.float32(res * 0.5))
-    o64 = o.astype(np.float64)
-    return {"o": [float(v) for v in o64], "ko": [int(v) for v in ko],
-            "num_plus": [float(v) for v in (kc + half) - o64], "num_minus": [float(v) for v in (kc - half) - o64],
-            "res": float(res), "inv_res": float(1.0 / res), "max_range": float(max_range),
-            "max_range32": float(np.float32(max_range))}
+    # scalar Python arithmetic (double, as coord_to_key and key_to_coord's numpy): a scan's set-up
+    # sits in front of its first kernel, ~25 us of numpy calls for three numbers
+    o = np.asarray(origin, np.float32).reshape(3).tolist()
+    inv = 1.0 / res
+    ko = [math.floor(inv * v) + TREE_MAX for v in o]
+    if not all(0 <= k < 2 * TREE_MAX for k in ko):
+        raise ValueError(f"origin {o} lies outside OctoMap's key range at resolution {res}")
+    kc = [((k - TREE_MAX) + 0.5) * res for k in ko]
+    half = float(np.float32(res * 0.5))
+    return {"o": o, "ko": ko, "num_plus": [(c + half) - v for c, v in zip(kc, o)],
+            "num_minus": [(c - half) - v for c, v in zip(kc, o)], "res": float(res), "inv_res": float(inv),
+            "max_range": float(max_range), "max_range32": float(np.float32(max_range))}
 
 
 def discretize(points: np.ndarray, res: float) -> np.ndarray:

@@ -310,14 +310,14 @@ def _touched_blocks(stamp: ti.types.ndarray(dtype=ti.u8, ndim=1), flags: ti.type
                     n1: ti.i32, n2: ti.i32, nb1: ti.i32, nb2: ti.i32, bl0: ti.i32, bl1: ti.i32, bl2: ti.i32,
                     top: ti.types.ndarray(dtype=ti.i32, ndim=1), touched: ti.types.ndarray(dtype=ti.u8, ndim=1),
                     counts: ti.types.ndarray(dtype=ti.i32, ndim=1)):
-    # as Warp's: the touched blocks flagged, their free / occupied updates counted, the missing
-    # index pages they need marked wanted (-2); a touched block outside OctoMap's keys counted
-    # as a ray that left the window
-    for b in range(touched.shape[0]):
+    # as Warp's: a thread a slab of a window block, its free / occupied updates counted, its
+    # block flagged touched (the flags zeroed before) and the missing index page it needs
+    # marked wanted (-2); a touched block outside OctoMap's keys counted as a ray that left
+    for b, a in ti.ndrange(touched.shape[0], 8):
         nv = ti.Vector([0, 0], dt=ti.i32)
-        base = _block_base(b, n1, n2, nb1, nb2)
-        for r in range(64):
-            j = base + _row(r, n1, n2)
+        base = _block_base(b, n1, n2, nb1, nb2) + a * n1 * n2
+        for r in range(8):
+            j = base + r * n2
             if flags[j // BLOCK] != 0 or flags[(j + 7) // BLOCK] != 0:
                 for k in range(8):
                     st = stamp[j + k]
@@ -325,18 +325,16 @@ def _touched_blocks(stamp: ti.types.ndarray(dtype=ti.u8, ndim=1), flags: ti.type
                         nv[1] += 1
                     elif st != 0:
                         nv[0] += 1
-        hit = ti.u8(0)
         if nv[0] + nv[1] > 0:
-            hit = ti.u8(1)
-            _add_counts(counts, b, nv)
+            _add_counts(counts, b * 8 + a, nv)
+            touched[b] = ti.u8(1)
             k0, k1, k2 = bl0 + b // (nb1 * nb2), bl1 + (b // nb2) % nb1, bl2 + b % nb2
             if ti.min(ti.min(k0, k1), k2) >= 0 and ti.max(ti.max(k0, k1), k2) < KEY_BLOCKS:
                 p = _page(k0, k1, k2)
-                if top[p] == -1:  # every writer writes the same -2
+                if top[p] == -1:
                     top[p] = -2
             else:
                 ti.atomic_add(counts[3 * SLOTS + b % SLOTS], 1)
-        touched[b] = hit
 
 
 @ti.kernel
@@ -716,9 +714,10 @@ class Volume:
     def touched_blocks(self, nb, blo, pool) -> None:
         """As Warp's: the touched blocks flagged and counted, their missing index pages marked."""
         n = int(np.prod(nb))
-        if self._touched is None or self._touched.shape[0] != n:  # every entry written by the kernel
+        if self._touched is None or self._touched.shape[0] != n:
             self._touched = ti.ndarray(ti.u8, shape=n)
             self._pairs = (ti.ndarray(ti.i32, shape=n), ti.ndarray(ti.i32, shape=n))
+        self._touched.fill(0)
         _touched_blocks(self.stamp, self.flags, self.shape[1], self.shape[2], int(nb[1]), int(nb[2]),
                         *(int(v) for v in blo), pool.top, self._touched, self.counts)
 

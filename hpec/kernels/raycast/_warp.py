@@ -341,18 +341,20 @@ def _in_keys(k0: int, k1: int, k2: int):
 def _touched_blocks(stamp: wp.array(dtype=wp.uint8), flags: wp.array(dtype=wp.uint8), n1: int, n2: int, nb1: int,
                     nb2: int, bl0: int, bl1: int, bl2: int, top: wp.array(dtype=wp.int32),
                     touched: wp.array(dtype=wp.uint8), counts: wp.array(dtype=wp.int32)):
-    # 1 for the window's 8^3 blocks with a stamped voxel (rows of 8 looked at only where the
-    # block flags of their ends are set), the stamped voxels counted free / occupied (the
-    # report's updates: each stamped voxel gets one), so the counts are whole before the
-    # update, and the index pages of touched blocks marked wanted (-2) where missing. The
-    # window's block 0 has block key (bl0, bl1, bl2); a touched block outside OctoMap's keys
-    # (it cannot be: no ray reaches there) is counted as a ray that left the window
-    b = wp.tid()
+    # a thread a slab (8 rows of 8 voxels, one x index a) of each of the window's 8^3 blocks
+    # b (rows looked at only where the block flags of their ends are set): its stamped voxels
+    # counted free / occupied (the report's updates: each stamped voxel gets one), so the
+    # counts are whole before the update; a slab with one flags its block touched (1; the
+    # flags zeroed before) and marks the block's index page wanted (-2) where missing (every
+    # writer writes the same values). The window's block 0 has block key (bl0, bl1, bl2); a
+    # touched block outside OctoMap's keys (it cannot be: no ray reaches there) is counted as a
+    # ray that left the window. A thread a block ran 128 dependent flag loads on ~6 warps an SM
+    b, a = wp.tid()
     n_free = int(0)
     n_occ = int(0)
-    base = _block_base(b, n1, n2, nb1, nb2)
-    for r in range(64):
-        j = base + _row(r, n1, n2)
+    base = _block_base(b, n1, n2, nb1, nb2) + a * n1 * n2
+    for r in range(8):
+        j = base + r * n2
         if flags[j // BLOCK] != wp.uint8(0) or flags[(j + 7) // BLOCK] != wp.uint8(0):
             for k in range(8):
                 st = stamp[j + k]
@@ -360,20 +362,18 @@ def _touched_blocks(stamp: wp.array(dtype=wp.uint8), flags: wp.array(dtype=wp.ui
                     n_occ += 1
                 elif st != wp.uint8(0):
                     n_free += 1
-    hit = wp.uint8(0)
     if n_free + n_occ > 0:
-        hit = wp.uint8(1)
-        _add_counts(counts, b, n_free, n_occ)
+        _add_counts(counts, b * 8 + a, n_free, n_occ)
+        touched[b] = wp.uint8(1)
         k0 = bl0 + b // (nb1 * nb2)
         k1 = bl1 + (b // nb2) % nb1
         k2 = bl2 + b % nb2
         if _in_keys(k0, k1, k2):
             p = _page(k0, k1, k2)
-            if top[p] == -1:  # every writer writes the same -2
+            if top[p] == -1:
                 top[p] = -2
         else:
             wp.atomic_add(counts, 3 * SLOTS + b % SLOTS, 1)
-    touched[b] = hit
 
 
 @wp.kernel
@@ -779,11 +779,13 @@ class Volume:
         has block key ``blo``) with a stamped voxel, count the scan's free and occupied updates
         and mark the missing index pages of ``pool`` the touched blocks need. Nothing waits."""
         n = int(np.prod(nb))
-        if self._touched is None or self._touched.shape[0] != n:  # every entry written by the kernel
+        if self._touched is None or self._touched.shape[0] != n:
             self._touched = wp.empty(n, dtype=wp.uint8, device=self.dev)
             self._pairs = tuple(wp.empty(n, dtype=wp.int32, device=self.dev) for _ in range(2))
-        self.launch(_touched_blocks, n, [self.stamp, self.flags, self.shape[1], self.shape[2], int(nb[1]), int(nb[2]),
-                                         *(int(v) for v in blo), pool.top, self._touched, self.counts], self.dev)
+        self._touched.zero_()
+        self.launch(_touched_blocks, (n, 8), [self.stamp, self.flags, self.shape[1], self.shape[2], int(nb[1]),
+                                              int(nb[2]), *(int(v) for v in blo), pool.top, self._touched, self.counts],
+                    self.dev)
 
     def update_pool(self, nb, blo, pages, pool, hit, miss, cmin, cmax) -> tuple[np.ndarray, np.ndarray]:
         """After :meth:`touched_blocks`: the index's pages (``pages``: (first page (3,), pages
