@@ -41,9 +41,12 @@ def test_block_map_equals_numpy_over_growing_scans(accel_target, rng, window):
     blocks = dev._blocks
     bkeys = np.unique(raycast.unpack(ref.keys()[0]) // 8, axis=0)
     assert blocks.blocks == bkeys.shape[0]
-    assert blocks._pool.page_capacity >= np.unique(raycast.index_page(bkeys)[0], axis=0).shape[0] == 2
+    pages = np.unique(raycast.index_page(bkeys)[0], axis=0)
+    assert pages.shape[0] >= 3 and blocks._pool.page_capacity >= pages.shape[0]  # grown from one
+    assert np.all(pages >= blocks._pool.top_lo) and np.all(pages < np.add(blocks._pool.top_lo, blocks._pool.top_shape))
     cells = int(np.prod(blocks._win.shape))
-    assert blocks.memory_bytes() == (blocks._pool.capacity * 2060 + raycast.index_bytes(blocks._pool.page_capacity)
+    top_cells = int(np.prod(blocks._pool.top_shape))
+    assert blocks.memory_bytes() == (blocks._pool.capacity * 2060 + raycast.index_bytes(top_cells, blocks._pool.page_capacity)
                                      + cells + -(-cells // 256))
     assert dev.memory_bytes() == blocks.memory_bytes()
     assert dev.scratch_bytes() == cells + -(-cells // 256) and ref.scratch_bytes() == 0
@@ -167,7 +170,7 @@ def test_pool_update_kernels_agree(accel_target, rng):
     idx = rng.choice(st.size, 300, replace=False)
     st[idx] = rng.integers(1, 3, idx.size)
     nb = np.array([2, 2, 2])
-    blo = np.array([4127, 31, 1000])  # the window's blocks straddle index pages on two axes
+    blo = np.array([4087, 23, 1000])  # the window's blocks straddle index pages on two axes (pages of 16, from -8)
     pages = raycast.window_pages(blo, nb)
     got = []
     for per_voxel in (False, True):
@@ -182,6 +185,7 @@ def test_pool_update_kernels_agree(accel_target, rng):
             vol.flags.assign(flags)
         pool = mod.Pool(rt, 8, pages=4)
         vol.per_voxel = per_voxel
+        pool.cover(*pages)
         vol.touched_blocks(nb, blo, pool)
         counts, state = vol.update_pool(nb, blo, pages, pool, 0.85, -0.4, -2.0, 3.5)
         n = int(state[0])
@@ -197,8 +201,8 @@ def test_pool_update_kernels_agree(accel_target, rng):
         top = pool.top.numpy() if backend == "warp" else pool.top.to_numpy()
         pg = pool.pages.numpy() if backend == "warp" else pool.pages.to_numpy()
         for s in range(n):
-            p = top[np.ravel_multi_index(tuple(page[s]), (raycast.INDEX_TOP,) * 3)]
-            assert pg[p * 64**3 + np.ravel_multi_index(tuple(local[s]), (64,) * 3)] == s
+            p = top[np.ravel_multi_index(tuple(page[s] - pool.top_lo), pool.top_shape)]
+            assert pg[p * 16**3 + np.ravel_multi_index(tuple(local[s]), (16,) * 3)] == s
     for x, y in zip(*got):
         np.testing.assert_array_equal(y, x)
 

@@ -58,17 +58,17 @@ def sum_slots(counts: np.ndarray) -> np.ndarray:
 RANGE_WINDOW_CELLS = 2**26
 
 # The block map's index on the device: OctoMap's 2^16 keys a axis are KEY_BLOCKS blocks of 8,
-# grouped in pages of INDEX_PAGE^3 blocks, offset by half a page so that the key space's centre
-# (the world origin, where most maps start) lies mid-page, not on a corner of eight; a top array
-# of INDEX_TOP^3 int32 page numbers (8.2 MiB; -1 none, -2 wanted by the scan being inserted) and
-# pages of INDEX_PAGE^3 int32 pool slots (1 MiB each; -1 none). The kernels allocate pages and
-# blocks with atomic counters, so a scan's insertion never waits for the host. Its int32 state
-# (INDEX_STATE entries): blocks, pages, the scan's (block, slot) pairs, blocks refused (pool
-# full), pages refused, the scan's window check.
+# grouped in pages of INDEX_PAGE^3 blocks (16 KiB of int32 pool slots, -1 none; 128 voxels a
+# side), offset by half a page so that the key space's centre (the world origin, where most maps
+# start) lies mid-page, not on a corner of eight; a top box of int32 page numbers (-1 none, -2
+# wanted by the scan being inserted) over the pages the scans' windows have covered, grown by
+# the host before a scan that leaves it (the host knows each window). The kernels allocate pages
+# and blocks with atomic counters, so a scan's insertion never waits for the host. Its int32
+# state (INDEX_STATE entries): blocks, pages, the scan's (block, slot) pairs, blocks refused
+# (pool full), pages refused, the scan's window check.
 KEY_BLOCKS = 65536 // 8
-INDEX_PAGE = 64
+INDEX_PAGE = 16
 INDEX_SHIFT = INDEX_PAGE // 2  # added to a block key before paging
-INDEX_TOP = (KEY_BLOCKS + INDEX_SHIFT - 1) // INDEX_PAGE + 1
 INDEX_STATE = 8
 APPLY_THREADS = 2**18  # threads of a GPU's update of the touched blocks (each steps through the voxels)
 
@@ -86,9 +86,23 @@ def window_pages(blo, nb) -> tuple[np.ndarray, np.ndarray]:
     return lo, index_page(np.clip(np.asarray(blo) + nb - 1, 0, KEY_BLOCKS - 1))[0] - lo + 1
 
 
-def index_bytes(page_capacity: int) -> int:
-    """Device bytes of a block map's index with room for ``page_capacity`` pages."""
-    return 4 * INDEX_TOP**3 + 4 * INDEX_PAGE**3 * int(page_capacity) + 4 * INDEX_STATE
+def grown_box(lo, shape, plo, pn, margin: int = 1):
+    """(lo, shape) int64 of a top box grown to hold pages ``plo .. plo + pn - 1`` as well as its
+    own (an empty box, shape 0, holds none), ``margin`` pages more on every side; None if it
+    holds them already."""
+    plo, phi = np.asarray(plo, np.int64), np.asarray(plo, np.int64) + np.asarray(pn, np.int64)
+    lo, shape = np.asarray(lo, np.int64), np.asarray(shape, np.int64)
+    if np.prod(shape) > 0:
+        if np.all(plo >= lo) and np.all(phi <= lo + shape):
+            return None
+        plo, phi = np.minimum(plo, lo), np.maximum(phi, lo + shape)
+    return plo - margin, phi - plo + 2 * margin
+
+
+def index_bytes(top_cells: int, page_capacity: int) -> int:
+    """Device bytes of a block map's index: a top box of ``top_cells`` entries, room for
+    ``page_capacity`` pages, the state."""
+    return 4 * int(top_cells) + 4 * INDEX_PAGE**3 * int(page_capacity) + 4 * INDEX_STATE
 
 
 def _check_cells(shape, what: str) -> int:
@@ -303,7 +317,7 @@ class BlockMap:
     """Block-sparse float32 log-odds on a Taichi / Warp device, growing without bound: blocks of
     8^3 voxels (x-major), allocated on first touch in a pool of device memory that doubles when
     full, found through a two-level index on the device (see :data:`INDEX_PAGE`: block key =
-    voxel key // 8 -> page -> pool slot).
+    voxel key // 8 -> page (a top box) -> pool slot).
 
     :meth:`insert` marks a scan into a window box of stamps around it (the dense map's kernels,
     so OctoMap's decisions are the same), finds the window's touched blocks, allocates the
@@ -347,8 +361,9 @@ class BlockMap:
 
     def memory_bytes(self) -> int:
         """The pool as allocated (2048 B of log-odds and 12 B of key a block), the device index
-        (8.2 MiB of top, 1 MiB a page) and the window."""
-        return self._pool.capacity * 2060 + index_bytes(self._pool.page_capacity) + self.scratch_bytes()
+        (its top box, 16 KiB a page) and the window."""
+        pool = self._pool
+        return pool.capacity * 2060 + index_bytes(int(np.prod(pool.top_shape)), pool.page_capacity) + self.scratch_bytes()
 
     def scratch_bytes(self) -> int:
         """The scan window's stamps and block flags (kept between scans; on a GPU, with a
@@ -405,8 +420,9 @@ class BlockMap:
         shape = list(win.shape)
         win.mark(p if on_device else win.points(p), c, lo)
         nb, blo = [v // e for v in shape], [v // e for v in lo]
-        win.touched_blocks(nb, blo, self._pool)
         pages = window_pages(blo, nb)
+        self._pool.cover(*pages)  # the top box holds the window's pages before a kernel looks there
+        win.touched_blocks(nb, blo, self._pool)
         while True:
             # one read: the counts for the report and the window check (a clipped ray only drops
             # marks; where it failed the device allocated and applied nothing) and the index state
@@ -498,8 +514,11 @@ class BlockMap:
         bk = unpack(ub)
         page, local = index_page(bk)
         pk, pinv = np.unique(pack(page), return_inverse=True)
-        top = np.full(INDEX_TOP**3, -1, np.int32)
-        top[np.ravel_multi_index(tuple(unpack(pk).T), (INDEX_TOP,) * 3)] = np.arange(pk.size)
+        pu = unpack(pk)
+        tlo = pu.min(axis=0) if pk.size else np.zeros(3, np.int64)
+        tshape = pu.max(axis=0) - tlo + 1 if pk.size else np.ones(3, np.int64)
+        top = np.full(int(np.prod(tshape)), -1, np.int32)
+        top[np.ravel_multi_index(tuple((pu - tlo).T), tuple(tshape))] = np.arange(pk.size)
         pages = np.full(max(1, pk.size) * INDEX_PAGE**3, -1, np.int32)
         pages[pinv * INDEX_PAGE**3 + np.ravel_multi_index(tuple(local.T), (INDEX_PAGE,) * 3)] = np.arange(n)
         self._pool = self._mod.Pool(self.rt, max(1024, n), pages=max(1, pk.size))
@@ -507,5 +526,5 @@ class BlockMap:
         v = np.full(max(1, n) * 512, np.float32(-1.0e30), np.float32)
         v[inv * 512 + local] = np.asarray(values, np.float32)
         self._pool.write(v)
-        self._pool.write_index(bk, top, pages, [n, pk.size] + [0] * (INDEX_STATE - 2))
+        self._pool.write_index(bk, top, tlo, tshape, pages, [n, pk.size] + [0] * (INDEX_STATE - 2))
         self._n = n

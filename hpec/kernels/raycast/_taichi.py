@@ -8,8 +8,8 @@ import numpy as np
 
 from hpec.backends import import_taichi
 from hpec.kernels.raycast import (
-    APPLY_THREADS, COUNT_SLOTS as SLOTS, INDEX_PAGE as PAGE_EDGE, INDEX_SHIFT as SHIFT, INDEX_STATE, INDEX_TOP as TOP,
-    KEY_BLOCKS, bound_chunks, reduce_bounds, sum_slots,
+    APPLY_THREADS, COUNT_SLOTS as SLOTS, INDEX_PAGE as PAGE_EDGE, INDEX_SHIFT as SHIFT, INDEX_STATE, KEY_BLOCKS,
+    bound_chunks, grown_box, reduce_bounds, sum_slots,
 )
 
 ti = import_taichi()
@@ -294,9 +294,10 @@ def _block_voxel(b, v, n1, n2, nb1, nb2):
 
 
 @ti.func
-def _page(k0, k1, k2):
-    # the block index's top entry of block key (k0, k1, k2) (keys >= 0, paged from -SHIFT)
-    return (((k0 + SHIFT) // PAGE_EDGE) * TOP + (k1 + SHIFT) // PAGE_EDGE) * TOP + (k2 + SHIFT) // PAGE_EDGE
+def _page(k0, k1, k2, t0, t1, t2, tn1, tn2):
+    # the top box's entry of block key (k0, k1, k2) (as Warp's)
+    return ((((k0 + SHIFT) // PAGE_EDGE) - t0) * tn1 + ((k1 + SHIFT) // PAGE_EDGE) - t1) * tn2 + (
+        (k2 + SHIFT) // PAGE_EDGE) - t2
 
 
 @ti.func
@@ -308,11 +309,12 @@ def _page_entry(k0, k1, k2):
 @ti.kernel
 def _touched_blocks(stamp: ti.types.ndarray(dtype=ti.u8, ndim=1), flags: ti.types.ndarray(dtype=ti.u8, ndim=1),
                     n1: ti.i32, n2: ti.i32, nb1: ti.i32, nb2: ti.i32, bl0: ti.i32, bl1: ti.i32, bl2: ti.i32,
-                    top: ti.types.ndarray(dtype=ti.i32, ndim=1), touched: ti.types.ndarray(dtype=ti.u8, ndim=1),
+                    top: ti.types.ndarray(dtype=ti.i32, ndim=1), t0: ti.i32, t1: ti.i32, t2: ti.i32, tn1: ti.i32,
+                    tn2: ti.i32, touched: ti.types.ndarray(dtype=ti.u8, ndim=1),
                     counts: ti.types.ndarray(dtype=ti.i32, ndim=1)):
     # as Warp's: a thread a slab of a window block, its free / occupied updates counted, its
     # block flagged touched (the flags zeroed before) and the missing index page it needs
-    # marked wanted (-2); a touched block outside OctoMap's keys counted as a ray that left
+    # marked wanted (-2); a touched block outside OctoMap's keys or the top box counted as a ray that left
     for b, a in ti.ndrange(touched.shape[0], 8):
         nv = ti.Vector([0, 0], dt=ti.i32)
         base = _block_base(b, n1, n2, nb1, nb2) + a * n1 * n2
@@ -329,8 +331,8 @@ def _touched_blocks(stamp: ti.types.ndarray(dtype=ti.u8, ndim=1), flags: ti.type
             _add_counts(counts, b * 8 + a, nv)
             touched[b] = ti.u8(1)
             k0, k1, k2 = bl0 + b // (nb1 * nb2), bl1 + (b // nb2) % nb1, bl2 + b % nb2
-            if ti.min(ti.min(k0, k1), k2) >= 0 and ti.max(ti.max(k0, k1), k2) < KEY_BLOCKS:
-                p = _page(k0, k1, k2)
+            p = _page(k0, k1, k2, t0, t1, t2, tn1, tn2)
+            if ti.min(ti.min(k0, k1), k2) >= 0 and ti.max(ti.max(k0, k1), k2) < KEY_BLOCKS and 0 <= p < top.shape[0]:
                 if top[p] == -1:
                     top[p] = -2
             else:
@@ -340,7 +342,7 @@ def _touched_blocks(stamp: ti.types.ndarray(dtype=ti.u8, ndim=1), flags: ti.type
 @ti.kernel
 def _alloc_pages(top: ti.types.ndarray(dtype=ti.i32, ndim=1), counts: ti.types.ndarray(dtype=ti.i32, ndim=1),
                  state: ti.types.ndarray(dtype=ti.i32, ndim=1), p0: ti.i32, p1: ti.i32, p2: ti.i32, pn0: ti.i32,
-                 pn1: ti.i32, pn2: ti.i32, page_cap: ti.i32):
+                 pn1: ti.i32, pn2: ti.i32, tn1: ti.i32, tn2: ti.i32, page_cap: ti.i32):
     # as Warp's: a page numbered for each wanted top entry of the window's pages while there is
     # room (refused and counted in state[4] otherwise); the window check into state[5] (where
     # it failed, the marks undone); the scan's pair count cleared
@@ -351,7 +353,7 @@ def _alloc_pages(top: ti.types.ndarray(dtype=ti.i32, ndim=1), counts: ti.types.n
     state[2] = 0
     state[5] = bad
     for t in range(pn0 * pn1 * pn2):
-        p = ((p0 + t // (pn1 * pn2)) * TOP + p1 + (t // pn2) % pn1) * TOP + p2 + t % pn2
+        p = ((p0 + t // (pn1 * pn2)) * tn1 + p1 + (t // pn2) % pn1) * tn2 + p2 + t % pn2
         if top[p] == -2:
             if bad != 0:
                 top[p] = -1
@@ -365,6 +367,7 @@ def _alloc_pages(top: ti.types.ndarray(dtype=ti.i32, ndim=1), counts: ti.types.n
 
 @ti.kernel
 def _alloc_blocks(touched: ti.types.ndarray(dtype=ti.u8, ndim=1), top: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                  t0: ti.i32, t1: ti.i32, t2: ti.i32, tn1: ti.i32, tn2: ti.i32,
                   pages: ti.types.ndarray(dtype=ti.i32, ndim=1), keys: ti.types.ndarray(dtype=ti.i32, ndim=2),
                   state: ti.types.ndarray(dtype=ti.i32, ndim=1), bl0: ti.i32, bl1: ti.i32, bl2: ti.i32, nb1: ti.i32,
                   nb2: ti.i32, cap: ti.i32, ids: ti.types.ndarray(dtype=ti.i32, ndim=1),
@@ -375,7 +378,7 @@ def _alloc_blocks(touched: ti.types.ndarray(dtype=ti.u8, ndim=1), top: ti.types.
     for b in range(touched.shape[0]):
         if ok and touched[b] != 0:
             k0, k1, k2 = bl0 + b // (nb1 * nb2), bl1 + (b // nb2) % nb1, bl2 + b % nb2
-            q = top[_page(k0, k1, k2)]
+            q = top[_page(k0, k1, k2, t0, t1, t2, tn1, tn2)]
             if q >= 0:
                 e = q * PAGE_CELLS + _page_entry(k0, k1, k2)
                 s = pages[e]
@@ -406,6 +409,14 @@ def _apply_pool_blocks(stamp: ti.types.ndarray(dtype=ti.u8, ndim=1), ids: ti.typ
         b0 = _block_base(ids[t], n1, n2, nb1, nb2)
         for r in range(64):
             _update_run(stamp, values, b0 + _row(r, n1, n2), base + r * 8, 8, hit, miss, cmin, cmax)
+
+
+@ti.kernel
+def _copy_top(old: ti.types.ndarray(dtype=ti.i32, ndim=1), grown: ti.types.ndarray(dtype=ti.i32, ndim=1), n: ti.i32,
+              o0: ti.i32, o1: ti.i32, o2: ti.i32, on1: ti.i32, on2: ti.i32, nn1: ti.i32, nn2: ti.i32):
+    # as Warp's: the old top box's n entries into the grown one
+    for t in range(n):
+        grown[((o0 + t // (on1 * on2)) * nn1 + o1 + (t // on2) % on1) * nn2 + o2 + t % on2] = old[t]
 
 
 @ti.kernel
@@ -719,15 +730,16 @@ class Volume:
             self._pairs = (ti.ndarray(ti.i32, shape=n), ti.ndarray(ti.i32, shape=n))
         self._touched.fill(0)
         _touched_blocks(self.stamp, self.flags, self.shape[1], self.shape[2], int(nb[1]), int(nb[2]),
-                        *(int(v) for v in blo), pool.top, self._touched, self.counts)
+                        *(int(v) for v in blo), pool.top, *pool.top_args(), self._touched, self.counts)
 
     def update_pool(self, nb, blo, pages, pool, hit, miss, cmin, cmax) -> tuple[np.ndarray, np.ndarray]:
         """As Warp's: pages and slots allocated, the touched blocks applied; (counts, state)."""
         (p0, pn) = pages
         ids, slots = self._pairs
-        _alloc_pages(pool.top, self.counts, pool.state, *(int(v) for v in p0), *(int(v) for v in pn),
-                     pool.page_capacity)
-        _alloc_blocks(self._touched, pool.top, pool.pages, pool.keys, pool.state, *(int(v) for v in blo), int(nb[1]),
+        t = pool.top_args()
+        _alloc_pages(pool.top, self.counts, pool.state, *(int(a) - b for a, b in zip(p0, t[:3])),
+                     *(int(v) for v in pn), *t[3:], pool.page_capacity)
+        _alloc_blocks(self._touched, pool.top, *t, pool.pages, pool.keys, pool.state, *(int(v) for v in blo), int(nb[1]),
                       int(nb[2]), pool.capacity, ids, slots)
         args = (self.shape[1], self.shape[2], int(nb[1]), int(nb[2]), pool.values, float(hit), float(miss),
                 float(cmin), float(cmax))
@@ -765,8 +777,9 @@ class Pool:
         self.values.fill(UNKNOWN)
         self.keys = ti.ndarray(ti.i32, shape=(cap, 3))
         self.keys.fill(0)
-        self.top = ti.ndarray(ti.i32, shape=TOP**3)
+        self.top = ti.ndarray(ti.i32, shape=1)  # an empty box until the first cover
         self.top.fill(-1)
+        self.top_lo, self.top_shape = (0, 0, 0), (0, 0, 0)
         self.pages = ti.ndarray(ti.i32, shape=max(1, int(pages)) * PAGE_CELLS)
         self.pages.fill(-1)
         self.state = ti.ndarray(ti.i32, shape=INDEX_STATE)
@@ -799,18 +812,38 @@ class Pool:
     def set_state(self, state) -> None:
         self.state.from_numpy(np.asarray(state, np.int32))
 
+    def top_args(self) -> tuple:
+        """As Warp's."""
+        return (*self.top_lo, self.top_shape[1], self.top_shape[2])
+
+    def cover(self, plo, pn) -> None:
+        """As Warp's: the top box grown on the device to hold these pages."""
+        got = grown_box(self.top_lo, self.top_shape, plo, pn)
+        if got is None:
+            return
+        lo, shape = (tuple(int(v) for v in a) for a in got)
+        new = ti.ndarray(ti.i32, shape=int(np.prod(shape)))
+        new.fill(-1)
+        if np.prod(self.top_shape):
+            o = [a - b for a, b in zip(self.top_lo, lo)]
+            _copy_top(self.top, new, int(np.prod(self.top_shape)), *o, self.top_shape[1], self.top_shape[2], shape[1],
+                      shape[2])
+        self.top, self.top_lo, self.top_shape = new, lo, shape
+
     def read(self, blocks: int) -> np.ndarray:
         return self.values.to_numpy()[: int(blocks) * 512]
 
     def read_keys(self, blocks: int) -> np.ndarray:
         return self.keys.to_numpy()[: int(blocks)].astype(np.int64)
 
-    def write_index(self, keys: np.ndarray, top: np.ndarray, pages: np.ndarray, state) -> None:
+    def write_index(self, keys: np.ndarray, top: np.ndarray, top_lo, top_shape, pages: np.ndarray, state) -> None:
         """As Warp's."""
         k = np.zeros((self.capacity, 3), np.int32)
         k[: len(keys)] = keys
         self.keys.from_numpy(k)
+        self.top = ti.ndarray(ti.i32, shape=len(top))
         self.top.from_numpy(np.asarray(top, np.int32))
+        self.top_lo, self.top_shape = tuple(int(v) for v in top_lo), tuple(int(v) for v in top_shape)
         self.pages = ti.ndarray(ti.i32, shape=len(pages))
         self.pages.from_numpy(np.asarray(pages, np.int32))
         self.set_state(state)

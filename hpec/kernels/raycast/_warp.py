@@ -17,8 +17,8 @@ import numpy as np
 from hpec.backends import import_warp
 from hpec.kernels._warp_launch import Relauncher
 from hpec.kernels.raycast import (
-    APPLY_THREADS, COUNT_SLOTS as SLOTS, INDEX_PAGE as PAGE_EDGE, INDEX_SHIFT as SHIFT, INDEX_STATE, INDEX_TOP as TOP,
-    KEY_BLOCKS, bound_chunks, reduce_bounds, sum_slots,
+    APPLY_THREADS, COUNT_SLOTS as SLOTS, INDEX_PAGE as PAGE_EDGE, INDEX_SHIFT as SHIFT, INDEX_STATE, KEY_BLOCKS,
+    bound_chunks, grown_box, reduce_bounds, sum_slots,
 )
 
 wp = import_warp()
@@ -321,9 +321,11 @@ def _block_voxel(b: int, v: int, n1: int, n2: int, nb1: int, nb2: int):
 
 
 @wp.func
-def _page(k0: int, k1: int, k2: int):
-    # the block index's top entry of block key (k0, k1, k2) (keys >= 0, paged from -SHIFT)
-    return (((k0 + SHIFT) // PAGE_EDGE) * TOP + (k1 + SHIFT) // PAGE_EDGE) * TOP + (k2 + SHIFT) // PAGE_EDGE
+def _page(k0: int, k1: int, k2: int, t0: int, t1: int, t2: int, tn1: int, tn2: int):
+    # the top box's entry of block key (k0, k1, k2) (keys >= 0, paged from -SHIFT), the box's
+    # entry 0 page (t0, t1, t2), tn1 x tn2 entries a slab
+    return ((((k0 + SHIFT) // PAGE_EDGE) - t0) * tn1 + ((k1 + SHIFT) // PAGE_EDGE) - t1) * tn2 + (
+        (k2 + SHIFT) // PAGE_EDGE) - t2
 
 
 @wp.func
@@ -339,16 +341,17 @@ def _in_keys(k0: int, k1: int, k2: int):
 
 @wp.kernel
 def _touched_blocks(stamp: wp.array(dtype=wp.uint8), flags: wp.array(dtype=wp.uint8), n1: int, n2: int, nb1: int,
-                    nb2: int, bl0: int, bl1: int, bl2: int, top: wp.array(dtype=wp.int32),
-                    touched: wp.array(dtype=wp.uint8), counts: wp.array(dtype=wp.int32)):
+                    nb2: int, bl0: int, bl1: int, bl2: int, top: wp.array(dtype=wp.int32), t0: int, t1: int,
+                    t2: int, tn1: int, tn2: int, touched: wp.array(dtype=wp.uint8), counts: wp.array(dtype=wp.int32)):
     # a thread a slab (8 rows of 8 voxels, one x index a) of each of the window's 8^3 blocks
     # b (rows looked at only where the block flags of their ends are set): its stamped voxels
     # counted free / occupied (the report's updates: each stamped voxel gets one), so the
     # counts are whole before the update; a slab with one flags its block touched (1; the
     # flags zeroed before) and marks the block's index page wanted (-2) where missing (every
     # writer writes the same values). The window's block 0 has block key (bl0, bl1, bl2); a
-    # touched block outside OctoMap's keys (it cannot be: no ray reaches there) is counted as a
-    # ray that left the window. A thread a block ran 128 dependent flag loads on ~6 warps an SM
+    # touched block outside OctoMap's keys or the top box (neither can be: no ray reaches there,
+    # the host covers the window) is counted as a ray that left the window, so nothing is
+    # applied. A thread a block ran 128 dependent flag loads on ~6 warps an SM
     b, a = wp.tid()
     n_free = int(0)
     n_occ = int(0)
@@ -368,8 +371,8 @@ def _touched_blocks(stamp: wp.array(dtype=wp.uint8), flags: wp.array(dtype=wp.ui
         k0 = bl0 + b // (nb1 * nb2)
         k1 = bl1 + (b // nb2) % nb1
         k2 = bl2 + b % nb2
-        if _in_keys(k0, k1, k2):
-            p = _page(k0, k1, k2)
+        p = _page(k0, k1, k2, t0, t1, t2, tn1, tn2)
+        if _in_keys(k0, k1, k2) and p >= 0 and p < top.shape[0]:
             if top[p] == -1:
                 top[p] = -2
         else:
@@ -378,8 +381,9 @@ def _touched_blocks(stamp: wp.array(dtype=wp.uint8), flags: wp.array(dtype=wp.ui
 
 @wp.kernel
 def _alloc_pages(top: wp.array(dtype=wp.int32), counts: wp.array(dtype=wp.int32), state: wp.array(dtype=wp.int32),
-                 p0: int, p1: int, p2: int, pn1: int, pn2: int, page_cap: int):
-    # a thread a top entry of the window's pages (from page (p0, p1, p2), pn1 x pn2 a slab):
+                 p0: int, p1: int, p2: int, pn1: int, pn2: int, tn1: int, tn2: int, page_cap: int):
+    # a thread a top entry of the window's pages (from the top box's entry (p0, p1, p2), pn1 x
+    # pn2 a slab; the box tn1 x tn2 a slab):
     # a page for each one wanted, numbered by an atomic counter (state[1]) while there is
     # room (page_cap), refused and counted otherwise (state[4]). The scan's window check (rays
     # and points that left it, counts 2 and 3) goes to state[5]; where it failed nothing is
@@ -391,7 +395,7 @@ def _alloc_pages(top: wp.array(dtype=wp.int32), counts: wp.array(dtype=wp.int32)
     if t == 0:
         state[2] = 0
         state[5] = bad
-    p = ((p0 + t // (pn1 * pn2)) * TOP + p1 + (t // pn2) % pn1) * TOP + p2 + t % pn2
+    p = ((p0 + t // (pn1 * pn2)) * tn1 + p1 + (t // pn2) % pn1) * tn2 + p2 + t % pn2
     if top[p] == -2:
         if bad != 0:
             top[p] = -1
@@ -404,9 +408,10 @@ def _alloc_pages(top: wp.array(dtype=wp.int32), counts: wp.array(dtype=wp.int32)
 
 
 @wp.kernel
-def _alloc_blocks(touched: wp.array(dtype=wp.uint8), top: wp.array(dtype=wp.int32), pages: wp.array(dtype=wp.int32),
-                  keys: wp.array2d(dtype=wp.int32), state: wp.array(dtype=wp.int32), bl0: int, bl1: int, bl2: int,
-                  nb1: int, nb2: int, cap: int, ids: wp.array(dtype=wp.int32), slots: wp.array(dtype=wp.int32)):
+def _alloc_blocks(touched: wp.array(dtype=wp.uint8), top: wp.array(dtype=wp.int32), t0: int, t1: int, t2: int,
+                  tn1: int, tn2: int, pages: wp.array(dtype=wp.int32), keys: wp.array2d(dtype=wp.int32),
+                  state: wp.array(dtype=wp.int32), bl0: int, bl1: int, bl2: int, nb1: int, nb2: int, cap: int,
+                  ids: wp.array(dtype=wp.int32), slots: wp.array(dtype=wp.int32)):
     # a thread a window block: a touched one's pool slot from the index, a new block numbered
     # by an atomic counter (state[0]) while the pool has room (cap; refused and counted in
     # state[3] otherwise, and left touched for the next try, as is a block whose page was
@@ -419,7 +424,7 @@ def _alloc_blocks(touched: wp.array(dtype=wp.uint8), top: wp.array(dtype=wp.int3
     k0 = bl0 + b // (nb1 * nb2)
     k1 = bl1 + (b // nb2) % nb1
     k2 = bl2 + b % nb2
-    q = top[_page(k0, k1, k2)]
+    q = top[_page(k0, k1, k2, t0, t1, t2, tn1, tn2)]
     if q < 0:
         return
     e = q * PAGE_CELLS + _page_entry(k0, k1, k2)
@@ -459,6 +464,15 @@ def _apply_pool_blocks(stamp: wp.array(dtype=wp.uint8), ids: wp.array(dtype=wp.i
     b0 = _block_base(int(ids[t]), n1, n2, nb1, nb2)
     for r in range(64):
         _update_run(stamp, values, b0 + _row(r, n1, n2), base + r * 8, 8, hit, miss, cmin, cmax)
+
+
+@wp.kernel
+def _copy_top(old: wp.array(dtype=wp.int32), grown: wp.array(dtype=wp.int32), o0: int, o1: int, o2: int, on1: int,
+              on2: int, nn1: int, nn2: int):
+    # a thread an entry of the old top box (on1 x on2 a slab) into the grown one (nn1 x nn2),
+    # where the old box's entry 0 lies at (o0, o1, o2)
+    t = wp.tid()
+    grown[((o0 + t // (on1 * on2)) * nn1 + o1 + (t // on2) % on1) * nn2 + o2 + t % on2] = old[t]
 
 
 @wp.kernel
@@ -784,8 +798,8 @@ class Volume:
             self._pairs = tuple(wp.empty(n, dtype=wp.int32, device=self.dev) for _ in range(2))
         self._touched.zero_()
         self.launch(_touched_blocks, (n, 8), [self.stamp, self.flags, self.shape[1], self.shape[2], int(nb[1]),
-                                              int(nb[2]), *(int(v) for v in blo), pool.top, self._touched, self.counts],
-                    self.dev)
+                                              int(nb[2]), *(int(v) for v in blo), pool.top, *pool.top_args(),
+                                              self._touched, self.counts], self.dev)
 
     def update_pool(self, nb, blo, pages, pool, hit, miss, cmin, cmax) -> tuple[np.ndarray, np.ndarray]:
         """After :meth:`touched_blocks`: the index's pages (``pages``: (first page (3,), pages
@@ -794,12 +808,14 @@ class Volume:
         the scan's counts (as :meth:`read_counts`) and the index state (int64), one read. A
         block the pool or the index had no room for is left touched and counted in the state:
         grow the pool and call again."""
-        (p0, pn) = pages
+        (p0, pn) = pages  # absolute pages, inside the pool's top box
         ids, slots = self._pairs
         n = self._touched.shape[0]
-        self.launch(_alloc_pages, int(np.prod(pn)), [pool.top, self.counts, pool.state, *(int(v) for v in p0),
-                                                     int(pn[1]), int(pn[2]), pool.page_capacity], self.dev)
-        self.launch(_alloc_blocks, n, [self._touched, pool.top, pool.pages, pool.keys, pool.state,
+        t = pool.top_args()
+        self.launch(_alloc_pages, int(np.prod(pn)), [pool.top, self.counts, pool.state,
+                                                     *(int(a) - b for a, b in zip(p0, t[:3])), int(pn[1]), int(pn[2]),
+                                                     *t[3:], pool.page_capacity], self.dev)
+        self.launch(_alloc_blocks, n, [self._touched, pool.top, *t, pool.pages, pool.keys, pool.state,
                                        *(int(v) for v in blo), int(nb[1]), int(nb[2]), pool.capacity, ids, slots],
                     self.dev)
         args = [self.stamp, ids, slots, self.shape[1], self.shape[2], int(nb[1]), int(nb[2]), pool.values,
@@ -887,7 +903,8 @@ class Pool:
         cap = max(1, int(blocks))
         self.values = wp.full(cap * 512, UNKNOWN, dtype=wp.float32, device=self.dev)
         self.keys = wp.zeros((cap, 3), dtype=wp.int32, device=self.dev)
-        self.top = wp.full(TOP**3, -1, dtype=wp.int32, device=self.dev)
+        self.top = wp.full(1, -1, dtype=wp.int32, device=self.dev)  # an empty box until the first cover
+        self.top_lo, self.top_shape = (0, 0, 0), (0, 0, 0)
         self.pages = wp.full(max(1, int(pages)) * PAGE_CELLS, -1, dtype=wp.int32, device=self.dev)
         self.state = wp.zeros(INDEX_STATE, dtype=wp.int32, device=self.dev)
         self._bounds = None  # block_bounds' output, kept while the pool's block count stays
@@ -918,6 +935,23 @@ class Pool:
     def set_state(self, state) -> None:
         self.state.assign(np.asarray(state, np.int32))
 
+    def top_args(self) -> tuple:
+        """The kernels' view of the top box: its entry 0's page (3) and its last two dimensions."""
+        return (*self.top_lo, self.top_shape[1], self.top_shape[2])
+
+    def cover(self, plo, pn) -> None:
+        """Grow the top box (on the device, entries kept) to hold pages ``plo .. plo + pn - 1``."""
+        got = grown_box(self.top_lo, self.top_shape, plo, pn)
+        if got is None:
+            return
+        lo, shape = (tuple(int(v) for v in a) for a in got)
+        new = wp.full(int(np.prod(shape)), -1, dtype=wp.int32, device=self.dev)
+        if np.prod(self.top_shape):
+            o = [a - b for a, b in zip(self.top_lo, lo)]
+            wp.launch(_copy_top, dim=int(np.prod(self.top_shape)), device=self.dev,
+                      inputs=[self.top, new, *o, self.top_shape[1], self.top_shape[2], shape[1], shape[2]])
+        self.top, self.top_lo, self.top_shape = new, lo, shape
+
     def read(self, blocks: int) -> np.ndarray:
         return self.values.numpy()[: int(blocks) * 512]
 
@@ -925,13 +959,14 @@ class Pool:
         """(blocks, 3) int64 block keys of the first ``blocks`` slots."""
         return self.keys.numpy()[: int(blocks)].astype(np.int64)
 
-    def write_index(self, keys: np.ndarray, top: np.ndarray, pages: np.ndarray, state) -> None:
-        """Replace the index: block keys by slot (n, 3), top (INDEX_TOP^3,), pages (a whole number
-        of pages, within :attr:`page_capacity`) and state."""
+    def write_index(self, keys: np.ndarray, top: np.ndarray, top_lo, top_shape, pages: np.ndarray, state) -> None:
+        """Replace the index: block keys by slot (n, 3), the top box (its entries, flat, its
+        entry 0's page and its shape), pages (a whole number of pages) and state."""
         k = np.zeros((self.capacity, 3), np.int32)
         k[: len(keys)] = keys
         self.keys.assign(k)
-        self.top.assign(np.asarray(top, np.int32))
+        self.top = wp.array(np.asarray(top, np.int32), dtype=wp.int32, device=self.dev)
+        self.top_lo, self.top_shape = tuple(int(v) for v in top_lo), tuple(int(v) for v in top_shape)
         self.pages = wp.array(np.asarray(pages, np.int32), dtype=wp.int32, device=self.dev)
         self.set_state(state)
 
