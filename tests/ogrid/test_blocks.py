@@ -124,35 +124,42 @@ def test_block_map_takes_device_points(accel_target, rng, window):
         dev.insert_point_cloud(wrong, np.zeros(3))
 
 
-def test_pool_bounds_kernels_agree_with_numpy(rng):
-    # the Warp pool's per-block bounds: a thread a block (CPU) and a thread a slab with atomics
-    # (GPU), both run here on the CPU, against numpy
-    pytest.importorskip("warp")
-    import warp as wp
+def test_pool_box_and_mask_agree_with_numpy(accel_target, rng):
+    # the pool's box of the voxels above a threshold (a thread a slab, atomic minima and maxima)
+    # and its mask of them (by each block's key, voxels outside the mask left out), against numpy
+    from hpec.kernels import raycast
 
-    from hpec.kernels.raycast import _warp as kw
-
+    mod = raycast.backend_module(raycast.__name__, accel_target.backend)
     n = 9
     v = np.full((n, 512), -1.0e30, np.float32)
-    v[1] = 1.0  # full block
+    v[1] = 1.0  # a full block
     for s in range(2, n):
         idx = rng.choice(512, size=int(rng.integers(1, 40)), replace=False)
         v[s, idx] = rng.uniform(-2, 2, idx.size)  # block 0 stays empty
-    vals = wp.array(v.reshape(-1), dtype=wp.float32, device="cpu")
+    keys = rng.choice(np.arange(4000, 4012), size=(n, 3))
+    keys[:, 0] = np.arange(4000, 4000 + n)  # distinct blocks
+    pool = mod.Pool(accel_target, n + 3)
+    pool.write(v.reshape(-1))
+    pool.write_index(keys, np.full(1, -1), (0, 0, 0), (0, 0, 0), np.full(16**3, -1), [n] + [0] * (raycast.INDEX_STATE - 1))
     local = np.stack(np.unravel_index(np.arange(512), (8, 8, 8)), axis=1)
-    for thr in (np.float32(0.0), np.float32(-1.0e29)):
-        want = np.tile([8, 8, 8, -1, -1, -1], (n, 1))
-        for s in range(n):
-            k = local[v[s] > thr]
-            if k.size:
-                want[s] = [*k.min(axis=0), *k.max(axis=0)]
-        a = wp.empty((n, 6), dtype=wp.int32, device="cpu")
-        wp.launch(kw._pool_bounds, dim=n, inputs=[vals, float(thr), a], device="cpu")
-        b = wp.empty((n, 6), dtype=wp.int32, device="cpu")
-        wp.launch(kw._pool_bounds_init, dim=n, inputs=[b], device="cpu")
-        wp.launch(kw._pool_bounds_slabs, dim=(n, 8), inputs=[vals, float(thr), b], device="cpu")
-        np.testing.assert_array_equal(a.numpy(), want)
-        np.testing.assert_array_equal(b.numpy(), want)
+    host = (lambda m: m.numpy()) if accel_target.backend == "warp" else (lambda m: m.to_numpy())
+    for thr in (np.float32(0.0), np.float32(-1.0e29), np.float32(5.0)):
+        above = np.concatenate([keys[s] * 8 + local[v[s] > thr] for s in range(n)])
+        got = pool.box_above(n, thr)
+        if not above.size:
+            assert got is None
+            continue
+        np.testing.assert_array_equal(got[0], above.min(axis=0))
+        np.testing.assert_array_equal(got[1], above.max(axis=0))
+        assert pool.box_above(0, thr) is None
+        key0 = got[0] + [3, -2, 5]  # a mask that cuts some of them off and reaches past the rest
+        shape = got[1] - got[0] + 1
+        want = np.zeros(shape, np.uint8)
+        rel = above - key0
+        inside = np.all((rel >= 0) & (rel < shape), axis=1)
+        want[tuple(rel[inside].T)] = 1
+        np.testing.assert_array_equal(host(pool.mask(n, key0, shape, thr)).reshape(want.shape), want)
+        assert not host(pool.mask(0, key0, shape, thr)).any()
 
 
 def test_pool_update_kernels_agree(accel_target, rng):

@@ -453,27 +453,17 @@ class BlockMap:
         return self._pool.read_keys(self.blocks) * self.EDGE
 
     def occupied_mask(self, threshold, pad: int):
-        """As :meth:`BoxMap.occupied_mask`, built on the device from the pool: each block's
-        bounds of its voxels above ``threshold`` (6 numbers a block read back), then the occupied
-        blocks' voxels scattered into a zeroed mask; the pool itself is never copied to the host."""
+        """As :meth:`BoxMap.occupied_mask`, built on the device from the pool: the box of its
+        voxels above ``threshold`` (six numbers read back), then those voxels scattered into a
+        zeroed mask by each block's key; the pool itself is never copied to the host."""
         thr = np.float32(threshold)
-        slots, base, lo, hi = self._blocks_above(thr)
-        if not slots.size:
+        got = self._pool.box_above(self.blocks, thr)
+        if got is None:
             return None
-        start = lo.min(axis=0) - pad
-        shape = hi.max(axis=0) - start + pad + 1
+        start = got[0] - pad
+        shape = got[1] - start + pad + 1
         _check_cells(shape, "the occupied voxels' box")
-        return start, shape, self._pool.mask(slots, base - start, shape, thr)
-
-    def _blocks_above(self, thr):
-        """(pool slots of the blocks with a voxel above ``thr``, their voxel (0, 0, 0)'s packed
-        key, and the packed keys of the lowest and highest such voxel in each), from the device's
-        per-block bounds."""
-        n = self.blocks
-        bb, keys = self._pool.block_bounds(n, thr) if n else (np.zeros((0, 6), np.int64), np.zeros((0, 3), np.int64))
-        slots = np.flatnonzero(bb[:, 3] >= 0)
-        base = keys[slots] * self.EDGE
-        return slots, base, base + bb[slots, :3], base + bb[slots, 3:]
+        return start, shape, self._pool.mask(self.blocks, start, shape, thr)
 
     def known_mask(self, pad: int = 0):
         """As :meth:`occupied_mask` for the known voxels (any log-odds)."""
@@ -485,12 +475,10 @@ class BlockMap:
         one lies outside it."""
         key0, shape = np.asarray(key0, np.int64), np.asarray(shape, np.int64)
         thr = np.float32(threshold)
-        slots, base, lo, hi = self._blocks_above(thr)
-        if slots.size and (np.any(lo < key0) or np.any(hi >= key0 + shape)):
+        got = self._pool.box_above(self.blocks, thr)
+        if got is not None and (np.any(got[0] < key0) or np.any(got[1] >= key0 + shape)):
             raise ValueError(f"voxels above {float(thr)} lie outside the sub-box {key0.tolist()} + {shape.tolist()}")
-        if not slots.size:  # none above thr anywhere: block 0 scatters nothing (no zero-size launch)
-            return self._pool.mask(np.zeros(1, np.int64), np.zeros((1, 3), np.int64), shape, thr)
-        return self._pool.mask(slots, base - key0, shape, thr)
+        return self._pool.mask(self.blocks if got is not None else 0, key0, shape, thr)
 
     def contents(self) -> tuple[np.ndarray, np.ndarray]:
         """(sorted packed keys, log-odds) of the known voxels."""

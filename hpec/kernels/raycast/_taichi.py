@@ -621,33 +621,43 @@ def _occ_mask(values: ti.types.ndarray(dtype=ti.f32, ndim=1), n0: ti.i32, n1: ti
 
 
 @ti.kernel
-def _pool_bounds(values: ti.types.ndarray(dtype=ti.f32, ndim=1), n: ti.i32, thr: ti.f32,
-                 out: ti.types.ndarray(dtype=ti.i32, ndim=2)):
-    # per pool block s < n: min (out[s, 0:3]) and max (out[s, 3:6]) local voxel index (0..7) of
-    # its voxels above thr; max -1 when it has none
-    for s in range(n):
-        lo0, lo1, lo2, hi0, hi1, hi2 = 8, 8, 8, -1, -1, -1
-        for v in range(512):
-            if values[s * 512 + v] > thr:
-                a, b, c = v // 64, (v // 8) % 8, v % 8
-                lo0, lo1, lo2 = ti.min(lo0, a), ti.min(lo1, b), ti.min(lo2, c)
-                hi0, hi1, hi2 = ti.max(hi0, a), ti.max(hi1, b), ti.max(hi2, c)
-        out[s, 0], out[s, 1], out[s, 2] = lo0, lo1, lo2
-        out[s, 3], out[s, 4], out[s, 5] = hi0, hi1, hi2
+def _pool_box(values: ti.types.ndarray(dtype=ti.f32, ndim=1), keys: ti.types.ndarray(dtype=ti.i32, ndim=2), n: ti.i32,
+              thr: ti.f32, box: ti.types.ndarray(dtype=ti.i32, ndim=2)):
+    # the packed keys of the lowest (box[0]) and highest (box[1]) voxel above thr in pool blocks
+    # s < n (box[1, 0] -1: none); a thread a slab (the 64 voxels of one x index a), by atomic
+    # minima and maxima (as Warp's)
+    for k in range(3):
+        box[0, k] = 2147483647
+        box[1, k] = -1
+    for s, a in ti.ndrange(n, 8):
+        lo1, lo2, hi1, hi2 = 8, 8, -1, -1
+        for v in range(64):
+            if values[s * 512 + a * 64 + v] > thr:
+                lo1, lo2 = ti.min(lo1, v // 8), ti.min(lo2, v % 8)
+                hi1, hi2 = ti.max(hi1, v // 8), ti.max(hi2, v % 8)
+        if hi1 >= 0:
+            k0, k1, k2 = keys[s, 0] * 8 + a, keys[s, 1] * 8, keys[s, 2] * 8
+            ti.atomic_min(box[0, 0], k0)
+            ti.atomic_min(box[0, 1], k1 + lo1)
+            ti.atomic_min(box[0, 2], k2 + lo2)
+            ti.atomic_max(box[1, 0], k0)
+            ti.atomic_max(box[1, 1], k1 + hi1)
+            ti.atomic_max(box[1, 2], k2 + hi2)
 
 
 @ti.kernel
-def _pool_mask(values: ti.types.ndarray(dtype=ti.f32, ndim=1), slots: ti.types.ndarray(dtype=ti.i32, ndim=1),
-               offs: ti.types.ndarray(dtype=ti.i32, ndim=2), m1: ti.i32, m2: ti.i32, thr: ti.f32,
+def _pool_mask(values: ti.types.ndarray(dtype=ti.f32, ndim=1), keys: ti.types.ndarray(dtype=ti.i32, ndim=2), n: ti.i32,
+               k0: ti.i32, k1: ti.i32, k2: ti.i32, m0: ti.i32, m1: ti.i32, m2: ti.i32, thr: ti.f32,
                mask: ti.types.ndarray(dtype=ti.u8, ndim=1)):
-    # 1 in the (zeroed) mask at the voxels above thr of pool blocks slots[i], block i's voxel
-    # (0, 0, 0) at mask index offs[i]
-    for i, v in ti.ndrange(slots.shape[0], 512):
-        if values[slots[i] * 512 + v] > thr:
-            a = ti.cast(offs[i, 0] + v // 64, ti.i64)
-            b = offs[i, 1] + (v // 8) % 8
-            c = offs[i, 2] + v % 8
-            mask[(a * m1 + b) * m2 + c] = ti.u8(1)
+    # 1 in the (zeroed) mask of shape (m0, m1, m2), whose voxel (0, 0, 0) has packed key
+    # (k0, k1, k2), at the voxels above thr of pool blocks s < n (those outside it skipped)
+    for s, v in ti.ndrange(n, 512):
+        if values[s * 512 + v] > thr:
+            a = keys[s, 0] * 8 + v // 64 - k0
+            b = keys[s, 1] * 8 + (v // 8) % 8 - k1
+            c = keys[s, 2] * 8 + v % 8 - k2
+            if 0 <= a < m0 and 0 <= b < m1 and 0 <= c < m2:
+                mask[(ti.cast(a, ti.i64) * m1 + b) * m2 + c] = ti.u8(1)
 
 
 class Volume:
@@ -784,6 +794,7 @@ class Pool:
         self.pages.fill(-1)
         self.state = ti.ndarray(ti.i32, shape=INDEX_STATE)
         self.state.fill(0)
+        self._box = ti.ndarray(ti.i32, shape=(2, 3))  # box_above's output
 
     @property
     def capacity(self) -> int:
@@ -848,23 +859,21 @@ class Pool:
         self.pages.from_numpy(np.asarray(pages, np.int32))
         self.set_state(state)
 
-    def block_bounds(self, blocks: int, thr) -> tuple[np.ndarray, np.ndarray]:
-        """(blocks, 6) int64 local bounds above ``thr`` (max -1: none) and (blocks, 3) int64
-        block keys of the first ``blocks`` blocks."""
-        out = ti.ndarray(ti.i32, shape=(max(1, int(blocks)), 6))
-        _pool_bounds(self.values, int(blocks), float(thr), out)
-        return out.to_numpy()[: int(blocks)].astype(np.int64), self.read_keys(blocks)
+    def box_above(self, blocks: int, thr):
+        """As Warp's."""
+        if not int(blocks):
+            return None
+        _pool_box(self.values, self.keys, int(blocks), float(thr), self._box)
+        box = self._box.to_numpy().astype(np.int64)
+        return None if box[1, 0] < 0 else (box[0], box[1])
 
-    def mask(self, slots, offsets, shape, thr):
-        """Flat uint8 mask of ``shape``: 1 at the voxels above ``thr`` of blocks ``slots``, whose
-        voxel (0, 0, 0) lies at mask index ``offsets`` (as :meth:`Volume.occupied_mask` gives)."""
+    def mask(self, blocks: int, key0, shape, thr):
+        """As Warp's, flat."""
         mask = ti.ndarray(ti.u8, shape=int(np.prod(shape)))
         mask.fill(0)
-        s = ti.ndarray(ti.i32, shape=len(slots))
-        s.from_numpy(np.asarray(slots, np.int32))
-        o = ti.ndarray(ti.i32, shape=(len(slots), 3))
-        o.from_numpy(np.ascontiguousarray(offsets, np.int32))
-        _pool_mask(self.values, s, o, int(shape[1]), int(shape[2]), float(thr), mask)
+        if int(blocks):
+            _pool_mask(self.values, self.keys, int(blocks), *(int(v) for v in key0), *(int(v) for v in shape), float(thr),
+                       mask)
         return mask
 
     def write(self, values: np.ndarray) -> None:

@@ -618,48 +618,18 @@ def _occ_mask(values: wp.array(dtype=wp.float32), n0: int, n1: int, n2: int, s0:
 
 
 @wp.kernel
-def _pool_bounds(values: wp.array(dtype=wp.float32), thr: wp.float32, out: wp.array2d(dtype=wp.int32)):
-    # per pool block s: min (out[s, 0:3]) and max (out[s, 3:6]) local voxel index (0..7) of its
-    # voxels above thr; max -1 when it has none
-    s = wp.tid()
-    lo0 = int(8)
-    lo1 = int(8)
-    lo2 = int(8)
-    hi0 = int(-1)
-    hi1 = int(-1)
-    hi2 = int(-1)
-    for v in range(512):
-        if values[s * 512 + v] > thr:
-            a = v // 64
-            b = (v // 8) % 8
-            c = v % 8
-            lo0 = wp.min(lo0, a)
-            lo1 = wp.min(lo1, b)
-            lo2 = wp.min(lo2, c)
-            hi0 = wp.max(hi0, a)
-            hi1 = wp.max(hi1, b)
-            hi2 = wp.max(hi2, c)
-    out[s, 0] = lo0
-    out[s, 1] = lo1
-    out[s, 2] = lo2
-    out[s, 3] = hi0
-    out[s, 4] = hi1
-    out[s, 5] = hi2
-
-
-@wp.kernel
-def _pool_bounds_init(out: wp.array2d(dtype=wp.int32)):
-    s = wp.tid()
+def _pool_box_init(box: wp.array2d(dtype=wp.int32)):
     for k in range(3):
-        out[s, k] = 8
-        out[s, 3 + k] = -1
+        box[0, k] = 2147483647
+        box[1, k] = -1
 
 
 @wp.kernel
-def _pool_bounds_slabs(values: wp.array(dtype=wp.float32), thr: wp.float32, out: wp.array2d(dtype=wp.int32)):
-    # GPU: _pool_bounds a thread a slab (the 64 voxels of one x index a) of a block, into
-    # bounds set by _pool_bounds_init, by atomic minima and maxima (the same result in any
-    # order): a thread a block runs 512 serial loads on ~1 warp an SM, latency-bound
+def _pool_box(values: wp.array(dtype=wp.float32), keys: wp.array2d(dtype=wp.int32), thr: wp.float32,
+              box: wp.array2d(dtype=wp.int32)):
+    # the packed keys of the lowest (box[0]) and highest (box[1]) voxel above thr in any of the
+    # first blocks (box[1, 0] -1: none), set by _pool_box_init; a thread a slab (the 64 voxels of
+    # one x index a) of block s, by atomic minima and maxima (the same result in any order)
     s, a = wp.tid()
     lo1 = int(8)
     lo2 = int(8)
@@ -675,22 +645,31 @@ def _pool_bounds_slabs(values: wp.array(dtype=wp.float32), thr: wp.float32, out:
             hi1 = wp.max(hi1, b)
             hi2 = wp.max(hi2, c)
     if hi1 >= 0:
-        wp.atomic_min(out, s, 0, a)
-        wp.atomic_min(out, s, 1, lo1)
-        wp.atomic_min(out, s, 2, lo2)
-        wp.atomic_max(out, s, 3, a)
-        wp.atomic_max(out, s, 4, hi1)
-        wp.atomic_max(out, s, 5, hi2)
+        k0 = keys[s, 0] * 8 + a
+        k1 = keys[s, 1] * 8
+        k2 = keys[s, 2] * 8
+        wp.atomic_min(box, 0, 0, k0)
+        wp.atomic_min(box, 0, 1, k1 + lo1)
+        wp.atomic_min(box, 0, 2, k2 + lo2)
+        wp.atomic_max(box, 1, 0, k0)
+        wp.atomic_max(box, 1, 1, k1 + hi1)
+        wp.atomic_max(box, 1, 2, k2 + hi2)
 
 
 @wp.kernel
-def _pool_mask(values: wp.array(dtype=wp.float32), slots: wp.array(dtype=wp.int32),
-               offs: wp.array2d(dtype=wp.int32), thr: wp.float32, mask: wp.array3d(dtype=wp.uint8)):
-    # 1 in the (zeroed) mask at the voxels above thr of pool blocks slots[i], block i's voxel
-    # (0, 0, 0) at mask index offs[i]
-    i, v = wp.tid()
-    if values[slots[i] * 512 + v] > thr:
-        mask[offs[i, 0] + v // 64, offs[i, 1] + (v // 8) % 8, offs[i, 2] + v % 8] = wp.uint8(1)
+def _pool_mask(values: wp.array(dtype=wp.float32), keys: wp.array2d(dtype=wp.int32), k0: int, k1: int, k2: int,
+               thr: wp.float32, step: int, mask: wp.array3d(dtype=wp.uint8)):
+    # 1 in the (zeroed) mask, whose voxel (0, 0, 0) has packed key (k0, k1, k2), at the voxels
+    # above thr of pool block s (those outside the mask skipped); a thread ``step`` voxels of a
+    # block (a voxel on a GPU; a slab of 64 on the CPU, where a thread's overhead is a call)
+    s, t = wp.tid()
+    for v in range(t * step, t * step + step):
+        if values[s * 512 + v] > thr:
+            a = keys[s, 0] * 8 + v // 64 - k0
+            b = keys[s, 1] * 8 + (v // 8) % 8 - k1
+            c = keys[s, 2] * 8 + v % 8 - k2
+            if a >= 0 and b >= 0 and c >= 0 and a < mask.shape[0] and b < mask.shape[1] and c < mask.shape[2]:
+                mask[a, b, c] = wp.uint8(1)
 
 
 def _read(cache: dict, dev, **arrays) -> list[np.ndarray]:
@@ -907,7 +886,7 @@ class Pool:
         self.top_lo, self.top_shape = (0, 0, 0), (0, 0, 0)
         self.pages = wp.full(max(1, int(pages)) * PAGE_CELLS, -1, dtype=wp.int32, device=self.dev)
         self.state = wp.zeros(INDEX_STATE, dtype=wp.int32, device=self.dev)
-        self._bounds = None  # block_bounds' output, kept while the pool's block count stays
+        self._box = wp.empty((2, 3), dtype=wp.int32, device=self.dev)  # box_above's output
         self._host = {}  # its pinned host copy (CUDA)
         self.launch = Relauncher().launch
 
@@ -970,27 +949,25 @@ class Pool:
         self.pages = wp.array(np.asarray(pages, np.int32), dtype=wp.int32, device=self.dev)
         self.set_state(state)
 
-    def block_bounds(self, blocks: int, thr) -> tuple[np.ndarray, np.ndarray]:
-        """((blocks, 6) int64: each of the first ``blocks`` blocks' local min and max voxel index
-        above ``thr`` (max -1: none), their block keys (blocks, 3) int64), one read."""
+    def box_above(self, blocks: int, thr):
+        """(lowest, highest) packed keys (3,) int64 of the voxels above ``thr`` in the first
+        ``blocks`` blocks, or None where there are none: one read of six numbers."""
         n = int(blocks)
-        if self._bounds is None or self._bounds.shape[0] < n:  # the pool's capacity: reallocated as it grows
-            self._bounds = wp.empty((max(1, self.capacity, n), 6), dtype=wp.int32, device=self.dev)
-        if n and str(self.dev).startswith("cpu"):
-            self.launch(_pool_bounds, n, [self.values, float(thr), self._bounds], self.dev)
-        elif n:
-            self.launch(_pool_bounds_init, n, [self._bounds], self.dev)
-            self.launch(_pool_bounds_slabs, (n, 8), [self.values, float(thr), self._bounds], self.dev)
-        bb, keys = _read(self._host, self.dev, bounds=(self._bounds, n), keys=(self.keys, n))
-        return bb.astype(np.int64), keys.astype(np.int64)
+        if not n:
+            return None
+        self.launch(_pool_box_init, 1, [self._box], self.dev)
+        self.launch(_pool_box, (n, 8), [self.values, self.keys, float(thr), self._box], self.dev)
+        (box,) = _read(self._host, self.dev, box=self._box)
+        return None if box[1, 0] < 0 else (box[0].astype(np.int64), box[1].astype(np.int64))
 
-    def mask(self, slots, offsets, shape, thr):
-        """3-D uint8 mask of ``shape``: 1 at the voxels above ``thr`` of blocks ``slots``, whose
-        voxel (0, 0, 0) lies at mask index ``offsets`` (as :meth:`Volume.occupied_mask` gives)."""
+    def mask(self, blocks: int, key0, shape, thr):
+        """3-D uint8 mask of ``shape`` whose voxel (0, 0, 0) has packed key ``key0``: 1 at the
+        voxels above ``thr`` of the first ``blocks`` blocks (those outside it left out)."""
         mask = wp.zeros(tuple(int(v) for v in shape), dtype=wp.uint8, device=self.dev)
-        s = wp.array(np.asarray(slots, np.int32), dtype=wp.int32, device=self.dev)
-        o = wp.array(np.ascontiguousarray(offsets, np.int32), dtype=wp.int32, device=self.dev)
-        self.launch(_pool_mask, (len(slots), 512), [self.values, s, o, float(thr), mask], self.dev)
+        step = 64 if str(self.dev).startswith("cpu") else 1
+        if int(blocks):
+            self.launch(_pool_mask, (int(blocks), 512 // step),
+                        [self.values, self.keys, *(int(v) for v in key0), float(thr), step, mask], self.dev)
         return mask
 
     def write(self, values: np.ndarray) -> None:
