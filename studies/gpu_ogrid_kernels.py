@@ -9,9 +9,9 @@ persisting between frames as in a mapping run. CUDA activity timing (``wp.timing
 end, so launch gaps show beside the kernels' sum.
 
 LAYOUT ``sparse``: the same frame into the block-sparse map (no bounds) through the API with device
-points (``hpec bench ogrid``'s ``hpec_sparse_device`` case: the touched blocks and the counts read
-back, new blocks given pool slots on the host, the report made), the map persisting between
-frames (on a GPU its window is origin +- max_range, no bounds read back); besides the kernels,
+points (``hpec bench ogrid``'s ``hpec_sparse_device`` case: the counts and the index state read
+back once at the end; pages and pool slots allocated on the device, the report made), the map
+persisting between frames (on a GPU its window is origin +- max_range, no bounds read back); besides the kernels,
 the host time of each of ``BlockMap.insert``'s phases (each synchronised at its end, in a
 separate pass, so the kernels and the wall above are not perturbed by it).
 
