@@ -99,6 +99,27 @@ def grown_box(lo, shape, plo, pn, margin: int = 1):
     return plo - margin, phi - plo + 2 * margin
 
 
+class TopBox:
+    """A pool's top box of page numbers (``top``, a backend's array; its entry 0's page
+    ``top_lo`` and its ``top_shape``), as both backends' pools keep it; each gives
+    ``_top_regrid``, the new box's array with the old entries copied in on the device."""
+
+    top_lo = top_shape = (0, 0, 0)  # an empty box until the first cover
+
+    def top_args(self) -> tuple:
+        """The kernels' view of the top box: its entry 0's page (3) and its last two dimensions."""
+        return (*self.top_lo, self.top_shape[1], self.top_shape[2])
+
+    def cover(self, plo, pn) -> None:
+        """Grow the top box (on the device, entries kept) to hold pages ``plo .. plo + pn - 1``."""
+        got = grown_box(self.top_lo, self.top_shape, plo, pn)
+        if got is None:
+            return
+        lo, shape = (tuple(int(v) for v in a) for a in got)
+        offset = [a - b for a, b in zip(self.top_lo, lo)] if np.prod(self.top_shape) else None
+        self.top, self.top_lo, self.top_shape = self._top_regrid(shape, offset), lo, shape
+
+
 def index_bytes(top_cells: int, page_capacity: int) -> int:
     """Device bytes of a block map's index: a top box of ``top_cells`` entries, room for
     ``page_capacity`` pages, the state."""

@@ -9,7 +9,7 @@ import numpy as np
 from hpec.backends import import_taichi
 from hpec.kernels.raycast import (
     APPLY_THREADS, COUNT_SLOTS as SLOTS, INDEX_PAGE as PAGE_EDGE, INDEX_SHIFT as SHIFT, INDEX_STATE, KEY_BLOCKS,
-    bound_chunks, grown_box, reduce_bounds, sum_slots,
+    TopBox, bound_chunks, reduce_bounds, sum_slots,
 )
 
 ti = import_taichi()
@@ -776,7 +776,7 @@ class Volume:
         self.values.from_numpy(np.ascontiguousarray(values, np.float32))
 
 
-class Pool:
+class Pool(TopBox):
     """float32 log-odds of a block-sparse map's blocks (512 voxels each, x-major), UNKNOWN where
     never updated, in one Taichi ndarray that grows by copying on the device; each block's key
     and the block index beside it (as Warp's)."""
@@ -787,9 +787,8 @@ class Pool:
         self.values.fill(UNKNOWN)
         self.keys = ti.ndarray(ti.i32, shape=(cap, 3))
         self.keys.fill(0)
-        self.top = ti.ndarray(ti.i32, shape=1)  # an empty box until the first cover
+        self.top = ti.ndarray(ti.i32, shape=1)  # an empty box (TopBox) until the first cover
         self.top.fill(-1)
-        self.top_lo, self.top_shape = (0, 0, 0), (0, 0, 0)
         self.pages = ti.ndarray(ti.i32, shape=max(1, int(pages)) * PAGE_CELLS)
         self.pages.fill(-1)
         self.state = ti.ndarray(ti.i32, shape=INDEX_STATE)
@@ -823,23 +822,15 @@ class Pool:
     def set_state(self, state) -> None:
         self.state.from_numpy(np.asarray(state, np.int32))
 
-    def top_args(self) -> tuple:
-        """As Warp's."""
-        return (*self.top_lo, self.top_shape[1], self.top_shape[2])
-
-    def cover(self, plo, pn) -> None:
-        """As Warp's: the top box grown on the device to hold these pages."""
-        got = grown_box(self.top_lo, self.top_shape, plo, pn)
-        if got is None:
-            return
-        lo, shape = (tuple(int(v) for v in a) for a in got)
+    def _top_regrid(self, shape, offset):
+        """As :class:`TopBox` asks: a top box of ``shape``, -1 but for the old box's entries (at
+        ``offset`` in it; None: none)."""
         new = ti.ndarray(ti.i32, shape=int(np.prod(shape)))
         new.fill(-1)
-        if np.prod(self.top_shape):
-            o = [a - b for a, b in zip(self.top_lo, lo)]
-            _copy_top(self.top, new, int(np.prod(self.top_shape)), *o, self.top_shape[1], self.top_shape[2], shape[1],
-                      shape[2])
-        self.top, self.top_lo, self.top_shape = new, lo, shape
+        if offset is not None:
+            _copy_top(self.top, new, int(np.prod(self.top_shape)), *offset, self.top_shape[1], self.top_shape[2],
+                      shape[1], shape[2])
+        return new
 
     def read(self, blocks: int) -> np.ndarray:
         return self.values.to_numpy()[: int(blocks) * 512]

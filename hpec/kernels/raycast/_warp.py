@@ -18,7 +18,7 @@ from hpec.backends import import_warp
 from hpec.kernels._warp_launch import Relauncher
 from hpec.kernels.raycast import (
     APPLY_THREADS, COUNT_SLOTS as SLOTS, INDEX_PAGE as PAGE_EDGE, INDEX_SHIFT as SHIFT, INDEX_STATE, KEY_BLOCKS,
-    bound_chunks, grown_box, reduce_bounds, sum_slots,
+    TopBox, bound_chunks, reduce_bounds, sum_slots,
 )
 
 wp = import_warp()
@@ -872,7 +872,7 @@ def own_points(dev, pts):
     return pts
 
 
-class Pool:
+class Pool(TopBox):
     """float32 log-odds of a block-sparse map's blocks (512 voxels each, x-major), UNKNOWN where
     never updated, in one Warp array that grows by copying on the device; each block's key
     (int32 (3,), by slot) and the block index (see ``raycast.INDEX_PAGE``) beside it."""
@@ -882,8 +882,7 @@ class Pool:
         cap = max(1, int(blocks))
         self.values = wp.full(cap * 512, UNKNOWN, dtype=wp.float32, device=self.dev)
         self.keys = wp.zeros((cap, 3), dtype=wp.int32, device=self.dev)
-        self.top = wp.full(1, -1, dtype=wp.int32, device=self.dev)  # an empty box until the first cover
-        self.top_lo, self.top_shape = (0, 0, 0), (0, 0, 0)
+        self.top = wp.full(1, -1, dtype=wp.int32, device=self.dev)  # an empty box (TopBox) until the first cover
         self.pages = wp.full(max(1, int(pages)) * PAGE_CELLS, -1, dtype=wp.int32, device=self.dev)
         self.state = wp.zeros(INDEX_STATE, dtype=wp.int32, device=self.dev)
         self._box = wp.empty((2, 3), dtype=wp.int32, device=self.dev)  # box_above's output
@@ -914,22 +913,14 @@ class Pool:
     def set_state(self, state) -> None:
         self.state.assign(np.asarray(state, np.int32))
 
-    def top_args(self) -> tuple:
-        """The kernels' view of the top box: its entry 0's page (3) and its last two dimensions."""
-        return (*self.top_lo, self.top_shape[1], self.top_shape[2])
-
-    def cover(self, plo, pn) -> None:
-        """Grow the top box (on the device, entries kept) to hold pages ``plo .. plo + pn - 1``."""
-        got = grown_box(self.top_lo, self.top_shape, plo, pn)
-        if got is None:
-            return
-        lo, shape = (tuple(int(v) for v in a) for a in got)
+    def _top_regrid(self, shape, offset):
+        """As :class:`TopBox` asks: a top box of ``shape``, -1 but for the old box's entries (at
+        ``offset`` in it; None: none)."""
         new = wp.full(int(np.prod(shape)), -1, dtype=wp.int32, device=self.dev)
-        if np.prod(self.top_shape):
-            o = [a - b for a, b in zip(self.top_lo, lo)]
+        if offset is not None:
             wp.launch(_copy_top, dim=int(np.prod(self.top_shape)), device=self.dev,
-                      inputs=[self.top, new, *o, self.top_shape[1], self.top_shape[2], shape[1], shape[2]])
-        self.top, self.top_lo, self.top_shape = new, lo, shape
+                      inputs=[self.top, new, *offset, self.top_shape[1], self.top_shape[2], shape[1], shape[2]])
+        return new
 
     def read(self, blocks: int) -> np.ndarray:
         return self.values.numpy()[: int(blocks) * 512]
