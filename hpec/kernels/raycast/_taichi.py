@@ -494,6 +494,17 @@ def _copy_f32(src: ti.types.ndarray(dtype=ti.f32, ndim=1), dst: ti.types.ndarray
         dst[i] = src[i]
 
 
+@ti.kernel
+def _join_i32(a: ti.types.ndarray(dtype=ti.i32, ndim=1), b: ti.types.ndarray(dtype=ti.i32, ndim=1),
+              out: ti.types.ndarray(dtype=ti.i32, ndim=1)):
+    # out = a then b: two device arrays read back in one copy (one wait on a GPU)
+    for i in range(a.shape[0] + b.shape[0]):
+        if i < a.shape[0]:
+            out[i] = a[i]
+        else:
+            out[i] = b[i - a.shape[0]]
+
+
 @ti.func
 def _box_value(values: ti.template(), c0, c1, c2, lo0, lo1, lo2, n0, n1, n2):
     # a voxel's log-odds, UNKNOWN outside the box
@@ -677,6 +688,7 @@ class Volume:
         self._pairs = None  # (window block ids, pool slots) of a block-sparse map's update, written on the device
         self.per_voxel = rt.is_cuda  # the pool update a thread a voxel (GPU) or a block
         self._touched = None  # its touched-block flags
+        self._readout = None  # its counts and index state, joined for one read
         self.values = None
         if with_values:
             self.values = ti.ndarray(ti.f32, shape=cells)
@@ -761,7 +773,11 @@ class Volume:
             if m:
                 _apply_pool_blocks(self.stamp, ids, slots, m, *args)
         self.flags.fill(0)
-        return self.read_counts(), pool.state.to_numpy().astype(np.int64)
+        if self._readout is None:
+            self._readout = ti.ndarray(ti.i32, shape=7 * SLOTS + INDEX_STATE)
+        _join_i32(self.counts, pool.state, self._readout)  # counts and state in one read
+        r = self._readout.to_numpy()
+        return sum_slots(r[: 7 * SLOTS]), r[7 * SLOTS:].astype(np.int64)
 
     def read_counts(self) -> np.ndarray:
         return sum_slots(self.counts.to_numpy())
