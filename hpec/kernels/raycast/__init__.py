@@ -13,15 +13,14 @@ decisions exactly and deterministically.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from hpec import backends
 from hpec.kernels._bench import backend_module
 from hpec.kernels._checks import finite_rows
 from hpec.kernels.raycast._numpy import (
-    COUNTS, TREE_MAX, coord_to_key, discretize, key_to_coord, pack, ray_keys, scan_constants, scan_ends, unpack,
+    COUNTS, TREE_MAX, coord_to_key, discretize, key_to_coord, pack, ray_keys, scalar_key, scan_constants, scan_ends,
+    unpack,
 )
 from hpec.kernels.raycast._numpy import scan_update as _scan_update_numpy
 from hpec.kernels.raycast.cost import insertion_cost, ray_steps
@@ -185,9 +184,8 @@ def _range_window(c: dict, res: float):
     inv = 1.0 / res
     lo, hi = [], []
     for v in c["o"]:
-        klo = math.floor(inv * float(np.float32(v - r))) + TREE_MAX
-        khi = math.floor(inv * float(np.float32(v + r))) + TREE_MAX
-        if not (0 <= klo < 2 * TREE_MAX and 0 <= khi < 2 * TREE_MAX):
+        klo, khi = scalar_key(float(np.float32(v - r)), inv), scalar_key(float(np.float32(v + r)), inv)
+        if klo is None or khi is None:
             return None
         lo.append(klo - 2)
         hi.append(khi + 3)
@@ -410,13 +408,14 @@ class BlockMap:
         c = scan_constants(origin, res, max_range)
         on_device = self.device_points(points) is not None
         p = points if on_device else np.ascontiguousarray(np.asarray(points, np.float32).reshape(-1, 3))
-        got = self.window_for(self.window, res, max_range) == "range" and _range_window(c, res)
+        ranged = self.window_for(self.window, res, max_range) == "range"
+        got = ranged and _range_window(c, res)
         if got:
             # the scan's reach: on a GPU reading the points' bounds back costs more than the
             # larger window's block scan (the same updates: any window holding the scan's
             # voxels gives them); a longer reach takes the points' box rather than that much scratch
             wlo, wshape = got
-        elif self.window_for(self.window, res, max_range) == "range":  # the reach leaves the key space
+        elif ranged:  # the reach leaves the key space
             o32, r32 = np.asarray(origin, np.float32), np.float32(max_range)
             host = (lambda: finite_rows(backends.to_host(p))[0]) if on_device else p
             wlo, wshape = _scan_window(host, origin, res, max_range, extent=(o32 - r32, o32 + r32))
@@ -521,7 +520,7 @@ class BlockMap:
         ub, inv = np.unique(pack(k // self.EDGE), return_inverse=True)
         n = ub.size
         bk = unpack(ub)
-        page, local = index_page(bk)
+        page, in_page = index_page(bk)
         pk, pinv = np.unique(pack(page), return_inverse=True)
         pu = unpack(pk)
         tlo = pu.min(axis=0) if pk.size else np.zeros(3, np.int64)
@@ -529,7 +528,7 @@ class BlockMap:
         top = np.full(int(np.prod(tshape)), -1, np.int32)
         top[np.ravel_multi_index(tuple((pu - tlo).T), tuple(tshape))] = np.arange(pk.size)
         pages = np.full(max(1, pk.size) * INDEX_PAGE**3, -1, np.int32)
-        pages[pinv * INDEX_PAGE**3 + np.ravel_multi_index(tuple(local.T), (INDEX_PAGE,) * 3)] = np.arange(n)
+        pages[pinv * INDEX_PAGE**3 + np.ravel_multi_index(tuple(in_page.T), (INDEX_PAGE,) * 3)] = np.arange(n)
         self._pool = self._mod.Pool(self.rt, max(1024, n), pages=max(1, pk.size))
         local = ((k % self.EDGE) * np.array([64, 8, 1])).sum(axis=1)
         v = np.full(max(1, n) * 512, np.float32(-1.0e30), np.float32)

@@ -32,6 +32,13 @@ def coord_to_key(coords: np.ndarray, res: float) -> tuple[np.ndarray, np.ndarray
     return k, np.all((k >= 0) & (k < 2 * TREE_MAX), axis=-1)
 
 
+def scalar_key(c: float, inv_res: float) -> int | None:
+    """:func:`coord_to_key` of one coordinate (a float32 value, as a Python float) in scalar
+    Python, for a scan's set-up: the key, None outside the tree."""
+    k = math.floor(inv_res * c) + TREE_MAX
+    return k if 0 <= k < 2 * TREE_MAX else None
+
+
 def key_to_coord(keys: np.ndarray, res: float) -> np.ndarray:
     """Voxel centres (double) of keys, as ``keyToCoord``."""
     return ((np.asarray(keys, np.int64) - TREE_MAX).astype(np.float64) + 0.5) * res
@@ -165,8 +172,8 @@ def scan_constants(origin: np.ndarray, res: float, max_range: float) -> dict:
     # sits in front of its first kernel, ~25 us of numpy calls for three numbers
     o = np.asarray(origin, np.float32).reshape(3).tolist()
     inv = 1.0 / res
-    ko = [math.floor(inv * v) + TREE_MAX for v in o]
-    if not all(0 <= k < 2 * TREE_MAX for k in ko):
+    ko = [scalar_key(v, inv) for v in o]
+    if None in ko:
         raise ValueError(f"origin {o} lies outside OctoMap's key range at resolution {res}")
     kc = [((k - TREE_MAX) + 0.5) * res for k in ko]
     half = float(np.float32(res * 0.5))
