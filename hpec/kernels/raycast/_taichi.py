@@ -306,6 +306,12 @@ def _page_entry(k0, k1, k2):
     return (((k0 + SHIFT) % PAGE_EDGE) * PAGE_EDGE + (k1 + SHIFT) % PAGE_EDGE) * PAGE_EDGE + (k2 + SHIFT) % PAGE_EDGE
 
 
+@ti.func
+def _window_key(b, bl0, bl1, bl2, nb1, nb2):
+    # the block key of the window's block b (as Warp's)
+    return bl0 + b // (nb1 * nb2), bl1 + (b // nb2) % nb1, bl2 + b % nb2
+
+
 @ti.kernel
 def _touched_blocks(stamp: ti.types.ndarray(dtype=ti.u8, ndim=1), flags: ti.types.ndarray(dtype=ti.u8, ndim=1),
                     n1: ti.i32, n2: ti.i32, nb1: ti.i32, nb2: ti.i32, bl0: ti.i32, bl1: ti.i32, bl2: ti.i32,
@@ -330,7 +336,7 @@ def _touched_blocks(stamp: ti.types.ndarray(dtype=ti.u8, ndim=1), flags: ti.type
         if nv[0] + nv[1] > 0:
             _add_counts(counts, b * 8 + a, nv)
             touched[b] = ti.u8(1)
-            k0, k1, k2 = bl0 + b // (nb1 * nb2), bl1 + (b // nb2) % nb1, bl2 + b % nb2
+            k0, k1, k2 = _window_key(b, bl0, bl1, bl2, nb1, nb2)
             p = _page(k0, k1, k2, t0, t1, t2, tn1, tn2)
             if ti.min(ti.min(k0, k1), k2) >= 0 and ti.max(ti.max(k0, k1), k2) < KEY_BLOCKS and 0 <= p < top.shape[0]:
                 if top[p] == -1:
@@ -377,7 +383,7 @@ def _alloc_blocks(touched: ti.types.ndarray(dtype=ti.u8, ndim=1), top: ti.types.
     ok = state[5] == 0
     for b in range(touched.shape[0]):
         if ok and touched[b] != 0:
-            k0, k1, k2 = bl0 + b // (nb1 * nb2), bl1 + (b // nb2) % nb1, bl2 + b % nb2
+            k0, k1, k2 = _window_key(b, bl0, bl1, bl2, nb1, nb2)
             q = top[_page(k0, k1, k2, t0, t1, t2, tn1, tn2)]
             if q >= 0:
                 e = q * PAGE_CELLS + _page_entry(k0, k1, k2)

@@ -335,6 +335,12 @@ def _page_entry(k0: int, k1: int, k2: int):
 
 
 @wp.func
+def _window_key(b: int, bl0: int, bl1: int, bl2: int, nb1: int, nb2: int):
+    # the block key of the window's block b (block 0's key (bl0, bl1, bl2), nb1 x nb2 blocks a slab)
+    return bl0 + b // (nb1 * nb2), bl1 + (b // nb2) % nb1, bl2 + b % nb2
+
+
+@wp.func
 def _in_keys(k0: int, k1: int, k2: int):
     return wp.min(wp.min(k0, k1), k2) >= 0 and wp.max(wp.max(k0, k1), k2) < KEY_BLOCKS
 
@@ -368,9 +374,7 @@ def _touched_blocks(stamp: wp.array(dtype=wp.uint8), flags: wp.array(dtype=wp.ui
     if n_free + n_occ > 0:
         _add_counts(counts, b * 8 + a, n_free, n_occ)
         touched[b] = wp.uint8(1)
-        k0 = bl0 + b // (nb1 * nb2)
-        k1 = bl1 + (b // nb2) % nb1
-        k2 = bl2 + b % nb2
+        k0, k1, k2 = _window_key(b, bl0, bl1, bl2, nb1, nb2)
         p = _page(k0, k1, k2, t0, t1, t2, tn1, tn2)
         if _in_keys(k0, k1, k2) and p >= 0 and p < top.shape[0]:
             if top[p] == -1:
@@ -421,9 +425,7 @@ def _alloc_blocks(touched: wp.array(dtype=wp.uint8), top: wp.array(dtype=wp.int3
     b = wp.tid()
     if touched[b] == wp.uint8(0) or state[5] != 0:
         return
-    k0 = bl0 + b // (nb1 * nb2)
-    k1 = bl1 + (b // nb2) % nb1
-    k2 = bl2 + b % nb2
+    k0, k1, k2 = _window_key(b, bl0, bl1, bl2, nb1, nb2)
     q = top[_page(k0, k1, k2, t0, t1, t2, tn1, tn2)]
     if q < 0:
         return
