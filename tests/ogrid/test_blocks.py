@@ -7,6 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from hpec.backends import to_host
 from hpec.kernels import raycast
 from hpec.ogrid import OccupancyGrid, SensorModel
 
@@ -26,8 +27,8 @@ def test_block_map_equals_numpy_over_growing_scans(accel_target, rng, window):
     for i, ext in enumerate(extents):
         pts = rng.uniform([-ext, -ext, -0.5], [ext, ext, ext], (2500, 3))
         pts[:3] = np.nan
-        # the last scan elsewhere, across a page of the block index (pages of 64 blocks, the
-        # origin's from -32 to 31: 15.36 m at 6 cm)
+        # the last scan elsewhere, pages of the block index away (pages of 16 blocks, the
+        # origin's from -8 to 7: 7.68 m at 6 cm)
         org = rng.uniform(-0.3, 0.3, 3) + [16.0 * (i == 4), 0.0, 0.0]
         mr = 2.5 if i % 2 else -1.0
         a = ref.insert_point_cloud(pts, org, max_range=mr)
@@ -142,7 +143,6 @@ def test_pool_box_and_mask_agree_with_numpy(accel_target, rng):
     pool.write(v.reshape(-1))
     pool.write_index(keys, np.full(1, -1), (0, 0, 0), (0, 0, 0), np.full(16**3, -1), [n] + [0] * (raycast.INDEX_STATE - 1))
     local = np.stack(np.unravel_index(np.arange(512), (8, 8, 8)), axis=1)
-    host = (lambda m: m.numpy()) if accel_target.backend == "warp" else (lambda m: m.to_numpy())
     for thr in (np.float32(0.0), np.float32(-1.0e29), np.float32(5.0)):
         above = np.concatenate([keys[s] * 8 + local[v[s] > thr] for s in range(n)])
         got = pool.box_above(n, thr)
@@ -158,8 +158,8 @@ def test_pool_box_and_mask_agree_with_numpy(accel_target, rng):
         rel = above - key0
         inside = np.all((rel >= 0) & (rel < shape), axis=1)
         want[tuple(rel[inside].T)] = 1
-        np.testing.assert_array_equal(host(pool.mask(n, key0, shape, thr)).reshape(want.shape), want)
-        assert not host(pool.mask(0, key0, shape, thr)).any()
+        np.testing.assert_array_equal(to_host(pool.mask(n, key0, shape, thr)).reshape(want.shape), want)
+        assert not to_host(pool.mask(0, key0, shape, thr)).any()
 
 
 def test_pool_update_kernels_agree(accel_target, rng):
@@ -205,8 +205,7 @@ def test_pool_update_kernels_agree(accel_target, rng):
         np.testing.assert_array_equal(keys[order], touched + blo)
         page, local = raycast.index_page(keys)
         assert state[1] == np.unique(page, axis=0).shape[0] == 4 and not state[3:].any()
-        top = pool.top.numpy() if backend == "warp" else pool.top.to_numpy()
-        pg = pool.pages.numpy() if backend == "warp" else pool.pages.to_numpy()
+        top, pg = to_host(pool.top), to_host(pool.pages)
         for s in range(n):
             p = top[np.ravel_multi_index(tuple(page[s] - pool.top_lo), pool.top_shape)]
             assert pg[p * 16**3 + np.ravel_multi_index(tuple(local[s]), (16,) * 3)] == s
@@ -236,7 +235,7 @@ def test_block_map_window_check_leaves_the_map_as_it_was(accel_target, rng, monk
         dev.insert_point_cloud(far + pts, far)
     monkeypatch.setattr(raycast, "_scan_window", real)
     bm = dev._blocks
-    top = bm._pool.top.numpy() if accel_target.backend == "warp" else bm._pool.top.to_numpy()
+    top = to_host(bm._pool.top)
     assert bm.blocks == np.unique(raycast.unpack(before[0]) // 8, axis=0).shape[0] and not (top == -2).any()
     for x, y in zip(before, dev.keys()):
         np.testing.assert_array_equal(y, x)
