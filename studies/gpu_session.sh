@@ -7,7 +7,7 @@
 # slam needs the EuRoC and 3DMatch folders of ../shared/data under HPEC_DATA (the GPU machine has
 # no Open3D: the ICP anchor is timed on the CPU, `hpec bench slam` there).
 # studies/gpu_call.sh runs a share of these in one device call and packs its files into one .tgz.
-#   usage: bash studies/gpu_session.sh OUT [stereo] [ogrid] [ogridk] [fiducial] [energy] [memory] [localise] [slam] [slambox] [ahead] [cudatests]
+#   usage: bash studies/gpu_session.sh OUT [stereo] [ogrid] [ogridk] [fiducial] [energy] [memory] [localise] [slam] [slambox] [slamsparse] [ahead] [cudatests]
 # HPEC_GPU_BACKENDS (default "warp taichi") picks the backends, HPEC_GPU_DEVICE (default cuda) the
 # device (cpu for a dry run here).
 set -uo pipefail
@@ -88,11 +88,19 @@ for w in $what; do
             --json "$out/slam_box_ahead_${a}_$run.json" || status=1
         done
       done ;;
-    cudatests)  # the CUDA paths' agreement tests on the card (the stereo defaults, the pipeline's device paths)
-      python3 -m pytest -q -p no:cacheprovider tests/stereo/test_sgm_agreement.py tests/slam/test_pipeline.py \
-        -k "random or uint16 or words or tile or device or ahead" \
-        --backend warp --device ${HPEC_GPU_DEVICE:-cuda} > "$out/cuda_tests.txt" 2>&1 || status=1
-      tail -5 "$out/cuda_tests.txt" ;;
+    cudatests)  # the CUDA paths' agreement tests on the card (the stereo defaults, the pipeline's device paths, the block map)
+      for be in ${HPEC_GPU_BACKENDS:-warp taichi}; do   # one pytest process a backend (Taichi keeps one arch)
+        { python3 -m pytest -q -p no:cacheprovider tests/stereo/test_sgm_agreement.py tests/slam/test_pipeline.py \
+            -k "random or uint16 or words or tile or device or ahead" --backend $be --device ${HPEC_GPU_DEVICE:-cuda} &&
+          python3 -m pytest -q -p no:cacheprovider tests/ogrid/test_blocks.py --backend $be --device ${HPEC_GPU_DEVICE:-cuda}
+        } > "$out/cuda_tests_$be.txt" 2>&1 || status=1
+        tail -5 "$out/cuda_tests_$be.txt"
+      done ;;
+    slamsparse)  # the unbounded (block-sparse) pipeline, hpec slam's default, at the CUDA defaults
+      for be in ${HPEC_GPU_BACKENDS:-warp taichi}; do
+        python3 -m hpec.cli bench slam --backend $be --device ${HPEC_GPU_DEVICE:-cuda} --no-icp --repeats 3 --min-time 0 \
+          --pipeline "$HPEC_DATA/euroc_v1_01" --json "$out/slam_sparse_$be.json" || status=1
+      done ;;
     stereo)
       for be in ${HPEC_GPU_BACKENDS:-warp taichi}; do
         python3 studies/gpu_stereo.py $be "$out/stereo_$be.json" ${HPEC_GPU_DEVICE:-cuda} || status=1
