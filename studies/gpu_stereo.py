@@ -39,6 +39,8 @@ def main(backend, path, device="cuda"):
                     ("sgm", p8, {"aggregation": "lanes"}), ("sgm", p4, {"aggregation": "lanes"}),
                     ("sgm", p8, {"aggregation": "shfl", "shfl_block": 32}), ("sgm", p8, {"cost_words": False}),
                     ("sgm", p8, {"aggregation": "tile"}), ("sgm", p4, {"aggregation": "tile"})]
+    if backend == "taichi" and rt.is_cuda:  # "auto" is words on CUDA (2026-12-22): the tile layout it replaced, beside it
+        configs += [("sgm", SGMParams(paths=8), {"aggregation": "tile"}), ("sgm", SGMParams(paths=4), {"aggregation": "tile"})]
     only = [v for v in os.environ.get("HPEC_STEREO_ONLY", "").split(",") if v]  # impl names to keep (all if unset)
     cases, agree, refs = [], {}, {}
     for method, params, opts in configs:
@@ -58,9 +60,9 @@ def main(backend, path, device="cuda"):
 
         def prepare(method=method, params=params, opts=opts, case_params=case_params):
             if opts:
-                from hpec.kernels.sgm import _warp
+                from hpec.kernels.sgm import _taichi, _warp
 
-                plan = _warp.SGMPlan(rt, left.shape, 0, ND, params, **opts)
+                plan = (_warp if backend == "warp" else _taichi).SGMPlan(rt, left.shape, 0, ND, params, **opts)
             else:
                 plan = make_plan(method, left.shape, 0, ND, params, backend=backend, device=device)
             plan.upload(left, right)

@@ -197,28 +197,48 @@ def test_warp_tile_aggregation_limits(warp_target):
         assert _warp.SGMPlan(warp_target, (8, 30), 0, 6, SGMParams()).aggregation == "shfl"
 
 
+@pytest.mark.parametrize("aggregation", ["tile", "words"])
 @pytest.mark.parametrize(
     "shape, min_d, num_d, params",
-    [((37, 53), 0, 11, SGMParams()), ((29, 61), 3, 40, SGMParams(adaptive_p2=True)), ((20, 25), -2, 33, SGMParams(paths=4))],
+    [((37, 53), 0, 11, SGMParams()), ((29, 61), 3, 40, SGMParams(adaptive_p2=True)), ((20, 25), -2, 33, SGMParams(paths=4)),
+     ((12, 40), 0, 64, SGMParams(cost="ad")), ((9, 70), 1, 64, SGMParams(p2=250)),
+     ((11, 37), -3, 20, SGMParams(cost="bt", paths=4, lr_check=False, subpixel=False, median=False)),
+     ((7, 150), 2, 136, SGMParams(uniqueness=0.9))],  # 34 cost words: two a lane on lanes 0-16
 )
-def test_taichi_tile_aggregation(taichi_target, rng, shape, min_d, num_d, params):
-    """Taichi's block-per-line aggregation (the CUDA default; CUDA only) equals numpy."""
+def test_taichi_tile_aggregation(taichi_target, rng, shape, min_d, num_d, params, aggregation):
+    """Taichi's CUDA aggregations equal numpy at every stage: "tile" (a block per line, a lane per
+    disparity; the CUDA default where words cannot run) and "words" (a warp a line, consecutive
+    disparities a lane as 32-bit words, uint8 or uint16 path costs, summed in the selection; a
+    multiple of 4 disparities; the CUDA default). Both are CUDA only (block-shared arrays, warp shuffles): the CPU refuses them."""
     from hpec.kernels.sgm import _taichi
 
     if not taichi_target.is_cuda:
         with pytest.raises(ValueError, match="needs CUDA"):
-            _taichi.SGMPlan(taichi_target, shape, min_d, num_d, params, aggregation="tile")
+            _taichi.SGMPlan(taichi_target, shape, min_d, num_d, params, aggregation=aggregation)
         assert _taichi.SGMPlan(taichi_target, shape, min_d, num_d, params).aggregation == "vec"
+        return
+    if aggregation == "words" and num_d % 4:
+        with pytest.raises(ValueError, match="words aggregation needs num_disparities a multiple of 4"):
+            _taichi.SGMPlan(taichi_target, shape, min_d, num_d, params, aggregation=aggregation)
         return
     left = rng.integers(0, 256, shape).astype(np.uint8)
     right = np.roll(left, -3, axis=1)
     ref = _run(shape, min_d, num_d, params, left, right, "numpy", "cpu")
-    plan = _taichi.SGMPlan(taichi_target, shape, min_d, num_d, params)
-    assert plan.aggregation == "tile"
+    plan = _taichi.SGMPlan(taichi_target, shape, min_d, num_d, params, aggregation=aggregation)
+    assert plan.aggregation == aggregation
+    assert _taichi.SGMPlan(taichi_target, shape, min_d, num_d, params).aggregation == ("tile" if num_d % 4 else "words")
+    if aggregation == "words":
+        assert plan.wide == (params.worst_cost + params.p2 > 255)
     plan.upload(left, right)
     plan.run()
-    for stage in ("summed", "disparity16"):
-        np.testing.assert_array_equal(plan.fetch_stage(stage), ref[stage])
+    for stage in ref:
+        np.testing.assert_array_equal(plan.fetch_stage(stage), ref[stage], err_msg=stage)
+    left2 = rng.integers(0, 256, shape).astype(np.uint8)  # a second pair through the same plan
+    right2 = np.roll(left2, -2, axis=1)
+    plan.upload(left2, right2)
+    plan.run()
+    ref2 = _run(shape, min_d, num_d, params, left2, right2, "numpy", "cpu")
+    np.testing.assert_array_equal(plan.fetch(), ref2["disparity16"])
 
 
 @pytest.mark.parametrize("aggregation", ["line", "vec"])

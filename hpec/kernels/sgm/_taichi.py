@@ -653,26 +653,324 @@ def vec_kernels(sdt):
     return aggregate, select, vec_right_winner(sdt, top)
 
 
+# ------------------------------------------------------------------ the "words" layout (CUDA)
+# Warp's words layout (hpec/kernels/sgm/_warp.py, _word_aggregate / _word_select) in Taichi: a
+# CUDA warp a path line (every path's lines in one launch), lane l holding the pixel's 32-bit cost
+# words l nw .. l nw + nw - 1 (disparities 4 (l nw + q) + b, consecutive); one 4-byte load and
+# store a word a step; the step's minimum by a butterfly of five warp shuffles (Taichi has no
+# __reduce_min_sync) and the lane's two end neighbours by two more. Each path's L is stored in its
+# own plane (uint8, or uint16 where C + P2 passes 255) and the selection sums the planes, a warp a
+# pixel, so S is never stored. CUDA only (Taichi's warp intrinsics); the launches count every
+# line's or pixel's 32 threads, so each warp's lanes walk the same line through the same steps.
+WARP = 32
+KBITS = 10  # a disparity index below 1024 packed under a summed cost: S * 1024 + k
+_u32_1 = ti.types.ndarray(dtype=ti.u32, ndim=1)
+WORDS_BLOCK = 128  # threads a block of the words kernels: four lines or pixels
+
+
+@ti.func
+def _full_mask():
+    return ti.u32(0xFFFFFFFF)
+
+
+@ti.func
+def _warp_min(v):
+    """The minimum of ``v`` over the 32 lanes of the warp (every lane gets it)."""
+    m = v
+    for o in ti.static((16, 8, 4, 2, 1)):
+        m = ti.min(m, ti.simt.warp.shfl_xor_i32(_full_mask(), m, o))
+    return m
+
+
+@ti.func
+def _byte(word, b: ti.template()):
+    """Byte b of a cost word: the cost of disparity 4 word + b (little-endian)."""
+    return ti.cast((word >> ti.u32(8 * b)) & ti.u32(0xFF), ti.i32)
+
+
+@ti.kernel
+def _cost_words(cl: _u64_2, cr: _u64_2, cost: _u32_1, min_d: ti.i32, bits: ti.i32):
+    """The census cost volume as uint32 words, a thread per pixel and 4 disparities (byte b of
+    word q: disparity 4 q + b), flat (h, w, num_d / 4)."""
+    h, w = cl.shape[0], cl.shape[1]
+    words = cost.shape[0] // (h * w)
+    for y, x, q in ti.ndrange(h, w, words):
+        c = cl[y, x]
+        word = ti.u32(0)
+        for b in ti.static(range(4)):
+            v = _census_value(c, cr, y, x - (min_d + 4 * q + b), bits)
+            word |= ti.cast(v, ti.u32) << ti.u32(8 * b)
+        cost[(y * w + x) * words + q] = word
+
+
+@ti.kernel
+def _intensity_cost_words(left: _i32_2, right: _i32_2, cost: _u32_1, min_d: ti.i32, bt: ti.i32):
+    """_intensity_cost into the words layout's flat uint32 volume, a thread per pixel and 4 disparities."""
+    h, w = left.shape[0], left.shape[1]
+    words = cost.shape[0] // (h * w)
+    for y, x, q in ti.ndrange(h, w, words):
+        word = ti.u32(0)
+        for b in ti.static(range(4)):
+            v = _intensity_value(left, right, y, x, x - (min_d + 4 * q + b), bt)
+            word |= ti.cast(v, ti.u32) << ti.u32(8 * b)
+        cost[(y * w + x) * words + q] = word
+
+
+@functools.lru_cache(maxsize=None)
+def word_kernels(nw: int, wide: bool, block: int = WORDS_BLOCK):
+    """The words layout's aggregation and selection for ``nw`` cost words a lane, uint16 L
+    planes if ``wide`` (else uint8), ``block`` threads a block (a multiple of 32)."""
+    g = 4 * nw  # disparities a lane
+    lw = 2 if wide else 1  # L words a cost word
+
+    @ti.func
+    def load(cost: ti.template(), base, w0, words):
+        r = ti.Vector([0] * nw, dt=ti.u32)
+        for q in ti.static(range(nw)):
+            if w0 + q < words:
+                r[q] = cost[base + w0 + q]
+        return r
+
+    @ti.func
+    def store(lbuf: ti.template(), base, w0, words, v):
+        # v's valid words into lbuf from L word index base (the pixel's first L word)
+        for q in ti.static(range(nw)):
+            if w0 + q < words:
+                if ti.static(wide):
+                    a = base + 2 * (w0 + q)
+                    lbuf[a] = ti.cast(v[4 * q], ti.u32) | (ti.cast(v[4 * q + 1], ti.u32) << ti.u32(16))
+                    lbuf[a + 1] = ti.cast(v[4 * q + 2], ti.u32) | (ti.cast(v[4 * q + 3], ti.u32) << ti.u32(16))
+                else:
+                    lbuf[base + w0 + q] = (ti.cast(v[4 * q], ti.u32) | (ti.cast(v[4 * q + 1], ti.u32) << ti.u32(8))
+                                           | (ti.cast(v[4 * q + 2], ti.u32) << ti.u32(16))
+                                           | (ti.cast(v[4 * q + 3], ti.u32) << ti.u32(24)))
+
+    @ti.kernel
+    def aggregate(cost: _u32_1, img: _i32_2, lbuf: _u32_1, ys: _i32_1, xs: _i32_1, dys: _i32_1, dxs: _i32_1,
+                  pis: _i32_1, words: ti.i32, p1: ti.i32, p2: ti.i32, adaptive: ti.i32):
+        h, w = img.shape[0], img.shape[1]
+        ti.loop_config(block_dim=block)
+        for t in range(ys.shape[0] * WARP):
+            i = t // WARP
+            lane = t % WARP
+            y, x, dy, dx = ys[i], xs[i], dys[i], dxs[i]
+            w0 = lane * nw
+            src_up = (lane + WARP - 1) % WARP  # the lanes a shuffle reads
+            src_dn = (lane + 1) % WARP
+            n = h + w  # the line's pixels, counted once (no bounds test a step)
+            if dy > 0:
+                n = ti.min(n, h - y)
+            elif dy < 0:
+                n = ti.min(n, y + 1)
+            if dx > 0:
+                n = ti.min(n, w - x)
+            elif dx < 0:
+                n = ti.min(n, x + 1)
+            lpix = words * lw  # L words a pixel
+            step = dy * w + dx
+            cstep = step * words  # cost words from one pixel to the next
+            lstep = step * lpix
+            pix = y * w + x
+            co = pix * words  # the pixel's first cost word, and its first L word in path pis[i]
+            lo = (pis[i] * h * w + pix) * lpix
+            r = load(cost, co, w0, words)
+            v = ti.Vector([BIG] * g, dt=ti.i32)
+            for q in ti.static(range(nw)):  # the path starts here: L = C (BIG in the words past num_d)
+                if w0 + q < words:
+                    for b in ti.static(range(4)):
+                        v[4 * q + b] = _byte(r[q], b)
+            store(lbuf, lo, w0, words, v)
+            nxt = ti.Vector([0] * nw, dt=ti.u32)
+            if n > 1:
+                nxt = load(cost, co + cstep, w0, words)
+            for s in range(1, n):  # every lane of the warp takes the same steps: each shuffle together
+                cur = nxt
+                co += cstep
+                lo += lstep
+                if s + 1 < n:  # prefetch the next pixel's costs
+                    nxt = load(cost, co + cstep, w0, words)
+                m = v[0]
+                for j in ti.static(range(1, g)):
+                    m = ti.min(m, v[j])
+                minp = _warp_min(m)
+                su = ti.simt.warp.shfl_sync_i32(_full_mask(), v[g - 1], src_up)
+                sd = ti.simt.warp.shfl_sync_i32(_full_mask(), v[0], src_dn)
+                up = BIG  # L(k - 1) of this lane's first disparity
+                dn = BIG  # L(k + 1) of its last
+                if lane > 0:
+                    up = su
+                if lane < WARP - 1:
+                    dn = sd
+                yy, xx = y + s * dy, x + s * dx
+                base = minp + _step_p2(img, yy, xx, yy - dy, xx - dx, p1, p2, adaptive)
+                prev = up  # the previous pixel's L(k - 1), before this step overwrites it
+                for q in ti.static(range(nw)):
+                    if w0 + q < words:
+                        for b in ti.static(range(4)):
+                            j = ti.static(4 * q + b)
+                            old = v[j]
+                            ln = dn
+                            if ti.static(j + 1 < g):
+                                ln = v[j + 1]
+                            cand = ti.min(ti.min(old, prev + p1), ti.min(ln + p1, base))
+                            v[j] = _byte(cur[q], b) + cand - minp
+                            prev = old
+                store(lbuf, lo, w0, words, v)
+
+    @ti.kernel
+    def select(lbuf: _u32_1, disp: _i16_2, kout: _i32_2, rpack: _i32_2, paths: ti.i32, words: ti.i32, min_d: ti.i32,
+               uniq: ti.i64, subpixel: ti.i32, right: ti.i32):
+        """Sum over the paths, winner, second best, right-view winner and subpixel step, a warp a
+        pixel: as _select and _right_winner (lowest k on ties), S never stored. ``right``: each
+        cell offers S * 1024 + k to its right-view pixel x - d by an atomic minimum in ``rpack``
+        (filled with NONE first; _unpack_right reads it)."""
+        h, w = disp.shape[0], disp.shape[1]
+        ti.loop_config(block_dim=block)
+        for t in range(h * w * WARP):
+            i = t // WARP
+            lane = t % WARP
+            nd = 4 * words
+            y = i // w
+            x = i - y * w
+            w0 = lane * nw
+            plane = h * w * words * lw  # L words a path
+            base = i * words * lw  # this pixel's first L word in path 0
+            sv = ti.Vector([BIG] * g, dt=ti.i32)
+            pk = ti.Vector([NONE] * g, dt=ti.i32)
+            for q in ti.static(range(nw)):
+                if w0 + q < words:
+                    if ti.static(wide):
+                        a0 = 0
+                        a1 = 0
+                        a2 = 0
+                        a3 = 0
+                        for p in range(paths):
+                            o = p * plane + base + 2 * (w0 + q)
+                            u, u2 = lbuf[o], lbuf[o + 1]
+                            a0 += ti.cast(u & ti.u32(0xFFFF), ti.i32)
+                            a1 += ti.cast(u >> ti.u32(16), ti.i32)
+                            a2 += ti.cast(u2 & ti.u32(0xFFFF), ti.i32)
+                            a3 += ti.cast(u2 >> ti.u32(16), ti.i32)
+                        sv[4 * q] = a0
+                        sv[4 * q + 1] = a1
+                        sv[4 * q + 2] = a2
+                        sv[4 * q + 3] = a3
+                    else:  # the even and the odd bytes in two 16-bit halves: four sums from two adds a path
+                        ev = ti.u32(0)
+                        od = ti.u32(0)
+                        for p in range(paths):
+                            u = lbuf[p * plane + base + w0 + q]
+                            ev += u & ti.u32(0x00FF00FF)
+                            od += (u >> ti.u32(8)) & ti.u32(0x00FF00FF)
+                        sv[4 * q] = ti.cast(ev & ti.u32(0xFFFF), ti.i32)
+                        sv[4 * q + 1] = ti.cast(od & ti.u32(0xFFFF), ti.i32)
+                        sv[4 * q + 2] = ti.cast(ev >> ti.u32(16), ti.i32)
+                        sv[4 * q + 3] = ti.cast(od >> ti.u32(16), ti.i32)
+                    for b in ti.static(range(4)):
+                        k = 4 * (w0 + q) + b
+                        code = (sv[4 * q + b] << KBITS) | k
+                        pk[4 * q + b] = code
+                        xr = x - min_d - k
+                        if right != 0 and 0 <= xr < w:
+                            ti.atomic_min(rpack[y, xr], code)
+            m = pk[0]
+            for j in ti.static(range(1, g)):
+                m = ti.min(m, pk[j])
+            bp = _warp_min(m)
+            kb = bp & ((1 << KBITS) - 1)
+            e = BIG
+            for j in ti.static(range(g)):
+                k = 4 * w0 + j
+                if k < nd and (k < kb - 1 or k > kb + 1):
+                    e = ti.min(e, sv[j])
+            second = _warp_min(e)
+            km = ti.max(kb - 1, 0)
+            kn = ti.min(kb + 1, nd - 1)
+            lm = (km >> 2) // nw  # the lane holding km, and its register
+            jm = km - g * lm
+            ln = (kn >> 2) // nw
+            jn = kn - g * ln
+            vp = 0
+            vn = 0
+            for j in ti.static(range(g)):
+                if j == jm:
+                    vp = sv[j]
+                if j == jn:
+                    vn = sv[j]
+            sp = ti.simt.warp.shfl_sync_i32(_full_mask(), vp, lm)
+            sn = ti.simt.warp.shfl_sync_i32(_full_mask(), vn, ln)
+            if lane == 0:
+                best = bp >> KBITS
+                d16 = (min_d + kb) * DISP_SCALE
+                if subpixel != 0 and 0 < kb < nd - 1:
+                    d16 += subpixel_offset16(sp, sn, best)
+                if ti.cast(best, ti.i64) * 10000 > ti.cast(second, ti.i64) * uniq:
+                    d16 = (min_d - 1) * DISP_SCALE
+                disp[y, x] = ti.cast(d16, ti.i16)
+                kout[y, x] = kb
+
+    return aggregate, select
+
+
+@ti.kernel
+def _unpack_right(rpack: _i32_2, dr: _i32_2, min_d: ti.i32):
+    for y, xr in ti.ndrange(rpack.shape[0], rpack.shape[1]):
+        code = rpack[y, xr]
+        kb = 0  # no cell reaches this right pixel: as _right_winner, index 0
+        if code != NONE:
+            kb = code & ((1 << KBITS) - 1)
+        dr[y, xr] = min_d + kb
+
+
+@ti.kernel
+def _sum_words(lbuf: _u32_1, s: _i32_3, paths: ti.i32, wide: ti.i32):
+    """S from the words layout's L planes (for fetch_stage: the layout never stores it)."""
+    h, w, nd = s.shape[0], s.shape[1], s.shape[2]
+    for y, x, k in ti.ndrange(h, w, nd):
+        acc = 0
+        for p in range(paths):
+            pix = p * h * w + y * w + x
+            if wide != 0:
+                u = lbuf[pix * (nd // 2) + k // 2]
+                acc += ti.cast((u >> ti.u32(16 * (k % 2))) & ti.u32(0xFFFF), ti.i32)
+            else:
+                u = lbuf[pix * (nd // 4) + k // 4]
+                acc += ti.cast((u >> ti.u32(8 * (k % 4))) & ti.u32(0xFF), ti.i32)
+        s[y, x, k] = acc
+
+
 class SGMPlan:
     """Device buffers for one image size and disparity range; ``run`` launches every stage.
 
     ``aggregation``: ``"line"`` (one thread walks each path line), ``"vec"`` (CPU only, at most
     256 disparities: the line walk on 16-disparity vectors, the cost and summed volumes stored
     as such), ``"tile"`` (CUDA only: a block per line, a lane per disparity, at most 1024
-    disparities) or ``"auto"``: tile on CUDA, vec on the CPU (line past their limits).
+    disparities), ``"words"`` (CUDA only: a warp a line, consecutive disparities a lane as
+    32-bit words, each path's costs in its own plane, summed by the selection; a multiple of 4
+    disparities, at most 1024: :func:`word_kernels`) or ``"auto"``: words on CUDA where it
+    fits, else tile, vec on the CPU (line past their limits).
     """
 
     def __init__(self, rt, shape, min_d: int, num_d: int, params: SGMParams, aggregation: str = "auto"):
         h, w = shape
+        lwords = len(PATHS[params.paths]) * h * w * num_d // (4 if params.path_cost_max <= 255 else 2)
+        words_fit = num_d % 4 == 0 and num_d <= MAX_TILE_LANES and lwords <= 2**31 - 1
         if aggregation == "auto":
             if rt.is_cuda:
-                aggregation = "tile" if num_d <= MAX_TILE_LANES else "line"
+                aggregation = "words" if words_fit else "tile" if num_d <= MAX_TILE_LANES else "line"
             else:
                 aggregation = "vec" if num_d <= MAX_VEC_CHUNKS * VEC else "line"
-        if aggregation not in ("line", "vec", "tile"):
-            raise ValueError(f"aggregation must be 'auto', 'line', 'vec' or 'tile', got {aggregation!r}")
+        if aggregation not in ("line", "vec", "tile", "words"):
+            raise ValueError(f"aggregation must be 'auto', 'line', 'vec', 'tile' or 'words', got {aggregation!r}")
         if aggregation == "tile" and not rt.is_cuda:
             raise ValueError("tile aggregation needs CUDA: Taichi has block-shared arrays on CUDA only")
+        if aggregation == "words" and not rt.is_cuda:
+            raise ValueError("words aggregation needs CUDA: Taichi has warp shuffles on CUDA only")
+        if aggregation == "words" and num_d % 4:
+            raise ValueError(f"words aggregation needs num_disparities a multiple of 4, got {num_d}")
+        if aggregation == "words" and not words_fit:
+            raise ValueError(f"words aggregation takes at most {MAX_TILE_LANES} disparities and 2^31 - 1 words of path "
+                             f"costs, got {num_d} disparities and {lwords} words ({h}x{w}, {params.paths} paths)")
         if aggregation == "vec" and rt.is_cuda:
             raise ValueError("vec aggregation is for the CPU (LLVM's SSE vectoriser): on CUDA use 'tile' or 'line'")
         if aggregation == "vec" and num_d > MAX_VEC_CHUNKS * VEC:
@@ -699,7 +997,25 @@ class SGMPlan:
         else:
             self.cl = ti.ndarray(ti.u64, shape=(h, w))
             self.cr = ti.ndarray(ti.u64, shape=(h, w))
-        if self.vec:
+        self.words = aggregation == "words"
+        if self.words:  # flat uint32 words: the cost volume (h, w, nd / 4) and every path's L plane
+            self.nw = -(-(nd // 4) // WARP)  # cost words a lane
+            self.wide = params.path_cost_max > 255  # uint16 L
+            self.cost = ti.ndarray(ti.u32, shape=(h * w * nd // 4,))
+            self.lbuf = ti.ndarray(ti.u32, shape=(lwords,))
+            self.rpack = ti.ndarray(ti.i32, shape=(h, w))  # the right-view winner, packed S * 1024 + k
+            self.s = None  # summed on demand by fetch_stage
+            self._words = word_kernels(self.nw, self.wide)
+            starts = [(path_starts(h, w, dy, dx), dy, dx) for dy, dx in PATHS[params.paths]]
+            cols = [np.concatenate(c).astype(np.int32) for c in zip(*[
+                (ys, xs, np.full_like(ys, dy), np.full_like(ys, dx), np.full_like(ys, n))
+                for n, ((ys, xs), dy, dx) in enumerate(starts)])]
+            self.word_lines = []
+            for c in cols:  # ys, xs, dys, dxs, path indices
+                a = ti.ndarray(ti.i32, shape=c.shape)
+                a.from_numpy(c)
+                self.word_lines.append(a)
+        elif self.vec:
             self.chunks = nc = -(-nd // VEC)
             sdt = summed_dtype(params)
             self._vec = vec_kernels(sdt)
@@ -714,7 +1030,7 @@ class SGMPlan:
         self.chk = ti.ndarray(ti.i16, shape=(h, w))
         self.out = ti.ndarray(ti.i16, shape=(h, w))
         self.lines = []
-        for dy, dx in PATHS[params.paths]:
+        for dy, dx in PATHS[params.paths] if not self.words else ():
             ys, xs = path_starts(h, w, dy, dx)
             tys, txs = ti.ndarray(ti.i32, shape=ys.shape), ti.ndarray(ti.i32, shape=xs.shape)
             tys.from_numpy(ys)
@@ -762,10 +1078,11 @@ class SGMPlan:
             else:
                 _census(self._left, self.cl, rx, ry)
                 _census(self._right, self.cr, rx, ry)
-                self._cost_kernel(self.cl, self.cr, self.cost, self.min_d, p.census_bits)
+                (_cost_words if self.words else self._cost_kernel)(self.cl, self.cr, self.cost, self.min_d,
+                                                                   p.census_bits)
         else:
-            (_intensity_cost_vec if vec else _intensity_cost)(self._left, self._right, self.cost, self.min_d,
-                                                              int(p.cost == "bt"))
+            kernel = _intensity_cost_words if self.words else _intensity_cost_vec if vec else _intensity_cost
+            kernel(self._left, self._right, self.cost, self.min_d, int(p.cost == "bt"))
         for n, (dy, dx, ys, xs, buf) in enumerate(self.lines):  # the first path writes S, the others add
             if self.aggregation == "tile":
                 _tiled_aggregate(self.lanes)(self.cost, self._left, self.s, ys, xs, dy, dx, p.p1, p.p2,
@@ -776,7 +1093,16 @@ class SGMPlan:
             else:
                 _aggregate(self.cost, self._left, self.s, buf, ys, xs, dy, dx, p.p1, p.p2, int(p.adaptive_p2),
                            int(n > 0))
-        if vec:
+        if self.words:
+            aggregate, select = self._words
+            aggregate(self.cost, self._left, self.lbuf, *self.word_lines, nd // 4, p.p1, p.p2, int(p.adaptive_p2))
+            if p.lr_check:
+                self.rpack.fill(NONE)
+            select(self.lbuf, self.sel, self.k, self.rpack, len(PATHS[p.paths]), nd // 4, self.min_d,
+                   p.uniqueness_x10000, int(p.subpixel), int(p.lr_check))
+            if p.lr_check:
+                _unpack_right(self.rpack, self.dr, self.min_d)
+        elif vec:
             self._vec[1](self.s, self.sel, self.k, nd, self.min_d, p.uniqueness_x10000, int(p.subpixel), self.chunks,
                          nd % VEC != 0)
         else:
@@ -785,7 +1111,7 @@ class SGMPlan:
         if p.lr_check:
             if vec:
                 self._vec[2](self.s, self.dr, nd, self.min_d, self.chunks, nd % VEC != 0)
-            else:
+            elif not self.words:  # (the words selection offered every cell to its right-view pixel)
                 _right_winner(self.s, self.dr, self.min_d)
             _lr_check(self.sel, self.chk, self.k, self.dr, self.min_d, p.lr_max_diff)
             last = self.chk
@@ -802,6 +1128,13 @@ class SGMPlan:
         return host.to_numpy(self._last)
 
     def fetch_stage(self, name: str) -> np.ndarray:
+        h, w = self.shape
+        if self.words and name == "summed":  # S is never stored: sum the paths' L planes now
+            if self.s is None:
+                self.s = ti.ndarray(ti.i32, shape=(h, w, self.num_d))
+            _sum_words(self.lbuf, self.s, len(PATHS[self.params.paths]), int(self.wide))
+        if self.words and name == "cost":  # the uint32 words as (h, w, num_d) bytes (little-endian)
+            return self.cost.to_numpy().view("<u1").reshape(h, w, self.num_d)
         table = {"census_left": self.cl, "census_right": self.cr, "cost": self.cost, "summed": self.s,
                  "selected": self.sel, "right": self.dr, "checked": self.chk if self.params.lr_check else self.sel,
                  "disparity16": self._last}
