@@ -60,9 +60,10 @@ def main(backend, path, device="cuda"):
 
         def prepare(method=method, params=params, opts=opts, case_params=case_params):
             if opts:
-                from hpec.kernels.sgm import _taichi, _warp
+                import importlib
 
-                plan = (_warp if backend == "warp" else _taichi).SGMPlan(rt, left.shape, 0, ND, params, **opts)
+                mod = importlib.import_module(f"hpec.kernels.sgm._{backend}")
+                plan = mod.SGMPlan(rt, left.shape, 0, ND, params, **opts)
             else:
                 plan = make_plan(method, left.shape, 0, ND, params, backend=backend, device=device)
             plan.upload(left, right)
