@@ -21,7 +21,19 @@ PAGE_CELLS = PAGE_EDGE**3  # entries of a page of the block index
 
 @ti.func
 def _r32(x):
-    return ti.cast(ti.cast(x, ti.f32), ti.f64)
+    # x rounded to the nearest float32 (ties to even), as a float64. Normal float32 magnitudes by
+    # integer operations on the bits, not by a cast pair: LLVM narrows fptrunc(op(fpext a, fpext
+    # b)) to the float op (exact as such), and on CUDA that float op can then take part in a fused
+    # multiply-add or approximate lowering the float64 arithmetic would not have; the H100 put one
+    # ray's DDA through a different corner that way (2026-12-22, Taichi only; see NOTES-ogrid.md).
+    # Below 2^-126 (float32 subnormals) and past float32's range, the cast.
+    r = ti.cast(ti.cast(x, ti.f32), ti.f64)
+    a = ti.abs(x)
+    if a >= ti.f64(2.0**-126) and a < ti.f64(2.0**127):
+        b = ti.bit_cast(x, ti.i64)
+        b = (b + ti.i64(0x0FFFFFFF) + ((b >> ti.i64(29)) & ti.i64(1))) & ti.i64(-0x20000000)
+        r = ti.bit_cast(b, ti.f64)
+    return r
 
 
 @ti.func
