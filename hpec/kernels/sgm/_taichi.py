@@ -15,7 +15,7 @@ import numpy as np
 
 from hpec.backends import TAICHI_CPU_TASK as TASK, import_taichi
 from hpec.kernels import _taichi_host as host
-from hpec.kernels.sgm._lines import path_starts
+from hpec.kernels.sgm._lines import all_path_lines, path_starts
 from hpec.kernels.sgm.params import DISP_SCALE, PATHS, SGMParams
 
 ti = import_taichi()
@@ -1006,12 +1006,8 @@ class SGMPlan:
             self.rpack = ti.ndarray(ti.i32, shape=(h, w))  # the right-view winner, packed S * 1024 + k
             self.s = None  # summed on demand by fetch_stage
             self._words = word_kernels(self.nw, self.wide)
-            starts = [(path_starts(h, w, dy, dx), dy, dx) for dy, dx in PATHS[params.paths]]
-            cols = [np.concatenate(c).astype(np.int32) for c in zip(*[
-                (ys, xs, np.full_like(ys, dy), np.full_like(ys, dx), np.full_like(ys, n))
-                for n, ((ys, xs), dy, dx) in enumerate(starts)])]
             self.word_lines = []
-            for c in cols:  # ys, xs, dys, dxs, path indices
+            for c in all_path_lines(h, w, PATHS[params.paths]):  # ys, xs, dys, dxs, path indices
                 a = ti.ndarray(ti.i32, shape=c.shape)
                 a.from_numpy(c)
                 self.word_lines.append(a)

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from hpec.backends import import_warp
-from hpec.kernels.sgm._lines import path_starts
+from hpec.kernels.sgm._lines import all_path_lines, path_starts
 from hpec.kernels.sgm.params import DISP_SCALE, PATHS, SGMParams
 
 wp = import_warp()
@@ -946,13 +946,9 @@ class SGMPlan:
         self.lines = []
         self.lanes_layout = aggregation in ("lanes", "shfl", "words")
         if self.lanes_layout:  # every path's lines in one launch, each path's L in lbuf[path]
-            starts = [(path_starts(h, w, dy, dx), dy, dx) for dy, dx in PATHS[params.paths]]
-            cols = [np.concatenate(c).astype(np.int32) for c in zip(*[
-                (ys, xs, np.full_like(ys, dy), np.full_like(ys, dx), np.full_like(ys, n))
-                for n, ((ys, xs), dy, dx) in enumerate(starts)])]
-            self.lane_lines = [wp.array(c, dtype=wp.int32, device=dev) for c in cols]
+            self.lane_lines = [wp.array(c, dtype=wp.int32, device=dev) for c in all_path_lines(h, w, PATHS[params.paths])]
             self.ltype = wp.uint8 if params.path_cost_max <= 255 else wp.uint16
-            self.lbuf = z((len(starts), h, w, num_d), self.ltype)
+            self.lbuf = z((len(PATHS[params.paths]), h, w, num_d), self.ltype)
             self.chunks = -(-num_d // WARP)
             if aggregation == "words":  # flat uint32 views of the cost volume and of lbuf (they own the memory)
                 self.nw = -(-(num_d // 4) // WARP)  # cost words a lane
