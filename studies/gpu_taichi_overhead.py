@@ -29,7 +29,7 @@ def _median_us(fn, n, sync=None):
 
 
 def overheads(device, path):
-    from hpec import backends
+    from hpec import backends, system
 
     rt = backends.get_runtime("taichi", device)
     ti = backends.import_taichi()
@@ -52,7 +52,7 @@ def overheads(device, path):
 
     arrs = [ti.ndarray(ti.f32, shape=1024) for _ in range(8)]
     sync = rt.synchronize
-    out = {"device": rt.device_name, "backend": "taichi", "unit": "us, median", "rows": {}}
+    out = {"device": rt.device_name, "backend": "taichi", "commit": system.commit(), "unit": "us, median", "rows": {}}
     r = out["rows"]
     for n in (1_000, 1_000_000, 30_000_000):
         r[f"ndarray f32 x {n}"] = _median_us(lambda n=n: ti.ndarray(ti.f32, shape=n), 30, sync)
