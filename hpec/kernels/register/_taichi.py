@@ -3,6 +3,8 @@ and writes one row; the host sums the rows, or, in the device search (package do
 fixed-order passes on the device, a round of the search one launch."""
 # No "from __future__ import annotations": the JIT reads kernel annotations as objects.
 
+import threading
+
 import numpy as np
 
 from hpec.backends import import_taichi, on_device_default
@@ -77,10 +79,11 @@ def _chunk_sums(p: ti.template(), c, chunk, T, packed: ti.template(), sx, sy, sz
 
 
 @ti.kernel
-def _accumulate(p: _f64_2, T: _mat34, packed: _f64_2, sx: ti.i32, sy: ti.i32, sz: ti.i32, o: _vec3, res: ti.f64,
-                delta: ti.f64, cutoff: ti.f64, out: _f64_2):
+def _accumulate(p: _f64_2, T: _mat34, packed: _f64_2, sx: ti.i32, sy: ti.i32, sz: ti.i32, o0: ti.f64, o1: ti.f64,
+                o2: ti.f64, res: ti.f64, delta: ti.f64, cutoff: ti.f64, out: _f64_2):
+    # the field's origin as three scalars: a vector argument costs ~40 us more a launch in Python
     for c in range(out.shape[0]):
-        acc = _chunk_sums(p, c, CHUNK, T, packed, sx, sy, sz, o, res, delta, cutoff)
+        acc = _chunk_sums(p, c, CHUNK, T, packed, sx, sy, sz, _vec3(o0, o1, o2), res, delta, cutoff)
         for k in ti.static(range(NTERMS)):
             out[c, k] = acc[k]
 
@@ -91,8 +94,8 @@ def _a(r, c):
 
 
 @ti.kernel
-def _lm_round(p: _f64_2, st: _f64_1, packed: _f64_2, sx: ti.i32, sy: ti.i32, sz: ti.i32, o: _vec3, res: ti.f64,
-              delta: ti.f64, cutoff: ti.f64, out: _f64_2, part: _f64_2, total: _f64_1):
+def _lm_round(p: _f64_2, st: _f64_1, packed: _f64_2, sx: ti.i32, sy: ti.i32, sz: ti.i32, o0: ti.f64, o1: ti.f64,
+              o2: ti.f64, res: ti.f64, delta: ti.f64, cutoff: ti.f64, out: _f64_2, part: _f64_2, total: _f64_1):
     # one round of the device search (package docstring), four passes of one launch: the sums at
     # the candidate pose (a thread a chunk), their two fixed-order reductions, and one thread
     # taking or refusing the candidate and solving for the next step (the host loop's decisions in
@@ -101,7 +104,7 @@ def _lm_round(p: _f64_2, st: _f64_1, packed: _f64_2, sx: ti.i32, sy: ti.i32, sz:
     for c in range(nrows):
         if st[S_STATUS] == RUNNING:
             T = _mat34([[st[S_TN + r * 4 + k] for k in ti.static(range(4))] for r in ti.static(range(3))])
-            acc = _chunk_sums(p, c, CHUNK, T, packed, sx, sy, sz, o, res, delta, cutoff)
+            acc = _chunk_sums(p, c, CHUNK, T, packed, sx, sy, sz, _vec3(o0, o1, o2), res, delta, cutoff)
             for k in ti.static(range(NTERMS)):
                 out[c, k] = acc[k]
     for k, s in ti.ndrange(NTERMS, PARTS):
@@ -241,6 +244,23 @@ def upload_field(rt, packed):
     return a
 
 
+_ROUNDS: dict = {}
+
+
+def _round_buffers(chunks: int):
+    """The device search's buffers (out, part, total, state), kept between plans of this thread
+    (a SLAM loop makes a plan a frame: creating four ndarrays cost ~0.5 ms a frame on the H100's
+    host), ``out`` remade when the chunk count changes. A search uses them only inside ``solve``."""
+    key = threading.get_ident()
+    got = _ROUNDS.get(key)
+    if got is None:
+        got = _ROUNDS[key] = [None, ti.ndarray(ti.f64, shape=(PARTS, NTERMS)), ti.ndarray(ti.f64, shape=NTERMS),
+                              ti.ndarray(ti.f64, shape=STATE)]
+    if got[0] is None or got[0].shape[0] != chunks:
+        got[0] = ti.ndarray(ti.f64, shape=(chunks, NTERMS))
+    return tuple(got)
+
+
 class RegisterPlan:
     def __init__(self, rt, p, packed, shape, origin, res, delta, cutoff):
         self.backend, self.device = rt.backend, rt.device
@@ -255,7 +275,7 @@ class RegisterPlan:
         # a numpy output: Taichi writes it in place on the CPU (and copies it back from a GPU),
         # ~0.4 ms cheaper a call than an ndarray's to_numpy()
         self.out = np.zeros((-(-p.shape[0] // CHUNK), NTERMS))
-        self.args = (shape[0], shape[1], shape[2], _vec3(*origin), res, delta, cutoff)
+        self.args = (shape[0], shape[1], shape[2], *(float(v) for v in origin), res, delta, cutoff)
         self.rounds = None  # the device search's buffers, made on first use
 
     def normal_equations(self, T):
@@ -269,8 +289,7 @@ class RegisterPlan:
         if not on_device_default(on_device, self.backend, self.device):
             return levenberg_marquardt(self.normal_equations, T0, tol, max_iterations)
         if self.rounds is None:
-            self.rounds = (ti.ndarray(ti.f64, shape=self.out.shape), ti.ndarray(ti.f64, shape=(PARTS, NTERMS)),
-                           ti.ndarray(ti.f64, shape=NTERMS), ti.ndarray(ti.f64, shape=STATE))
+            self.rounds = _round_buffers(self.out.shape[0])
         out, part, total, st = self.rounds
         st.from_numpy(initial_state(T0, tol, max_iterations))
         host = np.zeros(STATE)
