@@ -245,6 +245,29 @@ def upload_field(rt, packed):
 
 
 _ROUNDS: dict = {}
+_GRAPHS: dict = {}
+
+
+def _round_graph(batch: int):
+    """(compiled graph, argument names) of ``batch`` launches of :func:`_lm_round`: a Taichi
+    compute graph launches them from C++ with the arguments set once (Taichi's Python sets each
+    launch's 15 arguments itself otherwise: 219 us a launch on the H100's host, 2026-12-22). One a
+    batch size and Taichi program (a re-initialised Taichi compiles it again)."""
+    key = (batch, id(ti.lang.impl.get_runtime().prog))
+    got = _GRAPHS.get(key)
+    if got is None:
+        A, K = ti.graph.Arg, ti.graph.ArgKind
+        args = [A(K.NDARRAY, "p", ti.f64, ndim=2), A(K.NDARRAY, "st", ti.f64, ndim=1),
+                A(K.NDARRAY, "packed", ti.f64, ndim=2)]
+        args += [A(K.SCALAR, n, ti.i32) for n in ("sx", "sy", "sz")]
+        args += [A(K.SCALAR, n, ti.f64) for n in ("o0", "o1", "o2", "res", "delta", "cutoff")]
+        args += [A(K.NDARRAY, "out", ti.f64, ndim=2), A(K.NDARRAY, "part", ti.f64, ndim=2),
+                 A(K.NDARRAY, "total", ti.f64, ndim=1)]
+        builder = ti.graph.GraphBuilder()
+        for _ in range(batch):
+            builder.dispatch(_lm_round, *args)
+        got = _GRAPHS[key] = (builder.compile(), [a.name for a in args])
+    return got
 
 
 def _round_buffers(chunks: int):
@@ -293,9 +316,10 @@ class RegisterPlan:
         out, part, total, st = self.rounds
         st.from_numpy(initial_state(T0, tol, max_iterations))
         host = np.zeros(STATE)
+        graph, names = _round_graph(batch)
+        args = dict(zip(names, (self.p, st, self.packed, *self.args, out, part, total)))
         while True:
-            for _ in range(batch):
-                _lm_round(self.p, st, self.packed, *self.args, out, part, total)
+            graph.run(args)  # ``batch`` rounds, launched from C++
             _read_state(st, host)  # a numpy argument: copied back from a GPU when the kernel ends
             if host[S_STATUS] != RUNNING:
                 return solution_from_state(host)
