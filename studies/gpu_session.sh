@@ -91,7 +91,8 @@ for w in $what; do
     cudatests)  # the CUDA paths' agreement tests on the card (the stereo defaults, the pipeline's device paths, the block map)
       for be in ${HPEC_GPU_BACKENDS:-warp taichi}; do   # one pytest process a backend (Taichi keeps one arch)
         { python3 -m pytest -q -p no:cacheprovider tests/stereo/test_sgm_agreement.py tests/slam/test_pipeline.py \
-            -k "random or uint16 or words or tile or device or ahead" --backend $be --device ${HPEC_GPU_DEVICE:-cuda} &&
+            tests/slam/test_edt_localise.py -k "random or uint16 or words or tile or device or ahead or graph" \
+            --backend $be --device ${HPEC_GPU_DEVICE:-cuda} &&
           python3 -m pytest -q -p no:cacheprovider tests/ogrid/test_blocks.py --backend $be --device ${HPEC_GPU_DEVICE:-cuda}
         } > "$out/cuda_tests_$be.txt" 2>&1 || status=1
         tail -5 "$out/cuda_tests_$be.txt"

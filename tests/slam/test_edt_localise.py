@@ -385,3 +385,28 @@ def test_truncated_field_from_a_device_mask_equals_numpy(accel_target, rng):
 def test_truncated_edt_rejects_a_bad_radius(radius):
     with pytest.raises(ValueError, match="radius must be None"):
         squared_distance(np.ones((3, 3, 3), bool), radius=radius)
+
+
+def test_taichi_round_graph(scene, taichi_target):
+    """Taichi's device search with its rounds as one compute graph a batch gives the plain
+    launches' search bit for bit (on the CPU the default; on CUDA this is the check that lets it
+    become one there, see hpec.kernels.register._taichi.GRAPH_CHECKED)."""
+    from hpec.kernels import register as rk
+    from hpec.kernels.register import _taichi
+    from hpec.ogrid import points_from_depth
+
+    K, fr, field = scene
+    pc, _ = points_from_depth(fr[1][0], K, None, stride=8)
+    pc = pc[pc[:, 2] < 5.0]
+    buf = field.buffer(taichi_target.backend, taichi_target.device)
+    plan = rk.plan(pc, buf, field.shape, field.origin, field.resolution, 0.04, 0.2, backend="taichi",
+                   device=taichi_target.device)
+    for batch in (1, 4):
+        plain = plan.solve(fr[0][1], 1e-6, 30, on_device=True, batch=batch, graph=False)
+        graphed = plan.solve(fr[0][1], 1e-6, 30, on_device=True, batch=batch, graph=True)
+        assert (graphed.status, graphed.iterations, graphed.evaluations) == (plain.status, plain.iterations,
+                                                                             plain.evaluations)
+        assert np.array_equal(graphed.T, plain.T) and graphed.evaluations > 1
+    default = plan.solve(fr[0][1], 1e-6, 30, on_device=True)
+    assert np.array_equal(default.T, plain.T)
+    assert (_taichi.ti.lang.impl.current_cfg().arch in _taichi.GRAPH_CHECKED) == (not taichi_target.is_cuda)

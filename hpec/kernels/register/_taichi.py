@@ -246,6 +246,11 @@ def upload_field(rt, packed):
 
 _ROUNDS: dict = {}
 _GRAPHS: dict = {}
+# where the search's rounds run as a compute graph by default: Taichi 1.7's own tests cover
+# graphs on Vulkan / OpenGL only; this project's tests passed on x64 (2026-12-22, the VM: the
+# device search 15-25 % faster there); CUDA keeps the plain launches until a GPU run of
+# tests/slam/test_edt_localise.py (test_taichi_round_graph) has checked it there
+GRAPH_CHECKED = (ti.x64, ti.arm64)
 
 
 def _round_graph(batch: int):
@@ -305,9 +310,11 @@ class RegisterPlan:
         _accumulate(self.p, ti.Matrix(np.asarray(T, np.float64)[:3, :4], dt=ti.f64), self.packed, *self.args, self.out)
         return self.out.sum(axis=0)
 
-    def solve(self, T0, tol, max_iterations, on_device=None, batch=BATCH):
+    def solve(self, T0, tol, max_iterations, on_device=None, batch=BATCH, graph=None):
         """The search (package docstring): on the device if ``on_device`` (None: on CUDA), else
-        the host loop over :meth:`normal_equations`."""
+        the host loop over :meth:`normal_equations`. ``graph``: each batch of rounds as one Taichi
+        compute graph (:func:`_round_graph`) or as ``batch`` launches; the same results. None:
+        the graph where it has been checked (:data:`GRAPH_CHECKED`: the CPU)."""
         check_search(tol, max_iterations, batch)
         if not on_device_default(on_device, self.backend, self.device):
             return levenberg_marquardt(self.normal_equations, T0, tol, max_iterations)
@@ -316,10 +323,17 @@ class RegisterPlan:
         out, part, total, st = self.rounds
         st.from_numpy(initial_state(T0, tol, max_iterations))
         host = np.zeros(STATE)
-        graph, names = _round_graph(batch)
-        args = dict(zip(names, (self.p, st, self.packed, *self.args, out, part, total)))
+        if graph is None:
+            graph = ti.lang.impl.current_cfg().arch in GRAPH_CHECKED
+        if graph:
+            compiled, names = _round_graph(batch)
+            args = dict(zip(names, (self.p, st, self.packed, *self.args, out, part, total)))
         while True:
-            graph.run(args)  # ``batch`` rounds, launched from C++
+            if graph:
+                compiled.run(args)  # ``batch`` rounds, launched from C++
+            else:
+                for _ in range(batch):
+                    _lm_round(self.p, st, self.packed, *self.args, out, part, total)
             _read_state(st, host)  # a numpy argument: copied back from a GPU when the kernel ends
             if host[S_STATUS] != RUNNING:
                 return solution_from_state(host)
