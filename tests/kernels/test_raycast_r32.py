@@ -1,5 +1,6 @@
-"""The Taichi ray set-up's float32 rounding (``_r32``: integer operations on a float64's bits, so
-that no compiler pass narrows the arithmetic around it to float ops) equals numpy's float32 cast."""
+"""The Taichi ray set-up's float32 rounding equals numpy's float32 cast: ``_r32_bits`` (integer
+operations on a float64's bits, so that no compiler pass narrows the arithmetic around it to
+float ops; what ``_r32`` is on GPUs) on every device, and ``_r32`` as the device compiles it."""
 
 import numpy as np
 
@@ -17,11 +18,18 @@ def test_r32_rounds_as_float32(taichi_target, rng):
     a.from_numpy(x)
 
     @ti.kernel
-    def run(a: ti.types.ndarray(dtype=ti.f64, ndim=1), b: ti.types.ndarray(dtype=ti.f64, ndim=1)):
+    def bits(a: ti.types.ndarray(dtype=ti.f64, ndim=1), b: ti.types.ndarray(dtype=ti.f64, ndim=1)):
+        for i in range(a.shape[0]):
+            b[i] = T._r32_bits(a[i])
+
+    @ti.kernel
+    def default(a: ti.types.ndarray(dtype=ti.f64, ndim=1), b: ti.types.ndarray(dtype=ti.f64, ndim=1)):
         for i in range(a.shape[0]):
             b[i] = T._r32(a[i])
 
-    run(a, b)
     with np.errstate(over="ignore"):
         want = x.astype(np.float32).astype(np.float64)
-    np.testing.assert_array_equal(b.to_numpy(), want)
+    for run in (bits, default):
+        run(a, b)
+        np.testing.assert_array_equal(b.to_numpy(), want)
+    assert T._round_by_bits() == taichi_target.is_cuda

@@ -20,13 +20,13 @@ PAGE_CELLS = PAGE_EDGE**3  # entries of a page of the block index
 
 
 @ti.func
-def _r32(x):
-    # x rounded to the nearest float32 (ties to even), as a float64. Normal float32 magnitudes by
-    # integer operations on the bits, not by a cast pair: LLVM narrows fptrunc(op(fpext a, fpext
-    # b)) to the float op (exact as such), and on CUDA that float op can then take part in a fused
-    # multiply-add or approximate lowering the float64 arithmetic would not have; the H100 put one
-    # ray's DDA through a different corner that way (2026-12-22, Taichi only; see NOTES-ogrid.md).
-    # Below 2^-126 (float32 subnormals) and past float32's range, the cast.
+def _r32_bits(x):
+    # x rounded to the nearest float32 (ties to even), as a float64, by integer operations on the
+    # bits for normal float32 magnitudes (the cast below 2^-126, float32's subnormals, and past
+    # its range): LLVM narrows a cast pair's fptrunc(op(fpext a, fpext b)) to the float op (exact
+    # as such), and on CUDA that float op can then take part in code the float64 arithmetic would
+    # not have; the H100 put one ray's DDA through a different corner that way (2026-12-22,
+    # Taichi only; see NOTES-ogrid.md). No pass narrows integer operations.
     r = ti.cast(ti.cast(x, ti.f32), ti.f64)
     a = ti.abs(x)
     if a >= ti.f64(2.0**-126) and a < ti.f64(2.0**127):
@@ -34,6 +34,24 @@ def _r32(x):
         b = (b + ti.i64(0x0FFFFFFF) + ((b >> ti.i64(29)) & ti.i64(1))) & ti.i64(-0x20000000)
         r = ti.bit_cast(b, ti.f64)
     return r
+
+
+@ti.func
+def _r32(x):
+    # the ray set-up's float32 rounding: _r32_bits on GPUs; on the CPU the cast pair (narrowed
+    # float ops are exact there too: x86-64's baseline has no FMA), since the bit path cost 10-15 %
+    # of the synthetic frame's insertion on the VM (59 -> 65-69 ms)
+    r = ti.f64(0.0)
+    if ti.static(_round_by_bits()):
+        r = _r32_bits(x)
+    else:
+        r = ti.cast(ti.cast(x, ti.f32), ti.f64)
+    return r
+
+
+def _round_by_bits() -> bool:
+    """Whether _r32 rounds by integer operations (decided at compile time: on every arch but the CPU's)."""
+    return ti.lang.impl.current_cfg().arch not in (ti.x64, ti.arm64)
 
 
 @ti.func
