@@ -32,4 +32,4 @@ def test_r32_rounds_as_float32(taichi_target, rng):
     for run in (bits, default):
         run(a, b)
         np.testing.assert_array_equal(b.to_numpy(), want)
-    assert T._round_by_bits() == taichi_target.is_cuda
+    assert T._round_by_bits() == (ti.lang.impl.current_cfg().arch != ti.x64)

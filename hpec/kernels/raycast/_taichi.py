@@ -38,9 +38,10 @@ def _r32_bits(x):
 
 @ti.func
 def _r32(x):
-    # the ray set-up's float32 rounding: _r32_bits on GPUs; on the CPU the cast pair (narrowed
-    # float ops are exact there too: x86-64's baseline has no FMA), since the bit path cost 10-15 %
-    # of the synthetic frame's insertion on the VM (59 -> 65-69 ms)
+    # the ray set-up's float32 rounding: _r32_bits, except on x86-64 CPUs, where the cast pair
+    # stays (narrowed float ops are exact there too: Taichi targets x86-64's baseline, which has
+    # no FMA to contract into), since the bit path cost 10-15 % of the synthetic frame's insertion
+    # on the VM (59 -> 65-69 ms); AArch64 has FMA, so arm64 takes the bits
     r = ti.f64(0.0)
     if ti.static(_round_by_bits()):
         r = _r32_bits(x)
@@ -50,8 +51,8 @@ def _r32(x):
 
 
 def _round_by_bits() -> bool:
-    """Whether _r32 rounds by integer operations (decided at compile time: on every arch but the CPU's)."""
-    return ti.lang.impl.current_cfg().arch not in (ti.x64, ti.arm64)
+    """Whether _r32 rounds by integer operations (decided at compile time: on every arch but x86-64)."""
+    return ti.lang.impl.current_cfg().arch != ti.x64
 
 
 @ti.func
