@@ -279,7 +279,7 @@ def _round_buffers(chunks: int):
     """The device search's buffers (out, part, total, state), kept between plans of this thread
     (a SLAM loop makes a plan a frame: creating four ndarrays cost ~0.5 ms a frame on the H100's
     host), ``out`` remade when the chunk count changes. A search uses them only inside ``solve``."""
-    key = threading.get_ident()
+    key = (threading.get_ident(), id(ti.lang.impl.get_runtime().prog))  # a re-initialised Taichi: new buffers
     got = _ROUNDS.get(key)
     if got is None:
         got = _ROUNDS[key] = [None, ti.ndarray(ti.f64, shape=(PARTS, NTERMS)), ti.ndarray(ti.f64, shape=NTERMS),
