@@ -58,12 +58,14 @@ def prefix(T):
     return np.where(same_sign, P, 0)
 
 total = L.sum()
+prefixes = {T: prefix(T) for T in (32, 16, 8, 4, 2)}  # once each: the quad-trees below share them
+prefixes[1] = Lr
 for top in (4, 8, 16, 32):
     sizes = [s for s in (32, 16, 8, 4, 2, 1) if s <= top]
     executed = 0
     parent = None
     for T in sizes:
-        P = prefix(T) if T > 1 else Lr.copy()
+        P = prefixes[T]
         if parent is not None:
             rep = np.kron(parent, np.ones((2, 2), int))[: P.shape[0], : P.shape[1]]
             P = np.maximum(P, rep)  # a child shares at least its parent's prefix
@@ -73,5 +75,5 @@ for top in (4, 8, 16, 32):
         parent = P
     print(f"quad-tree from {top}x{top} tiles: {executed / 1e6:.1f} M steps walked of {total / 1e6:.1f} M ({total / executed:.2f}x fewer)")
 for T in (2, 4, 8, 16):
-    P = prefix(T)
+    P = prefixes[T]
     print(f"{T}x{T} tiles alone: mean shared prefix {P.mean():.1f} steps of mean ray {Lr.mean():.1f}")

@@ -42,11 +42,9 @@ def _r32(x):
     # stays (narrowed float ops are exact there too: Taichi targets x86-64's baseline, which has
     # no FMA to contract into), since the bit path cost 10-15 % of the synthetic frame's insertion
     # on the VM (59 -> 65-69 ms); AArch64 has FMA, so arm64 takes the bits
-    r = ti.f64(0.0)
+    r = ti.cast(ti.cast(x, ti.f32), ti.f64)
     if ti.static(_round_by_bits()):
         r = _r32_bits(x)
-    else:
-        r = ti.cast(ti.cast(x, ti.f32), ti.f64)
     return r
 
 

@@ -304,7 +304,6 @@ class RegisterPlan:
         # ~0.4 ms cheaper a call than an ndarray's to_numpy()
         self.out = np.zeros((-(-p.shape[0] // CHUNK), NTERMS))
         self.args = (shape[0], shape[1], shape[2], *(float(v) for v in origin), res, delta, cutoff)
-        self.rounds = None  # the device search's buffers, made on first use
 
     def normal_equations(self, T):
         _accumulate(self.p, ti.Matrix(np.asarray(T, np.float64)[:3, :4], dt=ti.f64), self.packed, *self.args, self.out)
@@ -318,9 +317,7 @@ class RegisterPlan:
         check_search(tol, max_iterations, batch)
         if not on_device_default(on_device, self.backend, self.device):
             return levenberg_marquardt(self.normal_equations, T0, tol, max_iterations)
-        if self.rounds is None:
-            self.rounds = _round_buffers(self.out.shape[0])
-        out, part, total, st = self.rounds
+        out, part, total, st = _round_buffers(self.out.shape[0])
         st.from_numpy(initial_state(T0, tol, max_iterations))
         host = np.zeros(STATE)
         if graph is None:

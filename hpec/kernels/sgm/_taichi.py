@@ -953,7 +953,8 @@ class SGMPlan:
 
     def __init__(self, rt, shape, min_d: int, num_d: int, params: SGMParams, aggregation: str = "auto"):
         h, w = shape
-        lwords = len(PATHS[params.paths]) * h * w * num_d // (4 if params.path_cost_max <= 255 else 2)
+        wide = params.path_cost_max > 255  # the words layout's path costs as uint16 (else uint8)
+        lwords = len(PATHS[params.paths]) * h * w * num_d // (2 if wide else 4)
         words_fit = num_d % 4 == 0 and num_d <= MAX_TILE_LANES and lwords <= 2**31 - 1
         if aggregation == "auto":
             if rt.is_cuda:
@@ -1000,7 +1001,7 @@ class SGMPlan:
         self.words = aggregation == "words"
         if self.words:  # flat uint32 words: the cost volume (h, w, nd / 4) and every path's L plane
             self.nw = -(-(nd // 4) // WARP)  # cost words a lane
-            self.wide = params.path_cost_max > 255  # uint16 L
+            self.wide = wide
             self.cost = ti.ndarray(ti.u32, shape=(h * w * nd // 4,))
             self.lbuf = ti.ndarray(ti.u32, shape=(lwords,))
             self.rpack = ti.ndarray(ti.i32, shape=(h, w))  # the right-view winner, packed S * 1024 + k
