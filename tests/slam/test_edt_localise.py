@@ -57,14 +57,21 @@ def test_edt_bad_input():
 
 
 @pytest.fixture(scope="module")
-def scene(shared_data):
+def scene(shared_data, pytestconfig):
     shared_data("rgbd_3dmatch")
+    from hpec import backends
     from hpec.ogrid import OccupancyGrid
     from hpec.slam import bench as sb
     from hpec.slam.localise import DistanceField
 
     K, fr = sb.frames()
-    g = OccupancyGrid(sb.RES, backend="taichi")  # numpy's voxel set (the agreement tests), in 0.7 s instead of ~26
+    # numpy's voxel set (the agreement tests), in 0.7 s instead of ~26; Taichi on the session's first
+    # device, as Taichi keeps one arch a process (a CPU grid here made every Taichi CUDA test skip)
+    device = pytestconfig.getoption("device").split(",")[0].strip()
+    try:
+        g = OccupancyGrid(sb.RES, backend="taichi", device=device)
+    except (backends.BackendUnavailable, backends.BackendConflict) as e:
+        pytest.skip(f"the scene's map is built with Taichi: {e}")
     g.insert_depth_image(fr[0][0], K, fr[0][1], max_range=sb.MAX_RANGE)
     return K, fr, DistanceField.from_points(g.occupied_voxels(), sb.RES)
 
