@@ -151,6 +151,7 @@ def register(points, field: DistanceField, T0, *, huber: float | None = None, ma
     from hpec.kernels import register as rk
 
     on_dev_points = rk.on_device(points)
+    rk.check_points_backend(points, backend)
     p = points if on_dev_points else real_array("points", points)
     shape = tuple(p.shape)
     if len(shape) != 2 or shape[1] != 3 or shape[0] < 6:

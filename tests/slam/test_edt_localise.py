@@ -396,8 +396,8 @@ def test_truncated_edt_rejects_a_bad_radius(radius):
 
 def test_taichi_round_graph(scene, taichi_target):
     """Taichi's device search with its rounds as one compute graph a batch gives the plain
-    launches' search bit for bit (on the CPU the default; on CUDA this is the check that lets it
-    become one there, see hpec.kernels.register._taichi.GRAPH_CHECKED)."""
+    launches' search bit for bit; the default on the CPU and CUDA, where this test has passed
+    (hpec.kernels.register._taichi.GRAPH_CHECKED)."""
     from hpec.kernels import register as rk
     from hpec.kernels.register import _taichi
     from hpec.ogrid import points_from_depth
@@ -416,4 +416,4 @@ def test_taichi_round_graph(scene, taichi_target):
         assert np.array_equal(graphed.T, plain.T) and graphed.evaluations > 1
     default = plan.solve(fr[0][1], 1e-6, 30, on_device=True)
     assert np.array_equal(default.T, plain.T)
-    assert (_taichi.ti.lang.impl.current_cfg().arch in _taichi.GRAPH_CHECKED) == (not taichi_target.is_cuda)
+    assert _taichi.ti.lang.impl.current_cfg().arch in _taichi.GRAPH_CHECKED

@@ -144,9 +144,8 @@ def plan(points, field_buffer, shape, origin, resolution: float, delta: float, c
     a float64 (N, 3) array of that backend, as a points plan's ``valid_points`` returns);
     ``field_buffer``: from :func:`upload_field` on the same backend and device; ``shape``
     (X, Y, Z); ``origin``: world coordinates of voxel (0, 0, 0)'s centre."""
+    check_points_backend(points, backend)
     rt = backends.get_runtime(backend, device)
-    if on_device(points) and _array_backend(points) != rt.backend:
-        raise ValueError(f"points on a {_array_backend(points)} device need that backend, not {rt.backend}")
     p = points if on_device(points) else np.ascontiguousarray(points, np.float64)
     return backend_module(__name__, rt.backend).RegisterPlan(rt, p, field_buffer, tuple(int(v) for v in shape),
                                                              np.asarray(origin, np.float64), float(resolution),
@@ -155,6 +154,14 @@ def plan(points, field_buffer, shape, origin, resolution: float, delta: float, c
 
 def _array_backend(a) -> str:
     return "numpy" if isinstance(a, np.ndarray) else type(a).__module__.split(".")[0]
+
+
+def check_points_backend(points, backend: str) -> None:
+    """Device points go with their own backend only: a ValueError naming it otherwise, raised
+    before any backend is initialised (the other one need not be installed)."""
+    backend = backends.check_backend(backend)
+    if on_device(points) and _array_backend(points) != backend:
+        raise ValueError(f"points on a {_array_backend(points)} device need that backend, not {backend}")
 
 
 def on_device(points) -> bool:

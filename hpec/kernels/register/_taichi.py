@@ -247,10 +247,10 @@ def upload_field(rt, packed):
 _ROUNDS: dict = {}
 _GRAPHS: dict = {}
 # where the search's rounds run as a compute graph by default: Taichi 1.7's own tests cover
-# graphs on Vulkan / OpenGL only; this project's tests passed on x64 (2026-12-22, the VM: the
-# device search 15-25 % faster there); CUDA keeps the plain launches until a GPU run of
-# tests/slam/test_edt_localise.py (test_taichi_round_graph) has checked it there
-GRAPH_CHECKED = (ti.x64, ti.arm64)
+# graphs on Vulkan / OpenGL only; this project's test_taichi_round_graph (graph against plain
+# launches, bit for bit) passed on x64 (2026-12-22, the VM: the device search 15-25 % faster there)
+# and on CUDA (2026-12-22, an H100: the 3DMatch frames' search 3.1 -> 1.9 ms and 4.1 -> 2.5 ms)
+GRAPH_CHECKED = (ti.x64, ti.arm64, ti.cuda)
 
 
 def _round_graph(batch: int):
@@ -313,7 +313,7 @@ class RegisterPlan:
         """The search (package docstring): on the device if ``on_device`` (None: on CUDA), else
         the host loop over :meth:`normal_equations`. ``graph``: each batch of rounds as one Taichi
         compute graph (:func:`_round_graph`) or as ``batch`` launches; the same results. None:
-        the graph where it has been checked (:data:`GRAPH_CHECKED`: the CPU)."""
+        the graph where it has been checked (:data:`GRAPH_CHECKED`: the CPU and CUDA)."""
         check_search(tol, max_iterations, batch)
         if not on_device_default(on_device, self.backend, self.device):
             return levenberg_marquardt(self.normal_equations, T0, tol, max_iterations)
