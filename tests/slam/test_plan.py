@@ -214,3 +214,40 @@ def test_block_map_mask_at_refuses_a_sub_box_that_misses_voxels(accel_target, fr
 
     with pytest.raises(ValueError, match="lie outside the sub-box"):
         g._blocks.mask_at(key0 + TREE_MAX + 1, shape, g.sensor.threshold)
+
+
+@pytest.mark.parametrize("check_every", [1, 4, 8])
+def test_taichi_sweep_graph(taichi_target, rng, check_every):
+    """Taichi's sweeps as compute graphs (a chunk of them over its last sweep's box) give the
+    field of one launch a sweep, bit for bit, after every chunk; the default where
+    hpec.kernels.wavefront._taichi.GRAPH_CHECKED says the test has passed."""
+    from hpec.kernels.wavefront import _taichi as tw
+    from hpec.kernels.wavefront import WALL_BELOW, sweep_box
+
+    shape = (30, 25, 6)
+    c = rng.uniform(1, 3, shape)
+    c[rng.random(shape) < 0.2] = np.inf
+    goal, start = (3, 20, 2), (27, 1, 4)
+    c[goal] = c[start] = 1.0
+    rt = taichi_target
+    C = tw.upload_costs(rt, c)
+    runs = []
+    for graph in (False, True):
+        a, b, chk = tw.seeded(rt, shape, goal), tw.seeded(rt, shape, goal), tw.check_pair(rt)
+        sw = tw.Sweeper(rt, C, a, b, chk, start, goal, graph=graph)
+        fields, checks, k = [], [], 0
+        while k < 40:
+            tw.reset_pair(chk)
+            sw.run(k, check_every)
+            k += check_every
+            fields.append(sw.a.to_numpy())
+            checks.append(chk.to_numpy())
+        runs.append((fields, checks))
+    (f0, c0), (f1, c1) = runs
+    assert all(np.array_equal(x, y) for x, y in zip(f0, f1)) and all(np.array_equal(x, y) for x, y in zip(c0, c1))
+    reached = [(f < WALL_BELOW).sum() for f in f0]
+    assert reached[-1] > reached[0] > 1 and sweep_box(shape, goal, 40)[1] == shape  # the chunks' boxes grew to all
+    want = cost_to_go(c, goal)
+    np.testing.assert_allclose(np.where(f0[-1] < WALL_BELOW, f0[-1], np.inf), want, rtol=1e-12)
+    default = tw.Sweeper(rt, C, a, b, chk, start, goal).graph
+    assert default == (tw.ti.lang.impl.current_cfg().arch in tw.GRAPH_CHECKED)

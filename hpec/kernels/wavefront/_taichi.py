@@ -5,7 +5,7 @@ built from the map's device masks, and the path walked down the field by one thr
 import numpy as np
 
 from hpec.backends import import_taichi
-from hpec.kernels.wavefront import WALL, WALL_BELOW
+from hpec.kernels.wavefront import WALL, WALL_BELOW, sweep_box
 
 ti = import_taichi()
 
@@ -48,18 +48,22 @@ def _seed(d: _f64_3, gx: ti.i32, gy: ti.i32, gz: ti.i32):
 
 @ti.kernel
 def _relax(c: _f64_3, src: _f64_3, dst: _f64_3, track: ti.i32, chk: _f64_1, sx: ti.i32, sy: ti.i32, sz: ti.i32,
-           x0: ti.i32, y0: ti.i32, z0: ti.i32, x1: ti.i32, y1: ti.i32, z1: ti.i32):
+           gx: ti.i32, gy: ti.i32, gz: ti.i32, x0: ti.i32, y0: ti.i32, z0: ti.i32, x1: ti.i32, y1: ti.i32, z1: ti.i32,
+           k: ti.i32):
+    """Sweep ``k`` over the cells within ``k`` of the goal; launched over a box [x0, x1) x ... that
+    holds them (a chunk's last sweep's), the cells outside sweep k's own box left alone."""
     for x, y, z in ti.ndrange((x0, x1), (y0, y1), (z0, z1)):
-        old = src[x, y, z]
-        best = old
-        if c[x, y, z] < ti.f64(WALL_BELOW):
-            best = ti.min(best, _best(c, src, x, y, z)[0])
-        dst[x, y, z] = best
-        if track != 0:  # the sweep a check reads: the least value it changed, and the start's
-            if best < old and best < chk[0]:
-                ti.atomic_min(chk[0], best)
-            if x == sx and y == sy and z == sz:
-                chk[1] = best
+        if ti.abs(x - gx) <= k and ti.abs(y - gy) <= k and ti.abs(z - gz) <= k:
+            old = src[x, y, z]
+            best = old
+            if c[x, y, z] < ti.f64(WALL_BELOW):
+                best = ti.min(best, _best(c, src, x, y, z)[0])
+            dst[x, y, z] = best
+            if track != 0:  # the sweep a check reads: the least value it changed, and the start's
+                if best < old and best < chk[0]:
+                    ti.atomic_min(chk[0], best)
+                if x == sx and y == sy and z == sz:
+                    chk[1] = best
 
 
 @ti.kernel
@@ -141,9 +145,70 @@ def reset_pair(chk) -> None:
     chk.fill(WALL)
 
 
-def relax(rt, C, src, dst, track: bool, chk, start, lo, dim) -> None:
-    """One sweep over the box ``lo`` + ``dim`` (``track``: the sweep a check reads)."""
-    _relax(C, src, dst, int(track), chk, *start, *lo, *(int(a + n) for a, n in zip(lo, dim)))
+_GRAPHS: dict = {}
+# where the sweeps run as compute graphs by default: where tests/slam/test_plan.py
+# (test_taichi_sweep_graph: graph against plain launches, bit for bit) has passed; CUDA is added
+# once it has passed on a GPU
+GRAPH_CHECKED = (ti.x64, ti.arm64)
+
+
+def _sweep_graph(count: int, first: int):
+    """A Taichi compute graph of ``count`` sweeps, the first reading buffer ``b<first>``, each the
+    next's source, the last tracked: one ``run`` launches them from C++ (Taichi's Python sets a
+    launch's 18 arguments itself otherwise, ~0.1 ms a sweep on an H100's host). One a (count,
+    first buffer, Taichi program): a re-initialised Taichi compiles it again."""
+    key = (count, first, id(ti.lang.impl.get_runtime().prog))
+    got = _GRAPHS.get(key)
+    if got is None:
+        A, K = ti.graph.Arg, ti.graph.ArgKind
+        nd = {n: A(K.NDARRAY, n, ti.f64, ndim=3) for n in ("c", "b0", "b1")}
+        chk = A(K.NDARRAY, "chk", ti.f64, ndim=1)
+        sc = {n: A(K.SCALAR, n, ti.i32) for n in ("off", "on", "sx", "sy", "sz", "gx", "gy", "gz",
+                                                   "x0", "y0", "z0", "x1", "y1", "z1")}
+        ks = [A(K.SCALAR, f"k{j}", ti.i32) for j in range(count)]
+        builder = ti.graph.GraphBuilder()
+        for j in range(count):
+            src = (first + j) % 2
+            builder.dispatch(_relax, nd["c"], nd[f"b{src}"], nd[f"b{1 - src}"], sc["on" if j == count - 1 else "off"],
+                             chk, *(sc[n] for n in ("sx", "sy", "sz", "gx", "gy", "gz", "x0", "y0", "z0", "x1", "y1",
+                                                    "z1")), ks[j])
+        got = _GRAPHS[key] = builder.compile()
+    return got
+
+
+class Sweeper:
+    """The sweeps of one field from ``goal`` on buffers ``a`` (latest) and ``b``: a chunk of them
+    over its last sweep's box (:func:`hpec.kernels.wavefront.sweep_box`; each sweep's cells
+    outside its own box left alone, so the same cells written as sweep by sweep), as one compute
+    graph (:func:`_sweep_graph`) where it has been checked (:data:`GRAPH_CHECKED`), else one
+    launch a sweep."""
+
+    def __init__(self, rt, C, a, b, chk, start, goal, graph=None):
+        self.C, self.bufs, self.latest, self.chk = C, (a, b), 0, chk
+        self.start, self.goal = tuple(int(v) for v in start), tuple(int(v) for v in goal)
+        self.graph = ti.lang.impl.current_cfg().arch in GRAPH_CHECKED if graph is None else bool(graph)
+        self.args = {"c": C, "b0": a, "b1": b, "chk": chk, "off": 0, "on": 1,
+                     **dict(zip(("sx", "sy", "sz"), self.start)), **dict(zip(("gx", "gy", "gz"), self.goal))}
+
+    @property
+    def a(self):
+        return self.bufs[self.latest]
+
+    def run(self, k0: int, count: int) -> None:
+        """Sweeps ``k0 + 1 .. k0 + count``, the last tracked for the check."""
+        lo, dim = sweep_box(self.C.shape, self.goal, k0 + count)
+        hi = tuple(int(a + n) for a, n in zip(lo, dim))
+        if self.graph:
+            args = dict(self.args, **dict(zip(("x0", "y0", "z0"), lo)), **dict(zip(("x1", "y1", "z1"), hi)))
+            args.update((f"k{j}", k0 + j + 1) for j in range(count))
+            _sweep_graph(count, self.latest).run(args)
+            self.latest = (self.latest + count) % 2
+            return
+        for j in range(count):
+            src = self.bufs[self.latest]
+            _relax(self.C, src, self.bufs[1 - self.latest], int(j == count - 1), self.chk, *self.start, *self.goal,
+                   *lo, *hi, k0 + j + 1)
+            self.latest ^= 1
 
 
 def ends(rt, C, start, goal) -> np.ndarray:
