@@ -184,7 +184,7 @@ def test_plan_from_device_masks_equals_the_host_plan(accel_target, frame0, bound
         params = SlamParams(backend="numpy", robot_radius=radius)
         want = _plan(host, None, T, params, T)
         got = _plan(dev, None, T, SlamParams(backend=accel_target.backend, device=accel_target.device,
-                                             robot_radius=radius), T)
+                                             robot_radius=radius, device_plan=False), T)  # A* (CUDA's default: the wavefront)
         assert want["status"] == got["status"] == "ok"
         assert got["cost"] == want["cost"] and np.array_equal(got["points"], want["points"])
         # the wavefront on the device over costs built there: A*'s cost, a valid path of it
