@@ -52,15 +52,15 @@ FIDUCIAL_WORKLOADS = {"fiducial_frame": "markers", "fiducial_frame_roi": "roi", 
 # replaced: Taichi's per-line aggregation, 314 ms; Warp's tile layout); of the H100 runs the newest
 # rows of each kernel and backend: Warp's stereo, occupancy and energy from 0e6d658 (words SGM), its
 # SLAM pipeline from d16d6ca (recorded launches); Taichi's stereo (words SGM) and laser scan from
-# 8484e64, its occupancy, energy, memory and pipeline from 8f71eff; the rest (Taichi's fiducial and
-# localisation profile, Warp's fiducial and memory) from 7e3c808
+# 8484e64, its occupancy, energy and memory from 8f71eff, its pipeline from 0bf286e (compute graphs);
+# the rest (Taichi's fiducial and localisation profile, Warp's fiducial and memory) from 7e3c808
 _H100_OLD, _H100_NEW = "studies/results/gpu_h100_2026-12-15_7e3c808", "studies/results/gpu_h100_2026-12-21_0e6d658"
 _H100_TI, _H100_TI2 = "studies/results/gpu_h100_2026-12-22_8484e64", "studies/results/gpu_h100_2026-12-22_8f71eff"
 DEFAULT_MERGE = ("studies/results/gpu_h200_2026-12-14/gpu_info.json", "studies/results/gpu_h200_2026-12-14/ogrid_*.json",
                  f"{_H100_OLD}/fiducial_taichi.json", f"{_H100_OLD}/localise_profile_taichi.json",
                  f"{_H100_TI}/stereo_taichi.json", f"{_H100_TI}/ogrid_scan_taichi.json",
                  f"{_H100_TI2}/ogrid_synthetic_taichi.json", f"{_H100_TI2}/energy_taichi.json",
-                 f"{_H100_TI2}/memory_taichi.json", f"{_H100_TI2}/slam_box_taichi.json",
+                 f"{_H100_TI2}/memory_taichi.json", "studies/results/gpu_h100_2026-12-22_0bf286e/slam_box_taichi.json",
                  f"{_H100_OLD}/fiducial_warp.json", f"{_H100_OLD}/memory_warp.json",
                  f"{_H100_NEW}/stereo_warp.json", f"{_H100_NEW}/ogrid_*_warp.json", f"{_H100_NEW}/energy_warp.json",
                  "studies/results/gpu_h100_2026-12-21_d16d6ca/slam_box_warp.json",
