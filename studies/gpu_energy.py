@@ -66,7 +66,8 @@ def main(backend, path, device="cuda"):
         for metric, value, unit in (("energy_per_frame", de / n, "mJ"), ("average_power", de / 1e3 / dt, "W"),
                                     ("ms_mean", dt / n * 1e3, "ms"), ("frames", n, "frames")):
             rows.append({**base, "kernel": c.kernel, "impl": c.impl, "workload": c.workload, "metric": metric,
-                         "value": float(value), "unit": unit, "basis": "measured (NVML total energy)"})
+                         "value": float(value), "unit": unit, "basis": "measured (NVML total energy)",
+                         "params": json.dumps(c.params, sort_keys=True)})
         print(f"{c.impl:22s} {de / n:10.3f} mJ/frame  {de / 1e3 / dt:7.1f} W  {dt / n * 1e3:9.4f} ms  ({n} frames)")
     print(f"idle {idle_w:.1f} W")
     with open(path, "w") as f:

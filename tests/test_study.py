@@ -101,6 +101,13 @@ def test_energy_table_from_nvml_rows():
     use_measured_energy(comp, tab)
     assert comp[0]["energy_mj_per_frame"] == 0.5 and comp[0]["energy_basis"] == NVML_BASIS
     assert comp[1]["energy_mj_per_frame"] == 1400.0 and comp[1]["energy_basis"] == "modelled"
+    # the occupancy case: the study's 5 cm, 5.6 m frame by its params, or (gpu_energy.py's rows
+    # before it wrote params) by its workload alone; another range is another workload
+    occ = {**base, "kernel": "ogrid_insert", "impl": "hpec_dense_resident", "workload": "synthetic 307200 points"}
+    for params, want in ((None, "ogrid_insert"), ('{"max_range": 5.6, "resolution": 0.05}', "ogrid_insert"),
+                         ('{"max_range": 3.0, "resolution": 0.05}', None)):
+        got = energy_table([{**occ, "metric": "energy_per_frame", "value": 0.1, "params": params}], {})
+        assert got[0]["workload"] == (want or "ogrid_insert hpec_dense_resident")
 
 
 def test_sgm_rows_are_modelled_in_the_layout_they_ran():

@@ -436,6 +436,8 @@ def _measured_workload(r, metric: str = "ms_median") -> str | None:
         return {"hpec_sgm8": "stereo_sgm8", "hpec_sgm4": "stereo_sgm4", "hpec_bm": "stereo_bm"}.get(r["impl"])
     if r["kernel"] == "ogrid_insert" and str(r["workload"]).startswith("synthetic"):
         params = _params(r)
+        if metric == "energy_per_frame" and not params:  # studies/gpu_energy.py before it wrote params: 5 cm, 5.6 m
+            params = {"resolution": 0.05, "max_range": 5.6}
         if params.get("max_range") == 5.6 and params.get("resolution") == 0.05:
             if r["impl"] == "hpec_dense_resident" or (r["impl"] == "hpec_dense" and r["device"] == "cpu"):
                 return "ogrid_insert"
