@@ -88,10 +88,11 @@ for w in $what; do
             --json "$out/slam_box_ahead_${a}_$run.json" || status=1
         done
       done ;;
-    cudatests)  # the CUDA paths' agreement tests on the card (the stereo defaults, the pipeline's device paths, the block map)
+    cudatests)  # the CUDA paths' agreement tests on the card (the stereo defaults, the pipeline's device paths, Taichi's graphs, the block map)
       for be in ${HPEC_GPU_BACKENDS:-warp taichi}; do   # one pytest process a backend (Taichi keeps one arch)
         { python3 -m pytest -q -p no:cacheprovider tests/stereo/test_sgm_agreement.py tests/slam/test_pipeline.py \
-            tests/slam/test_edt_localise.py -k "random or uint16 or words or tile or device or ahead or graph" \
+            tests/slam/test_edt_localise.py tests/slam/test_plan.py \
+            -k "random or uint16 or words or tile or device or ahead or graph" \
             --backend $be --device ${HPEC_GPU_DEVICE:-cuda} &&
           python3 -m pytest -q -p no:cacheprovider tests/ogrid/test_blocks.py --backend $be --device ${HPEC_GPU_DEVICE:-cuda}
         } > "$out/cuda_tests_$be.txt" 2>&1 || status=1

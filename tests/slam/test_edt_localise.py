@@ -417,3 +417,24 @@ def test_taichi_round_graph(scene, taichi_target):
     default = plan.solve(fr[0][1], 1e-6, 30, on_device=True)
     assert np.array_equal(default.T, plain.T)
     assert _taichi.ti.lang.impl.current_cfg().arch in _taichi.GRAPH_CHECKED
+
+
+@pytest.mark.parametrize("shape", [(17, 9, 12), (5, 40, 3)])
+def test_taichi_edt_graph(taichi_target, rng, shape):
+    """Taichi's three EDT passes as one compute graph give the three launches' squared distances
+    bit for bit (and scipy's); the default where hpec.kernels.edt._taichi.GRAPH_CHECKED says
+    this test has passed."""
+    from scipy.ndimage import distance_transform_edt
+
+    from hpec.kernels.edt import _taichi as te
+
+    ti = te.ti
+    m = rng.random(shape) < 0.05
+    m[0, 0, 0] = True
+    mask = ti.ndarray(ti.u8, shape=m.size)
+    mask.from_numpy(m.reshape(-1).astype(np.uint8))
+    got = [te._sq_from_mask(mask, shape, graph=g).to_numpy()[: m.size].copy() for g in (False, True, False)]
+    assert np.array_equal(got[0], got[1]) and np.array_equal(got[1], got[2])
+    want = np.round(distance_transform_edt(~m) ** 2).astype(np.int64).reshape(-1)
+    assert np.array_equal(got[1], want)
+    assert (ti.lang.impl.current_cfg().arch in te.GRAPH_CHECKED) != taichi_target.is_cuda

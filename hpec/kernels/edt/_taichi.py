@@ -52,61 +52,78 @@ def _f(src: ti.template(), mask: ti.template(), first: ti.template(), r, inf):
     return v
 
 
-@ti.kernel
-def _pass(src: _i64_1, mask: _u8_1, dst: _i64_1, axis: ti.template(), first: ti.template(), v: _i32_1, z: _f64_1,
-          nx: ti.i32, ny: ti.i32, nz: ti.i32, inf: ti.i64):
-    """1-D squared EDT of every line along ``axis`` into ``dst``; the input is ``src`` or, on
-    the first pass, 0 at the mask's voxels and ``inf`` elsewhere. v, z: n and n + 1 a line."""
-    n, a, b = nx, ny * nz, nz  # line length, lines, the second index's extent
-    if ti.static(axis == 1):
-        n, a, b = ny, nx * nz, nz
-    elif ti.static(axis == 2):
-        n, a, b = nz, nx * ny, ny
-    for line in range(a):
-        i0 = line // b
-        i1 = line % b
-        vb = ti.cast(line, ti.i64) * n
-        zb = ti.cast(line, ti.i64) * (n + 1)
-        k = 0
-        found = 0
-        for q in range(n):
-            fq = _f(src, mask, first, _idx(axis, q, i0, i1, ny, nz), inf)
-            if fq < inf:
-                if found == 0:
-                    v[vb] = q
-                    z[zb] = ti.f64(-1e30)
-                    z[zb + 1] = ti.f64(1e30)
-                    found = 1
-                    k = 0
-                else:
-                    s = ti.cast(0.0, ti.f64)
-                    while True:
-                        r = v[vb + k]
-                        fr = _f(src, mask, first, _idx(axis, r, i0, i1, ny, nz), inf)
-                        s = (ti.cast(fq + q * q, ti.f64) - ti.cast(fr + r * r, ti.f64)) / (2.0 * (q - r))
-                        if s <= z[zb + k] and k > 0:
-                            k -= 1
-                        else:
-                            break
-                    if s <= z[zb + k]:  # k == 0 and the new parabola hides the first one everywhere
+def _named_kernel(name: str):
+    """``ti.kernel`` of a function renamed ``name`` (the kernels made a pass each below)."""
+    def wrap(fn):
+        fn.__name__ = fn.__qualname__ = name
+        return ti.kernel(fn)
+    return wrap
+
+
+def _make_pass(axis: int, first: bool):
+    """The pass along ``axis`` as a kernel of its own (``axis`` and ``first`` compile-time
+    constants, not template arguments, which Taichi's compute graphs cannot take)."""
+    @_named_kernel(f"_pass_{axis}{'_first' if first else ''}")
+    def kernel(src: _i64_1, mask: _u8_1, dst: _i64_1, v: _i32_1, z: _f64_1, nx: ti.i32, ny: ti.i32, nz: ti.i32,
+               inf: ti.i64):
+        """1-D squared EDT of every line along ``axis`` into ``dst``; the input is ``src`` or, on
+        the first pass, 0 at the mask's voxels and ``inf`` elsewhere. v, z: n and n + 1 a line."""
+        n, a, b = nx, ny * nz, nz  # line length, lines, the second index's extent
+        if ti.static(axis == 1):
+            n, a, b = ny, nx * nz, nz
+        elif ti.static(axis == 2):
+            n, a, b = nz, nx * ny, ny
+        for line in range(a):
+            i0 = line // b
+            i1 = line % b
+            vb = ti.cast(line, ti.i64) * n
+            zb = ti.cast(line, ti.i64) * (n + 1)
+            k = 0
+            found = 0
+            for q in range(n):
+                fq = _f(src, mask, first, _idx(axis, q, i0, i1, ny, nz), inf)
+                if fq < inf:
+                    if found == 0:
                         v[vb] = q
                         z[zb] = ti.f64(-1e30)
                         z[zb + 1] = ti.f64(1e30)
+                        found = 1
+                        k = 0
                     else:
+                        s = ti.cast(0.0, ti.f64)
+                        while True:
+                            r = v[vb + k]
+                            fr = _f(src, mask, first, _idx(axis, r, i0, i1, ny, nz), inf)
+                            s = (ti.cast(fq + q * q, ti.f64) - ti.cast(fr + r * r, ti.f64)) / (2.0 * (q - r))
+                            if s <= z[zb + k] and k > 0:
+                                k -= 1
+                            else:
+                                break
+                        if s <= z[zb + k]:  # k == 0 and the new parabola hides the first one everywhere
+                            v[vb] = q
+                            z[zb] = ti.f64(-1e30)
+                            z[zb + 1] = ti.f64(1e30)
+                        else:
+                            k += 1
+                            v[vb + k] = q
+                            z[zb + k] = s
+                            z[zb + k + 1] = ti.f64(1e30)
+            k = 0
+            for q in range(n):
+                o = _idx(axis, q, i0, i1, ny, nz)
+                if found == 0:
+                    dst[o] = inf
+                else:
+                    while z[zb + k + 1] < q:
                         k += 1
-                        v[vb + k] = q
-                        z[zb + k] = s
-                        z[zb + k + 1] = ti.f64(1e30)
-        k = 0
-        for q in range(n):
-            o = _idx(axis, q, i0, i1, ny, nz)
-            if found == 0:
-                dst[o] = inf
-            else:
-                while z[zb + k + 1] < q:
-                    k += 1
-                r = v[vb + k]
-                dst[o] = ti.cast((q - r) * (q - r), ti.i64) + _f(src, mask, first, _idx(axis, r, i0, i1, ny, nz), inf)
+                    r = v[vb + k]
+                    fr = _f(src, mask, first, _idx(axis, r, i0, i1, ny, nz), inf)
+                    dst[o] = ti.cast((q - r) * (q - r), ti.i64) + fr
+
+    return kernel
+
+
+_PASSES = [_make_pass(0, True), _make_pass(1, False), _make_pass(2, False)]
 
 
 @ti.func
@@ -177,17 +194,49 @@ def _squared_distance(rt, m: np.ndarray, radius=None):
     return _sq_from_mask(flat, m.shape) if radius is None else _truncated(flat, m.shape, radius)
 
 
-def _sq_from_mask(mask, shape):
+def _sq_from_mask(mask, shape, graph=None):
+    """Squared distances (flat, in the scratch ``g``) of a flat uint8 mask of ``shape``; ``graph``:
+    the three passes as one compute graph (a Taichi ndarray mask only) or three launches, the same
+    values; None: the graph where it has been checked (:data:`GRAPH_CHECKED`)."""
     nx, ny, nz = shape
     size = nx * ny * nz
     lines, n = max(ny * nz, nx * nz, nx * ny), max(shape)
     f, g = _scratch("f", ti.i64, size), _scratch("g", ti.i64, size)
     v, z = _scratch("v", ti.i32, lines * n), _scratch("z", ti.f64, lines * (n + 1))
     inf = int(INF)
-    _pass(g, mask, g, 0, True, v, z, nx, ny, nz, inf)
-    _pass(g, mask, f, 1, False, v, z, nx, ny, nz, inf)
-    _pass(f, mask, g, 2, False, v, z, nx, ny, nz, inf)
+    if graph is None:
+        graph = ti.lang.impl.current_cfg().arch in GRAPH_CHECKED and isinstance(mask, ti.lang._ndarray.Ndarray)
+    if graph:
+        _passes_graph().run({"f": f, "g": g, "mask": mask, "v": v, "z": z, "nx": nx, "ny": ny, "nz": nz, "inf": inf})
+        return g
+    for p, (src, dst) in zip(_PASSES, ((g, g), (g, f), (f, g))):
+        p(src, mask, dst, v, z, nx, ny, nz, inf)
     return g
+
+
+_GRAPHS: dict = {}
+# where the three passes run as one compute graph by default: where test_taichi_edt_graph (graph
+# against plain launches, bit for bit) has passed; CUDA once it has passed on a GPU
+GRAPH_CHECKED = (ti.x64, ti.arm64)
+
+
+def _passes_graph():
+    """The three passes as one Taichi compute graph (launched from C++: a launch of these nine
+    arguments cost ~0.14 ms of Taichi's Python on an H100's host, 3.75 a SLAM frame). One a
+    Taichi program: a re-initialised Taichi compiles it again."""
+    key = id(ti.lang.impl.get_runtime().prog)
+    got = _GRAPHS.get(key)
+    if got is None:
+        A, K = ti.graph.Arg, ti.graph.ArgKind
+        f, g = A(K.NDARRAY, "f", ti.i64, ndim=1), A(K.NDARRAY, "g", ti.i64, ndim=1)
+        mask = A(K.NDARRAY, "mask", ti.u8, ndim=1)
+        v, z = A(K.NDARRAY, "v", ti.i32, ndim=1), A(K.NDARRAY, "z", ti.f64, ndim=1)
+        sc = [A(K.SCALAR, n, ti.i32) for n in ("nx", "ny", "nz")] + [A(K.SCALAR, "inf", ti.i64)]
+        builder = ti.graph.GraphBuilder()
+        for p, (src, dst) in zip(_PASSES, ((g, g), (g, f), (f, g))):
+            builder.dispatch(p, src, mask, dst, v, z, *sc)
+        got = _GRAPHS[key] = builder.compile()
+    return got
 
 
 @ti.kernel
