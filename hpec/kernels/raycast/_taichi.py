@@ -497,10 +497,11 @@ def _bounds(pts: ti.types.ndarray(dtype=ti.f32, ndim=2), b: ti.types.ndarray(dty
 def points_bounds(pts):
     """(min (3,), max (3,), finite count) of device points' finite rows, float32 on the host."""
     chunks, chunk = bound_chunks(int(pts.shape[0]))
-    b = ti.ndarray(ti.f32, shape=(chunks, 6))
-    finite = ti.ndarray(ti.i32, shape=chunks)
+    # numpy outputs: written in place on the CPU, copied to a GPU and back within the one launch
+    # (two ndarrays created and read back cost ~0.5 ms a call on an H100's host)
+    b, finite = np.empty((chunks, 6), np.float32), np.empty(chunks, np.int32)
     _bounds(pts, b, finite, chunk)
-    return reduce_bounds(b.to_numpy(), finite.to_numpy())
+    return reduce_bounds(b, finite)
 
 
 def upload_points(dev, pts: np.ndarray):
@@ -723,7 +724,6 @@ class Volume:
         self._pairs = None  # (window block ids, pool slots) of a block-sparse map's update, written on the device
         self.per_voxel = rt.is_cuda  # the pool update a thread a voxel (GPU) or a block
         self._touched = None  # its touched-block flags
-        self._readout = None  # its counts and index state, joined for one read
         self.values = None
         if with_values:
             self.values = ti.ndarray(ti.f32, shape=cells)
@@ -769,10 +769,9 @@ class Volume:
         return hit.to_numpy().astype(bool), ends.to_numpy()
 
     def occupied_bbox(self, thr):
-        bbox = ti.ndarray(ti.i32, shape=6)
-        bbox.from_numpy(np.array([2**31 - 1] * 3 + [-1] * 3, np.int32))
+        bbox = np.array([2**31 - 1] * 3 + [-1] * 3, np.int32)  # a numpy argument, as points_bounds' outputs
         _occ_bbox(self.values, self.shape[1], self.shape[2], float(thr), bbox)
-        return bbox.to_numpy().astype(np.int64)
+        return bbox.astype(np.int64)
 
     def occupied_mask(self, start, shape, thr):
         mask = ti.ndarray(ti.u8, shape=int(np.prod(shape)))
@@ -808,10 +807,8 @@ class Volume:
             if m:
                 _apply_pool_blocks(self.stamp, ids, slots, m, *args)
         self.flags.fill(0)
-        if self._readout is None:
-            self._readout = ti.ndarray(ti.i32, shape=7 * SLOTS + INDEX_STATE)
-        _join_i32(self.counts, pool.state, self._readout)  # counts and state in one read
-        r = self._readout.to_numpy()
+        r = np.empty(7 * SLOTS + INDEX_STATE, np.int32)  # a numpy output, as points_bounds'
+        _join_i32(self.counts, pool.state, r)  # counts and state in one read
         return sum_slots(r[: 7 * SLOTS]), r[7 * SLOTS:].astype(np.int64)
 
     def read_counts(self) -> np.ndarray:
@@ -844,7 +841,6 @@ class Pool(TopBox):
         self.pages.fill(-1)
         self.state = ti.ndarray(ti.i32, shape=INDEX_STATE)
         self.state.fill(0)
-        self._box = ti.ndarray(ti.i32, shape=(2, 3))  # box_above's output
 
     @property
     def capacity(self) -> int:
@@ -905,8 +901,9 @@ class Pool(TopBox):
         """As Warp's."""
         if not int(blocks):
             return None
-        _pool_box(self.values, self.keys, int(blocks), float(thr), self._box)
-        box = self._box.to_numpy().astype(np.int64)
+        box = np.empty((2, 3), np.int32)  # a numpy output (the kernel sets it first), as points_bounds'
+        _pool_box(self.values, self.keys, int(blocks), float(thr), box)
+        box = box.astype(np.int64)
         return None if box[1, 0] < 0 else (box[0], box[1])
 
     def mask(self, blocks: int, key0, shape, thr):
