@@ -1,5 +1,6 @@
 """Taichi's host costs on one device, for the SLAM loop's per-stage budget: creating an ndarray,
-launching a small kernel (1 / 4 / 8 ndarray arguments), reading a small ndarray back, filling one;
+launching a small kernel (1 / 4 / 8 ndarray arguments), reading a small ndarray back, filling one,
+a small output as an ndarray read back against a numpy argument;
 medians of many calls, written as JSON. With ``--sgm`` instead, the words SGM's kernels timed one
 by one by Taichi's kernel profiler (640x480, D = 128, 8 paths, 20 frames), printed.
 
@@ -50,6 +51,24 @@ def overheads(device, path):
         for i in range(32):
             a[i] += b[i] + c[i] + d[i] + e[i] + f[i] + g[i] + h[i] + s
 
+    @ti.kernel
+    def small_out(a: nd, out: ti.types.ndarray(dtype=ti.i32, ndim=1)):
+        # a small output, as the map's bounding boxes and counters: set, then atomics over a
+        for k in range(6):
+            out[k] = 0
+        for i in range(32):
+            ti.atomic_max(out[i % 6], ti.cast(a[i], ti.i32))
+
+    def out_ndarray():  # the output as an ndarray: created, written by the kernel, read back
+        o = ti.ndarray(ti.i32, shape=6)
+        small_out(arrs[0], o)
+        return o.to_numpy()
+
+    def out_numpy():  # the output as a numpy argument (copied to a GPU and back within the launch)
+        o = np.empty(6, np.int32)
+        small_out(arrs[0], o)
+        return o
+
     arrs = [ti.ndarray(ti.f32, shape=1024) for _ in range(8)]
     sync = rt.synchronize
     out = {"device": rt.device_name, "backend": "taichi", "commit": system.commit(), "unit": "us, median", "rows": {}}
@@ -62,6 +81,9 @@ def overheads(device, path):
     r["launch + sync, 4 ndarrays"] = _median_us(lambda: k4(*arrs[:4], 1.0), 300, sync)
     r["to_numpy, 1024 f32"] = _median_us(lambda: arrs[0].to_numpy(), 300)
     r["fill(0), 1e6 u8"] = _median_us(lambda a=ti.ndarray(ti.u8, shape=1_000_000): a.fill(0), 100, sync)
+    assert np.array_equal(out_ndarray(), out_numpy())
+    r["small output: ndarray created + launch + to_numpy"] = _median_us(out_ndarray, 300)
+    r["small output: numpy argument + launch"] = _median_us(out_numpy, 300)
     for k, v in r.items():
         print(f"{v:10.1f} us  {k}")
     with open(path, "w") as f:
