@@ -1,6 +1,7 @@
 """Taichi's host costs on one device, for the SLAM loop's per-stage budget: creating an ndarray,
 launching a small kernel (1 / 4 / 8 ndarray arguments), reading a small ndarray back, filling one,
-a small output as an ndarray read back against a numpy argument;
+a small output as an ndarray read back against a numpy argument, an image written and read by
+Taichi's from_numpy / to_numpy against a copy kernel with a numpy argument;
 medians of many calls, written as JSON. With ``--sgm`` instead, the words SGM's kernels timed one
 by one by Taichi's kernel profiler (640x480, D = 128, 8 paths, 20 frames), printed.
 
@@ -84,6 +85,13 @@ def overheads(device, path):
     assert np.array_equal(out_ndarray(), out_numpy())
     r["small output: ndarray created + launch + to_numpy"] = _median_us(out_ndarray, 300)
     r["small output: numpy argument + launch"] = _median_us(out_numpy, 300)
+    from hpec.kernels import _taichi_host as host  # its copy kernels, with a numpy argument on any arch
+
+    img, nd_img = np.zeros((480, 640), np.uint8), ti.ndarray(ti.u8, shape=(480, 640))
+    r["write 480x640 u8: Taichi's from_numpy"] = _median_us(lambda: nd_img.from_numpy(img), 100, sync)
+    r["write 480x640 u8: copy kernel, numpy argument"] = _median_us(lambda: host._copy(img, nd_img), 100, sync)
+    r["read 480x640 u8: Taichi's to_numpy"] = _median_us(lambda: nd_img.to_numpy(), 100)
+    r["read 480x640 u8: copy kernel into a numpy argument"] = _median_us(lambda: host._copy(nd_img, img), 100, sync)
     for k, v in r.items():
         print(f"{v:10.1f} us  {k}")
     with open(path, "w") as f:
