@@ -238,6 +238,14 @@ def _read_state(st: _f64_1, host: _f64_1):
         host[k] = st[k]
 
 
+@ti.kernel
+def _write_state(host: _f64_1, st: _f64_1):
+    # the search's initial state from a numpy argument (one launch; an ndarray's from_numpy cost
+    # ~0.26 ms on an H100's host)
+    for k in range(STATE):
+        st[k] = host[k]
+
+
 def upload_field(rt, packed):
     a = ti.ndarray(ti.f64, shape=packed.shape)
     a.from_numpy(packed)
@@ -318,7 +326,7 @@ class RegisterPlan:
         if not on_device_default(on_device, self.backend, self.device):
             return levenberg_marquardt(self.normal_equations, T0, tol, max_iterations)
         out, part, total, st = _round_buffers(self.out.shape[0])
-        st.from_numpy(initial_state(T0, tol, max_iterations))
+        _write_state(initial_state(T0, tol, max_iterations), st)
         host = np.zeros(STATE)
         if graph is None:
             graph = ti.lang.impl.current_cfg().arch in GRAPH_CHECKED
