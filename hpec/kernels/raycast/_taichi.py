@@ -696,8 +696,11 @@ def _pool_box(values: ti.types.ndarray(dtype=ti.f32, ndim=1), keys: ti.types.nda
 def _pool_mask(values: ti.types.ndarray(dtype=ti.f32, ndim=1), keys: ti.types.ndarray(dtype=ti.i32, ndim=2), n: ti.i32,
                k0: ti.i32, k1: ti.i32, k2: ti.i32, m0: ti.i32, m1: ti.i32, m2: ti.i32, thr: ti.f32,
                mask: ti.types.ndarray(dtype=ti.u8, ndim=1)):
-    # 1 in the (zeroed) mask of shape (m0, m1, m2), whose voxel (0, 0, 0) has packed key
-    # (k0, k1, k2), at the voxels above thr of pool blocks s < n (those outside it skipped)
+    # the mask of shape (m0, m1, m2), whose voxel (0, 0, 0) has packed key (k0, k1, k2), zeroed
+    # (one launch instead of a fill and this), then 1 at the voxels above thr of pool blocks s < n
+    # (those outside it skipped)
+    for i in range(mask.shape[0]):
+        mask[i] = ti.u8(0)
     for s, v in ti.ndrange(n, 512):
         if values[s * 512 + v] > thr:
             a = keys[s, 0] * 8 + v // 64 - k0
@@ -909,10 +912,8 @@ class Pool(TopBox):
     def mask(self, blocks: int, key0, shape, thr):
         """As Warp's, flat."""
         mask = ti.ndarray(ti.u8, shape=int(np.prod(shape)))
-        mask.fill(0)
-        if int(blocks):
-            _pool_mask(self.values, self.keys, int(blocks), *(int(v) for v in key0), *(int(v) for v in shape), float(thr),
-                       mask)
+        _pool_mask(self.values, self.keys, int(blocks), *(int(v) for v in key0), *(int(v) for v in shape), float(thr),
+                   mask)
         return mask
 
     def write(self, values: np.ndarray) -> None:
