@@ -438,3 +438,26 @@ def test_taichi_edt_graph(taichi_target, rng, shape):
     want = np.round(distance_transform_edt(~m) ** 2).astype(np.int64).reshape(-1)
     assert np.array_equal(got[1], want)
     assert (ti.lang.impl.current_cfg().arch in te.GRAPH_CHECKED) != taichi_target.is_cuda
+
+
+def test_taichi_search_buffers_grow_only(scene, taichi_target):
+    """The device search's kept chunk buffer only grows: a search over fewer points after one over
+    many reads only its own chunks (the same pose, bit for bit, as before the big one)."""
+    from hpec.kernels.register import CHUNK
+    from hpec.kernels.register import _taichi as tr
+    from hpec.ogrid import points_from_depth
+    from hpec.slam.localise import register
+
+    K, fr, field = scene
+    pcs = []
+    for stride in (8, 2):
+        pc, _ = points_from_depth(fr[1][0], K, None, stride=stride)
+        pcs.append(pc[pc[:, 2] < 5.0])
+    small, big = pcs
+    assert -(-big.shape[0] // CHUNK) > 2 * -(-small.shape[0] // CHUNK)
+    kw = dict(backend="taichi", device=taichi_target.device, on_device=True)
+    before = register(small, field, fr[0][1], **kw)
+    register(big, field, fr[0][1], **kw)
+    after = register(small, field, fr[0][1], **kw)
+    assert tr._round_buffers(1)[0].shape[0] >= -(-big.shape[0] // CHUNK)
+    assert np.array_equal(after.T, before.T) and (after.status, after.evaluations) == (before.status, before.evaluations)

@@ -100,7 +100,7 @@ def _lm_round(p: _f64_2, st: _f64_1, packed: _f64_2, sx: ti.i32, sy: ti.i32, sz:
     # the candidate pose (a thread a chunk), their two fixed-order reductions, and one thread
     # taking or refusing the candidate and solving for the next step (the host loop's decisions in
     # the same order: hpec.kernels.register.levenberg_marquardt); nothing once the search ended
-    nrows = out.shape[0]
+    nrows = (p.shape[0] + CHUNK - 1) // CHUNK  # out may hold more rows (kept buffers grow only)
     for c in range(nrows):
         if st[S_STATUS] == RUNNING:
             T = _mat34([[st[S_TN + r * 4 + k] for k in ti.static(range(4))] for r in ti.static(range(3))])
@@ -286,14 +286,16 @@ def _round_graph(batch: int):
 def _round_buffers(chunks: int):
     """The device search's buffers (out, part, total, state), kept between plans of this thread
     (a SLAM loop makes a plan a frame: creating four ndarrays cost ~0.5 ms a frame on the H100's
-    host), ``out`` remade when the chunk count changes. A search uses them only inside ``solve``."""
+    host), ``out`` remade bigger when a search needs more chunks (the rounds read only their own).
+    A search uses them only inside ``solve``."""
     key = (threading.get_ident(), id(ti.lang.impl.get_runtime().prog))  # a re-initialised Taichi: new buffers
     got = _ROUNDS.get(key)
     if got is None:
         got = _ROUNDS[key] = [None, ti.ndarray(ti.f64, shape=(PARTS, NTERMS)), ti.ndarray(ti.f64, shape=NTERMS),
                               ti.ndarray(ti.f64, shape=STATE)]
-    if got[0] is None or got[0].shape[0] != chunks:
-        got[0] = ti.ndarray(ti.f64, shape=(chunks, NTERMS))
+    if got[0] is None or got[0].shape[0] < chunks:  # grown by a quarter at least: a frame's points vary
+        have = got[0].shape[0] if got[0] is not None else 0
+        got[0] = ti.ndarray(ti.f64, shape=(max(chunks, int(1.25 * have)), NTERMS))
     return tuple(got)
 
 
