@@ -60,6 +60,25 @@ def test_roofline_arithmetic():
     assert math.isclose(p.seconds, 0.1) and p.bound == "memory" and not p.int_assumed
     p = predict(Cost(ops={"fadd": 1}, bytes_min=1), Machine("x", 1.0, None, None))
     assert p.seconds is None and "bandwidth" in p.bound
+    # int16 lanes: at int16_lanes x the int32 rate where the machine says so (SIMD CPUs), else alike
+    simd = Machine("s", fp32_gflops=100.0, int32_gops=None, bandwidth_gbs=1e6, int16_lanes=2.0)
+    c16, c32 = Cost(ops={"i16_add": 1e9, "i16_min": 1e9}), Cost(ops={"int_add": 1e9, "int_min": 1e9})
+    assert math.isclose(predict(c16, simd).seconds, 0.020) and math.isclose(predict(c32, simd).seconds, 0.040)
+    assert math.isclose(predict(c16, m).seconds, predict(c32, m).seconds)
+    assert c16.int_ops == c32.int_ops  # the same operations counted, only their rate differs
+
+
+def test_sgm_vec_layout_counts_int16_lanes():
+    """The CPU "vec" aggregation walks int16 lanes (S too where every sum fits): the same
+    operation count as the line layout, as i16_ ops; the other layouts count int32 ops."""
+    from hpec.kernels.sgm.cost import sgm_cost
+    from hpec.kernels.sgm.params import SGMParams
+
+    vec, line = (sgm_cost(480, 640, 128, SGMParams(), a)["aggregate"] for a in ("vec", "line"))
+    assert vec.int_ops == line.int_ops and set(vec.ops) == {"i16_add", "i16_min"}
+    assert set(line.ops) == {"int_add", "int_min"}
+    wide = sgm_cost(480, 640, 128, SGMParams(cost="ad", p2=4000), "vec")["aggregate"]  # sums past int16: int32 S
+    assert wide.ops["int_add"] == 8 * 480 * 640 * 128 and wide.int_ops == line.int_ops
 
 
 def test_calibration_leaves_the_row_out():

@@ -3,7 +3,10 @@
 
 ``time = max(flops / F + other_ops / I, bytes / B)``: floating-point work at the FP32 peak
 ``F``, integer, compare and bit operations (everything that is not a flop, float compares
-included) at the int32 peak ``I``, and the minimum traffic at the bandwidth ``B``. Where a
+included) at the int32 peak ``I``, and the minimum traffic at the bandwidth ``B``. Operations on
+16-bit lanes (op types ``i16_*``, which only SIMD CPU code counts: the stereo "vec" layout) run
+at ``int16_lanes`` x ``I`` where a machine says so: a SIMD register holds twice as many int16
+lanes as int32 ones (8 against 4 in SSE2's 128 bits). Where a
 machine's int32 peak is unknown it is taken as ``F / 2`` (one integer op per FMA slot, as on
 NVIDIA GPUs since Volta and in SIMD units whose integer and float lanes are alike), and the
 prediction says so. This is the classic, cache-oblivious roofline: it bounds a kernel's time from
@@ -26,6 +29,7 @@ class Machine:
     power_w: float | None = None
     basis: str = "datasheet"  # "empirical" (measured ceilings), "datasheet", or a mix described here
     int_assumed: bool = False
+    int16_lanes: float = 1.0  # int16 operations a int32 operation's time (2: SIMD lanes of half the width)
 
     @property
     def int_rate(self) -> float | None:
@@ -44,7 +48,8 @@ class Prediction:
 
 
 def predict(cost: Cost, m: Machine) -> Prediction:
-    other = sum(v for k, v in cost.ops.items() if k not in ("fma", "fadd", "fmul", "fdiv", "fsqrt"))
+    other = sum(v / (m.int16_lanes if k.startswith("i16_") else 1.0) for k, v in cost.ops.items()
+                if k not in ("fma", "fadd", "fmul", "fdiv", "fsqrt"))
     need_f, need_i = cost.flops > 0, other > 0
     if (need_f and m.fp32_gflops is None) or (need_i and m.int_rate is None) or m.bandwidth_gbs is None:
         missing = [n for n, miss in (("FP32 peak", need_f and m.fp32_gflops is None),

@@ -364,8 +364,8 @@ def thread_machines(rows, machines: dict[str, Machine]) -> dict[tuple[str, int],
         if F is not None and B is not None:
             m, th = machines[dev], f"{t} thread{'s' if t > 1 else ''}"
             out[dev, t] = Machine(f"{dev}, {th}", F, m.int32_gops, B, m.power_w,
-                                  f"FP32 peak and bandwidth: measured with {th}; " + m.basis.split("; ")[-1],
-                                  m.int_assumed)
+                                  f"FP32 peak and bandwidth: measured with {th}; " + m.basis.split("; ")[-1]
+                                  + "; int16 SIMD lanes: twice the int32 rate", m.int_assumed, int16_lanes=2.0)
             # the one-lane ceilings (peak kernel's scalar layout) of each backend that measured one
             for be in sorted({r.get("backend") for r in rows if r.get("device_name") == dev}):
                 F1 = _best(rows, dev, "peak_fma", "throughput", t, backend=be, layout="scalar")
@@ -753,7 +753,9 @@ def run(opts: StudyOptions, out_root="results", progress=None) -> tuple[Path, st
               "into the summed costs in turn (CPU plans, Taichi; 3.2 GB a frame at 8 paths), \"lanes\" keeps each "
               "path's costs apart and sums them once (Warp on CUDA; 1.0 GB). Catalogued GPUs are predicted in the "
               "lanes layout, the other processors in the line layout; a measured row is modelled in the layout it "
-              "ran (recorded in its params; \"line (layout not recorded)\" where a row predates that).",
+              "ran (recorded in its params; \"line (layout not recorded)\" where a row predates that). Taichi's CPU "
+              "\"vec\" layout walks the line on int16 lanes (16-disparity vectors), counted as int16 operations at "
+              "twice a measured SIMD CPU's int32 rate (a SIMD register holds twice as many int16 lanes).",
               "- Fiducial workloads (`fiducial_nav/cost.py`, counts measured on the benchmark frame): "
               + fiducial_note(),
               "- Calibrated times (measured_vs_predicted): the roofline prediction times the same backend's median "

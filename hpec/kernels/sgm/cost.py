@@ -13,7 +13,8 @@ def sgm_cost(h: int, w: int, num_d: int, params: SGMParams, aggregation: str = "
     """Per stage, for one frame of h x w pixels and num_d disparities (both images' census).
 
     ``aggregation``: "line" (and "tile", and "vec": Taichi's CPU line walk on 16-disparity
-    vectors, the same operations, S int16 where every sum fits): each path adds into S in
+    vectors, the same operations on int16 lanes (``i16_`` ops, S int16 where every sum fits,
+    which a SIMD CPU runs at twice the int32 rate: ``hpec.profiles.roofline``): each path adds into S in
     turn; "lanes" (Warp on CUDA;
     "shfl" and "words", the CUDA default, are the same layout with warp shuffles, "words" with consecutive
     disparities a lane, so the same operations and bytes): each path writes its own L (uint8
@@ -32,9 +33,13 @@ def sgm_cost(h: int, w: int, num_d: int, params: SGMParams, aggregation: str = "
     if aggregation in ("line", "tile", "vec"):
         sb = 2 if aggregation == "vec" and params.summed_cost_max < 2**15 - 1 else 4  # bytes of a summed cost
         # per path and cell: 2 adds of P1, 3 mins for the candidate, add C, subtract the
-        # previous minimum, 1 min for the next minimum, add into S; C read, S read and written
-        stages["aggregate"] = Cost(ops={"int_add": 5 * paths * cells, "int_min": 4 * paths * cells},
-                                   bytes_min=paths * (cells + 2 * sb * cells))
+        # previous minimum, 1 min for the next minimum, add into S; C read, S read and written.
+        # "vec" walks int16 lanes (the path's costs, and S where sb is 2): i16_ ops (roofline.py)
+        w = "i16_" if aggregation == "vec" else "int_"
+        ops = {f"{w}add": 4 * paths * cells, f"{w}min": 4 * paths * cells}
+        s_add = "i16_add" if sb == 2 else "int_add"
+        ops[s_add] = ops.get(s_add, 0) + paths * cells
+        stages["aggregate"] = Cost(ops=ops, bytes_min=paths * (cells + 2 * sb * cells))
         # two passes over the cell's summed costs (winner, second best), subpixel per pixel
         stages["select"] = Cost(ops={"int_cmp": 2 * cells, "int_add": 8 * px, "int_div": px},
                                 bytes_min=sb * cells + 2 * px + 4 * px)
