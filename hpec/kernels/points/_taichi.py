@@ -13,9 +13,12 @@ ti = import_taichi()
 
 @ti.kernel
 def _points(disp: ti.types.ndarray(dtype=ti.i16, ndim=2), q: ti.types.ndarray(dtype=ti.f32, ndim=2),
-            rot: ti.types.matrix(3, 3, ti.f32), tr: ti.types.vector(3, ti.f32), inv16: ti.i32,
+            r00: ti.f32, r01: ti.f32, r02: ti.f32, r10: ti.f32, r11: ti.f32, r12: ti.f32, r20: ti.f32, r21: ti.f32,
+            r22: ti.f32, t0: ti.f32, t1: ti.f32, t2: ti.f32, inv16: ti.i32,
             limit: ti.f32, out: ti.types.ndarray(dtype=ti.f32, ndim=2)):
     h, w = disp.shape[0], disp.shape[1]
+    rot = ti.Matrix([[r00, r01, r02], [r10, r11, r12], [r20, r21, r22]], ti.f32)
+    tr = ti.Vector([t0, t1, t2], ti.f32)
     for y, x in ti.ndrange(h, w):
         i = y * w + x
         d16 = ti.cast(disp[y, x], ti.i32)
@@ -87,8 +90,11 @@ class PointsPlan:
 
     def run(self, R=None, t=None, disp=None):
         src = self.disp if disp is None else self._own(disp)
-        Rm, tv = pose_f32(R, t)  # the pose as by-value arguments: two ndarray writes cost ~0.3 ms each on an H100's host
-        _points(src, self.q, ti.Matrix(Rm, dt=ti.f32), ti.Vector(tv, dt=ti.f32), self.inv16, self.limit, self.points)
+        # the pose as twelve scalars: two ndarray writes cost ~0.3 ms each on an H100's host, and a
+        # matrix argument ~40 us a launch more than scalars in Taichi's Python (a vector: NOTES-slam)
+        Rm, tv = pose_f32(R, t)
+        _points(src, self.q, *(float(v) for v in Rm.ravel()), *(float(v) for v in tv), self.inv16, self.limit,
+                self.points)
 
     def _own(self, disp):
         from taichi.lang._ndarray import Ndarray
