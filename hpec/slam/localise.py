@@ -66,35 +66,66 @@ class DistanceField:
         return cls((lo + 0.5) * resolution, resolution, shape, rows, rt.backend, rt.device, radius)
 
     @classmethod
-    def from_grid(cls, grid, *, pad: int = 10, radius: int | None = None) -> "DistanceField | None":
+    def from_grid(cls, grid, *, pad: int = 10, radius: int | None = None,
+                  reuse: "DistanceField | None" = None) -> "DistanceField | None":
         """From an :class:`hpec.ogrid.OccupancyGrid`'s occupied voxels, on the map's backend and
         device; None when nothing is occupied. A Taichi / Warp map (bounded or block-sparse) builds
         the mask (and its bounding box) on the device and never copies the map to the host;
-        numpy's maps go through :meth:`from_points`. Both give the same field."""
+        numpy's maps go through :meth:`from_points`. Both give the same field.
+
+        ``reuse``: a field no longer needed (a SLAM loop's previous one) whose device rows this one
+        takes over where they are big enough (rows are then allocated a quarter larger than needed,
+        for the next frame's growth): creating a ~50 MB Taichi ndarray cost ~30 ms a frame on the
+        2-core VM. When a field is made, ``reuse`` is emptied (whether or not its rows fitted) and
+        using it afterwards raises; when none is (nothing occupied), ``reuse`` stays as it was."""
+        if reuse is not None and not isinstance(reuse, DistanceField):
+            raise TypeError(f"reuse must be a DistanceField or None, got {type(reuse).__name__}")
+        if reuse is not None:
+            reuse._live()  # an emptied field cannot be handed over twice
         if grid.backend == "numpy":
             occ = grid.occupied_voxels()
             if occ.shape[0] == 0:
                 return None
+            if reuse is not None:
+                reuse._release()  # host rows: nothing to take over
             return cls.from_points(occ, grid.resolution, pad=pad, backend=grid.backend, device=grid.device,
                                    radius=radius)
         from hpec import backends
-        from hpec.kernels.edt import field_rows_mask
+        from hpec.kernels.edt import field_rows_mask, new_rows
 
         got = grid.device_masks("occupied", pad)
         if got is None:
             return None
         key0, shape, mask = got
         rt = backends.get_runtime(grid.backend, grid.device)
-        rows = field_rows_mask(mask, shape, grid.resolution, backend=rt.backend, device=rt.device, radius=radius)
+        old = reuse._release() if reuse is not None else {}
+        n, out = int(np.prod(shape)), old.get((rt.backend, rt.device))
+        if reuse is not None and (out is None or out.shape[0] < n):
+            out = new_rows(n + n // 4, backend=rt.backend, device=rt.device)
+        rows = field_rows_mask(mask, shape, grid.resolution, backend=rt.backend, device=rt.device, radius=radius,
+                               out=out if reuse is not None else None)
         return cls((key0 + 0.5) * grid.resolution, grid.resolution, shape, rows, rt.backend, rt.device, radius)
+
+    def _release(self) -> dict:
+        """This field's buffers, handed over (see :meth:`from_grid`'s ``reuse``); it is empty after."""
+        if self._buffers is None:
+            raise ValueError("this field's rows were handed to a newer field (reuse); it can no longer be used")
+        got, self._buffers, self._host = self._buffers, None, None
+        return got
 
     def rows(self) -> np.ndarray:
         """(X*Y*Z, 4) float64 rows [distance, gradient x, y, z] on the host."""
         if self._host is None:
             from hpec.kernels.edt import rows_to_numpy
 
-            self._host = rows_to_numpy(next(iter(self._buffers.values())))
+            n = int(np.prod(self.shape))  # a reused buffer may hold more rows than the field
+            self._host = rows_to_numpy(next(iter(self._live().values())))[:n]
         return self._host
+
+    def _live(self) -> dict:
+        if self._buffers is None:
+            raise ValueError("this field's rows were handed to a newer field (reuse); it can no longer be used")
+        return self._buffers
 
     @property
     def distance(self) -> np.ndarray:
@@ -111,7 +142,7 @@ class DistanceField:
 
         rt = backends.get_runtime(backend, device)
         key = (rt.backend, rt.device)
-        if key not in self._buffers:
+        if key not in self._live():
             self._buffers[key] = rk.upload_field(self.rows(), backend=backend, device=device)
         return self._buffers[key]
 

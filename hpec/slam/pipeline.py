@@ -414,7 +414,8 @@ def run(source_path, out, params: SlamParams = SlamParams(), progress=None, writ
                     ms["integrate"] = (time.perf_counter() - d) * 1e3
                     e = time.perf_counter()
                     # on the device for a bounded map; exact unless field_radius truncates it
-                    field_ = DistanceField.from_grid(grid, radius=params.field_radius) or field_
+                    # the previous frame's field handed over (its rows reused): nothing else holds it
+                    field_ = DistanceField.from_grid(grid, radius=params.field_radius, reuse=field_) or field_
                     ms["field"] = (time.perf_counter() - e) * 1e3
                     T_prev2, T_prev = T_prev, T
                     traj.append((t, T))

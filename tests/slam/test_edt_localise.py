@@ -461,3 +461,45 @@ def test_taichi_search_buffers_grow_only(scene, taichi_target):
     after = register(small, field, fr[0][1], **kw)
     assert tr._round_buffers(1)[0].shape[0] >= -(-big.shape[0] // CHUNK)
     assert np.array_equal(after.T, before.T) and (after.status, after.evaluations) == (before.status, before.evaluations)
+
+
+@pytest.mark.parametrize("bounded", [False, True])
+def test_field_reuse_takes_over_the_rows_and_gives_the_same_field(accel_target, rng, bounded):
+    """``from_grid(reuse=old)`` (the SLAM loop's previous field): the same field as a fresh one
+    while the map grows (the old rows taken over where they fit, a quarter more allocated where
+    not), registration on it as on the fresh one; the old field raises once emptied, and an empty
+    map leaves it as it was. Bad ``reuse`` and ``out`` refused."""
+    from hpec.kernels.edt import field_rows_mask, new_rows
+    from hpec.ogrid import OccupancyGrid
+    from hpec.slam.localise import DistanceField, register
+
+    be, dev = accel_target.backend, accel_target.device
+    bounds = [[-1.2, -1.0, -0.3], [1.3, 1.1, 3.0]] if bounded else None
+    grid = OccupancyGrid(0.1, bounds=bounds, backend=be, device=dev)
+    seed = DistanceField.from_points(np.array([[0.0, 0.0, 1.0], [0.5, 0.2, 1.5]]), 0.1, backend=be, device=dev)
+    assert DistanceField.from_grid(grid, reuse=seed) is None and seed.rows().shape[1] == 4  # kept: nothing built
+    prev, sizes = seed, []
+    for k in range(4):
+        grid.insert_point_cloud(rng.uniform([-1, -0.8, 0.5], [1, 0.8, 1.0 + 0.5 * k], (600, 3)), rng.uniform(-0.2, 0.2, 3))
+        got = DistanceField.from_grid(grid, reuse=prev)
+        fresh = DistanceField.from_grid(grid)
+        with pytest.raises(ValueError, match="handed to a newer field"):
+            prev.rows()
+        assert got.shape == fresh.shape and np.array_equal(got.origin, fresh.origin)
+        np.testing.assert_array_equal(got.rows(), fresh.rows())
+        pts = grid.occupied_voxels() + [0.02, -0.01, 0.015]
+        a, b = (register(pts, f, np.eye(4), backend=be, device=dev) for f in (got, fresh))
+        assert np.array_equal(a.T, b.T) and a.evaluations == b.evaluations > 1
+        sizes.append((int(np.prod(got.shape)), got._live()[(be, dev)].shape[0]))
+        prev = got
+    assert all(cap >= n for n, cap in sizes) and any(cap > n for n, cap in sizes)  # headroom, reused or grown
+    with pytest.raises(ValueError, match="handed to a newer field"):
+        DistanceField.from_grid(grid, reuse=seed)
+    with pytest.raises(TypeError, match="reuse must be a DistanceField"):
+        DistanceField.from_grid(grid, reuse="rows")
+    key0, shape, mask = grid.device_masks("occupied", 10)
+    with pytest.raises(ValueError, match="out must be a float64"):
+        field_rows_mask(mask, shape, 0.1, backend=be, device=dev, out=new_rows(int(np.prod(shape)) - 1, backend=be,
+                                                                              device=dev))
+    with pytest.raises(ValueError, match="n must be a positive"):
+        new_rows(0, backend=be, device=dev)

@@ -74,9 +74,12 @@ def field_rows(occupied, resolution: float, *, backend: str = "numpy", device: s
     return backend_module(__name__, rt.backend).field_rows(rt, m, float(resolution), radius)
 
 
-def field_rows_mask(mask, shape, resolution: float, *, backend: str, device: str = "cpu", radius: int | None = None):
+def field_rows_mask(mask, shape, resolution: float, *, backend: str, device: str = "cpu", radius: int | None = None,
+                    out=None):
     """:func:`field_rows` of an occupancy mask of ``shape`` already on a Taichi / Warp device
-    (as ``BoxMap.occupied_mask`` makes it), with no trip through the host."""
+    (as ``BoxMap.occupied_mask`` makes it), with no trip through the host. ``out``: a float64
+    rows buffer of that backend and device with at least X*Y*Z rows (from :func:`new_rows`) to
+    write the rows into and return (the rows past X*Y*Z left as they are); None: a new one."""
     radius = check_radius(radius)
     shape = tuple(int(v) for v in shape)
     if len(shape) != 3 or min(shape) < 2 or max(shape) > 1 << 16:
@@ -86,7 +89,23 @@ def field_rows_mask(mask, shape, resolution: float, *, backend: str, device: str
     rt = backends.get_runtime(backend, device)
     if rt.backend == "numpy":
         raise ValueError("field_rows_mask takes a device mask: use field_rows with numpy")
-    return backend_module(__name__, rt.backend).field_rows_mask(rt, mask, shape, float(resolution), radius)
+    mod = backend_module(__name__, rt.backend)
+    n = int(np.prod(shape))
+    if out is not None and not mod.rows_fit(rt, out, n):
+        raise ValueError(f"out must be a float64 ({n} or more, 4) {rt.backend} array on {rt.device}, got "
+                         f"{type(out).__name__} {tuple(getattr(out, 'shape', ()))}")
+    return mod.field_rows_mask(rt, mask, shape, float(resolution), radius, out)
+
+
+def new_rows(n: int, *, backend: str, device: str = "cpu"):
+    """An uninitialised float64 (n, 4) rows buffer on a Taichi / Warp device, for
+    :func:`field_rows_mask`'s ``out``."""
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise ValueError(f"n must be a positive number of rows, got {n!r}")
+    rt = backends.get_runtime(backend, device)
+    if rt.backend == "numpy":
+        raise ValueError("new_rows makes a device buffer: Taichi or Warp")
+    return backend_module(__name__, rt.backend).new_rows(rt, int(n))
 
 
 def within_mask(mask, shape, r2: int, *, backend: str, device: str = "cpu"):

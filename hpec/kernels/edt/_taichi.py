@@ -165,13 +165,23 @@ def squared_distance(rt, m: np.ndarray, radius=None) -> np.ndarray:
     return _squared_distance(rt, m, radius).to_numpy()[: m.size].reshape(m.shape)
 
 
-def field_rows_mask(rt, mask, shape, res: float, radius=None):
-    """field_rows of a flat uint8 ``ti.ndarray`` mask of ``shape`` already on the device."""
+def field_rows_mask(rt, mask, shape, res: float, radius=None, out=None):
+    """field_rows of a flat uint8 ``ti.ndarray`` mask of ``shape`` already on the device, into
+    ``out`` (:func:`new_rows`) or a new buffer."""
     shape = tuple(int(v) for v in shape)
     sq = _sq_from_mask(mask, shape) if radius is None else _truncated(mask, shape, radius)
-    rows = ti.ndarray(ti.f64, shape=(int(np.prod(shape)), 4))
+    rows = new_rows(rt, int(np.prod(shape))) if out is None else out
     _rows(sq, *shape, res, rows)
     return rows
+
+
+def new_rows(rt, n: int):
+    return ti.ndarray(ti.f64, shape=(n, 4))
+
+
+def rows_fit(rt, rows, n: int) -> bool:
+    return (isinstance(rows, ti.lang._ndarray.Ndarray) and rows.dtype == ti.f64 and len(rows.shape) == 2
+            and rows.shape[0] >= n and rows.shape[1] == 4)
 
 
 @ti.kernel

@@ -198,13 +198,23 @@ def _sq_from_mask(rt, mask):
     return b, _passes(rt, b)
 
 
-def field_rows_mask(rt, mask, shape, res: float, radius=None):
-    """field_rows of a 3-D uint8 ``wp.array`` mask already on the device."""
+def field_rows_mask(rt, mask, shape, res: float, radius=None, out=None):
+    """field_rows of a 3-D uint8 ``wp.array`` mask already on the device, into ``out``
+    (:func:`new_rows`) or a new buffer."""
     d = rt.device
     b, sq = _sq_from_mask(rt, mask) if radius is None else _truncated(rt, mask, radius)
-    rows = wp.empty((sq.size, 4), dtype=wp.float64, device=d)
+    rows = new_rows(rt, sq.size) if out is None else out
     b.launch(_rows, sq.shape, [sq, wp.float64(res), rows], d)
     return rows
+
+
+def new_rows(rt, n: int):
+    return wp.empty((n, 4), dtype=wp.float64, device=rt.device)
+
+
+def rows_fit(rt, rows, n: int) -> bool:
+    return (isinstance(rows, wp.array) and rows.dtype == wp.float64 and rows.ndim == 2 and rows.shape[0] >= n
+            and rows.shape[1] == 4 and str(rows.device) == str(rt.device))
 
 
 @wp.kernel
