@@ -103,8 +103,8 @@ def build_parser() -> argparse.ArgumentParser:
                          "(Taichi / Warp; bit for bit the same); auto: the device on CUDA (default: auto)")
     sl.add_argument("--search", choices=("auto", "host", "device"), default="auto",
                     help="the localiser's Levenberg-Marquardt search: its 6x6 steps on the host between evaluations, "
-                         "or the whole search on the backend's device (Taichi / Warp); auto: the device on CUDA "
-                         "(default: auto)")
+                         "or the whole search on the backend's device (Taichi / Warp); auto: the device for Taichi "
+                         "and on CUDA (default: auto)")
     sl.add_argument("--plan", choices=("auto", "host", "device"), default="auto",
                     help="the planner: A* on the host over a cost grid read back, or the wavefront on the backend's "
                          "device (Taichi / Warp; the same optimal cost); auto: the device on CUDA (default: auto)")

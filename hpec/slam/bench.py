@@ -41,6 +41,7 @@ def cases(backend: str = "numpy", device: str = "cpu", icp: bool = True) -> list
     if icp:
         import open3d as o3d
 
+    from hpec.kernels.register import search_on_device_default
     from hpec.ogrid import OccupancyGrid, points_from_depth
     from hpec.slam.localise import DistanceField, register
 
@@ -89,9 +90,9 @@ def cases(backend: str = "numpy", device: str = "cpu", icp: bool = True) -> list
                             label=f"open3d_icp_{i}",
                             params={"method": "point-to-plane ICP", "max_correspondence": 0.05, "target_voxel": 0.01},
                             versions=system.package_versions(("numpy", "open3d"))))
-        # the default search (on the device on CUDA, on the host on a CPU) and, on Taichi / Warp,
-        # the other one beside it
-        default_dev = backends.on_device_default(None, rt.backend, rt.device)
+        # the default search (on the device for Taichi and on CUDA, on the host for numpy and Warp's
+        # CPU) and, on Taichi / Warp, the other one beside it
+        default_dev = search_on_device_default(None, rt.backend, rt.device)
         searches = [(f"hpec_{i}", None, default_dev)]
         if backend != "numpy":
             searches.append((f"hpec_{'host' if default_dev else 'device'}search_{i}", not default_dev, not default_dev))
@@ -115,7 +116,7 @@ def pipeline_rows(folder, backend: str, device: str, bounds: str | None = None,
     and for the whole frame, plus the frame counts and, on EuRoC, the gyro rotation check.
     ``bounds``: the map's (None: unbounded, block-sparse; "auto": a dense box);
     ``device_rectify``, ``device_search``, ``device_plan``: as :class:`hpec.slam.pipeline.SlamParams`
-    (None: on the device on CUDA); ``stereo_ahead``: as there (None: on for Warp on CUDA); ``field_radius``:
+    (None: on the device on CUDA; the search on Taichi's CPU too); ``stereo_ahead``: as there (None: on for Warp on CUDA); ``field_radius``:
     the distance field's truncation in voxels, as there (None: exact). ``warmup``: run the
     whole source once first and discard its
     times (the first frames compile and load every kernel: Taichi's took ~0.7 s a kernel on the

@@ -125,7 +125,9 @@ class SlamParams:
 
     @property
     def search_on_device(self) -> bool:
-        return backends.on_device_default(self.device_search, self.backend, self.device)
+        from hpec.kernels.register import search_on_device_default
+
+        return search_on_device_default(self.device_search, self.backend, self.device)
 
     @property
     def match_ahead(self) -> bool:

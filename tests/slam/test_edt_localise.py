@@ -316,7 +316,8 @@ def test_device_search_makes_the_host_loops_decisions(scene, accel_target, tol, 
         assert got.rms == pytest.approx(host.rms, rel=1e-9)
         assert np.array_equal(again.T, got.T) and again.evaluations == got.evaluations
         default = register(pc, field, T0, tol=tol, max_iterations=max_iterations, backend=be, device=dev)
-        assert np.array_equal(default.T, (got if accel_target.is_cuda else host).T)  # None: the device on CUDA
+        # None: the device for Taichi and on CUDA, the host loop for Warp's CPU
+        assert np.array_equal(default.T, (got if accel_target.is_cuda or be == "taichi" else host).T)
     assert host.status == "diverged"
     assert max_iterations != 2 or ref.status == "max_iterations" or ref.iterations <= 2
     with pytest.raises(ValueError, match="on_device=True needs Taichi or Warp"):

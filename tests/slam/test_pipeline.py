@@ -221,7 +221,7 @@ def test_device_search_gives_the_trajectory_of_the_host_search(tmp_path, shared_
                                         ("device_plan", "plan_on_device")])
 def test_device_choices(flag, prop):
     """hpec slam's --rectify / --search / --plan: True, False or None (on the device on CUDA
-    only); numpy refuses the device (the plan's cost equals A*'s: tests/slam/test_plan.py)."""
+    only; the search on Taichi's CPU too); numpy refuses the device (the plan's cost equals A*'s: tests/slam/test_plan.py)."""
     from hpec.slam.pipeline import SlamParams
 
     with pytest.raises(ValueError, match=f"{flag} needs"):
@@ -230,7 +230,9 @@ def test_device_choices(flag, prop):
         SlamParams(**{flag: "yes"})
     assert getattr(SlamParams(backend="warp", device="cuda"), prop)
     assert getattr(SlamParams(backend="taichi", device="cuda:0"), prop)
-    assert not getattr(SlamParams(backend="taichi", device="cpu"), prop)
+    # None on a CPU: the host, but for Taichi's search (its device search is the faster there)
+    assert getattr(SlamParams(backend="taichi", device="cpu"), prop) == (flag == "device_search")
+    assert not getattr(SlamParams(backend="warp", device="cpu"), prop)
     assert not getattr(SlamParams(backend="warp", device="cuda", **{flag: False}), prop)
     assert getattr(SlamParams(backend="warp", device="cpu", **{flag: True}), prop)
 

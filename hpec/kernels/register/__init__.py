@@ -76,6 +76,16 @@ def solution_from_state(st: np.ndarray) -> Solution:
                     int(st[S_EVALS]), st[S_SUMS : S_SUMS + NTERMS].copy())
 
 
+def search_on_device_default(flag: bool | None, backend: str, device: str) -> bool:
+    """``flag`` where given; None: the whole search on the device for Taichi (CPU and CUDA: its
+    rounds run as a compute graph, and on the 2-core VM the device search took 6.2-8.1 ms on
+    3DMatch frame 1 against the host loop's 9.3-13.8, 2026-12-22) and for Warp on CUDA; the host
+    loop for numpy and Warp's CPU (one thread)."""
+    if flag is not None:
+        return bool(flag)
+    return backend == "taichi" or backends.on_device_default(None, backend, device)
+
+
 def check_search(tol, max_iterations, batch=BATCH):
     if not (isinstance(tol, (int, float)) and tol > 0 and math.isfinite(tol)):
         raise ValueError(f"tol must be a positive number (radians and metres), got {tol!r}")

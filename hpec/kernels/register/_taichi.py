@@ -7,10 +7,11 @@ import threading
 
 import numpy as np
 
-from hpec.backends import import_taichi, on_device_default
+from hpec.backends import import_taichi
 from hpec.kernels.register import (BATCH, CHUNK, CONVERGED, MAX_ITERATIONS, NTERMS, RUNNING, S_A, S_EVALS, S_IT,
                                    S_LAM, S_MAXIT, S_NU, S_PRED, S_STATUS, S_SUMS, S_T, S_TN, S_TOL, S_XI, STATE,
-                                   check_search, initial_state, levenberg_marquardt, solution_from_state)
+                                   check_search, initial_state, levenberg_marquardt, search_on_device_default,
+                                   solution_from_state)
 
 ti = import_taichi()
 
@@ -320,12 +321,13 @@ class RegisterPlan:
         return self.out.sum(axis=0)
 
     def solve(self, T0, tol, max_iterations, on_device=None, batch=BATCH, graph=None):
-        """The search (package docstring): on the device if ``on_device`` (None: on CUDA), else
+        """The search (package docstring): on the device if ``on_device`` (None: always, see
+        :func:`hpec.kernels.register.search_on_device_default`), else
         the host loop over :meth:`normal_equations`. ``graph``: each batch of rounds as one Taichi
         compute graph (:func:`_round_graph`) or as ``batch`` launches; the same results. None:
         the graph where it has been checked (:data:`GRAPH_CHECKED`: the CPU and CUDA)."""
         check_search(tol, max_iterations, batch)
-        if not on_device_default(on_device, self.backend, self.device):
+        if not search_on_device_default(on_device, self.backend, self.device):
             return levenberg_marquardt(self.normal_equations, T0, tol, max_iterations)
         out, part, total, st = _round_buffers(self.out.shape[0])
         _write_state(initial_state(T0, tol, max_iterations), st)
