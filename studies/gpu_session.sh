@@ -92,7 +92,7 @@ for w in $what; do
       for be in ${HPEC_GPU_BACKENDS:-warp taichi}; do   # one pytest process a backend (Taichi keeps one arch)
         { python3 -m pytest -q -p no:cacheprovider tests/stereo/test_sgm_agreement.py tests/slam/test_pipeline.py \
             tests/slam/test_edt_localise.py tests/slam/test_plan.py \
-            -k "random or uint16 or words or tile or device or ahead or graph" \
+            -k "random or uint16 or words or tile or device or ahead or graph or reuse or grow" \
             --backend $be --device ${HPEC_GPU_DEVICE:-cuda} &&
           python3 -m pytest -q -p no:cacheprovider tests/ogrid/test_blocks.py --backend $be --device ${HPEC_GPU_DEVICE:-cuda}
         } > "$out/cuda_tests_$be.txt" 2>&1 || status=1
