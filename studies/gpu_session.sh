@@ -7,7 +7,7 @@
 # slam needs the EuRoC and 3DMatch folders of ../shared/data under HPEC_DATA (the GPU machine has
 # no Open3D: the ICP anchor is timed on the CPU, `hpec bench slam` there).
 # studies/gpu_call.sh runs a share of these in one device call and packs its files into one .tgz.
-#   usage: bash studies/gpu_session.sh OUT [stereo] [ogrid] [ogridk] [fiducial] [energy] [memory] [localise] [slam] [slambox] [slamsparse] [ahead] [cudatests] [taichihost]
+#   usage: bash studies/gpu_session.sh OUT [stereo] [ogrid] [ogridk] [fiducial] [energy] [memory] [localise] [slam] [slambox] [slamsparse] [ahead] [cudatests] [taichihost] [atomics]
 # HPEC_GPU_BACKENDS (default "warp taichi") picks the backends, HPEC_GPU_DEVICE (default cuda) the
 # device (cpu for a dry run here).
 set -uo pipefail
@@ -103,6 +103,8 @@ for w in $what; do
         python3 -m hpec.cli bench slam --backend $be --device ${HPEC_GPU_DEVICE:-cuda} --no-icp --repeats 3 --min-time 0 \
           --pipeline "$HPEC_DATA/euroc_v1_01" --json "$out/slam_sparse_$be.json" || status=1
       done ;;
+    atomics)  # the atomic-minimum ceiling (the SGM selection's right-view pattern, distinct words, plain stores), Taichi
+      python3 studies/gpu_atomic_ceiling.py ${HPEC_GPU_DEVICE:-cuda} "$out/atomic_ceiling.json" || status=1 ;;
     taichihost)  # Taichi's host costs: launches, ndarrays, reads (gpu_taichi_overhead.py), the SGM's kernels, the loop by call
       python3 studies/gpu_taichi_overhead.py ${HPEC_GPU_DEVICE:-cuda} "$out/taichi_overhead.json" || status=1
       python3 studies/gpu_taichi_overhead.py ${HPEC_GPU_DEVICE:-cuda} --sgm > "$out/taichi_sgm_kernels.txt" 2>&1 || status=1
