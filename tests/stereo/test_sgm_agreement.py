@@ -334,3 +334,29 @@ def test_images_written_on_the_device(accel_target, rng):
             wp.copy(buf, wp.array(img.astype(np.int32), dtype=wp.int32, device=buf.device))
     plan.run()
     np.testing.assert_array_equal(plan.fetch(), ref["disparity16"])
+
+
+@pytest.mark.parametrize("params", [SGMParams(), SGMParams(paths=4, cost="ad"), SGMParams(cost="bt", p2=250),
+                                    SGMParams(paths=4, lr_check=False, median=False, subpixel=False)])
+def test_taichi_words_graph(taichi_target, rng, params):
+    """Taichi's words run as one compute graph (CUDA: the layout's only arch) gives the plain
+    launches' disparities, winners and right-view winners bit for bit, on two pairs through one
+    plan; the default where hpec.kernels.sgm._taichi.WORDS_GRAPH_CHECKED says this test passed."""
+    from hpec.kernels.sgm import _taichi
+
+    if not taichi_target.is_cuda:
+        pytest.skip("the words layout runs on CUDA only")
+    shape, num_d = (37, 90), 64
+    plan = _taichi.SGMPlan(taichi_target, shape, 2, num_d, params, aggregation="words")
+    assert plan.words_graph == (_taichi.ti.lang.impl.current_cfg().arch in _taichi.WORDS_GRAPH_CHECKED)
+    for shift in (3, 5):
+        left = rng.integers(0, 256, shape).astype(np.uint8)
+        right = np.roll(left, -shift, axis=1)
+        got = []
+        for graph in (False, True):
+            plan.words_graph = graph
+            plan.upload(left, right)
+            plan.run()
+            got.append([plan.fetch(), plan.k.to_numpy(), plan.dr.to_numpy()])
+        for a, b, what in zip(*got, ("disparity", "winner", "right winner")):
+            np.testing.assert_array_equal(b, a, err_msg=what)

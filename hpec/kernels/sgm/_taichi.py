@@ -939,6 +939,18 @@ def _sum_words(lbuf: _u32_1, s: _i32_3, paths: ti.i32, wide: ti.i32):
         s[y, x, k] = acc
 
 
+@ti.kernel
+def _fill_i32(a: _i32_2, v: ti.i32):
+    for y, x in a:
+        a[y, x] = v
+
+
+# where the words layout's run is one compute graph by default: where test_taichi_words_graph
+# (graph against plain launches, bit for bit) has passed; none yet (the layout is CUDA only and the
+# graph was written when no GPU was at hand: add ti.cuda once that test has passed on one)
+WORDS_GRAPH_CHECKED = ()
+
+
 class SGMPlan:
     """Device buffers for one image size and disparity range; ``run`` launches every stage.
 
@@ -1007,6 +1019,10 @@ class SGMPlan:
             self.rpack = ti.ndarray(ti.i32, shape=(h, w))  # the right-view winner, packed S * 1024 + k
             self.s = None  # summed on demand by fetch_stage
             self._words = word_kernels(self.nw, self.wide)
+            # the run as one compute graph (Taichi launches ~9 kernels a frame, ~0.1 ms each on an
+            # H100's host, from Python otherwise); settable, e.g. by the test
+            self.words_graph = ti.lang.impl.current_cfg().arch in WORDS_GRAPH_CHECKED
+            self._graph = None
             self.word_lines = []
             for c in all_path_lines(h, w, PATHS[params.paths]):  # ys, xs, dys, dxs, path indices
                 a = ti.ndarray(ti.i32, shape=c.shape)
@@ -1037,6 +1053,61 @@ class SGMPlan:
                 buf = ti.ndarray(ti.i32, shape=(ys.shape[0], nd))
             self.lines.append((dy, dx, tys, txs, buf))
 
+    def _words_run_graph(self):
+        """(compiled graph, its arguments) of the words layout's run(): the same kernels in the
+        same order, launched from C++ (rpack's fill a kernel of its own). Built once a plan and
+        Taichi program."""
+        key = id(ti.lang.impl.get_runtime().prog)
+        if self._graph is not None and self._graph[0] == key:
+            return self._graph[1:]
+        p, nd = self.params, self.num_d
+        A, K = ti.graph.Arg, ti.graph.ArgKind
+        arr = {"left": (ti.i32, 2), "right": (ti.i32, 2), "cost": (ti.u32, 1), "lbuf": (ti.u32, 1),
+               "sel": (ti.i16, 2), "k": (ti.i32, 2), "rpack": (ti.i32, 2), "dr": (ti.i32, 2), "chk": (ti.i16, 2),
+               "out": (ti.i16, 2), "cl": (ti.u64, 2), "cr": (ti.u64, 2)}
+        arr.update({f"line{i}": (ti.i32, 1) for i in range(len(self.word_lines))})
+        g = {n: A(K.NDARRAY, n, dt, ndim=nd_) for n, (dt, nd_) in arr.items()}
+        g.update({n: A(K.SCALAR, n, ti.i32) for n in ("rx", "ry", "min_d", "bits", "bt", "words", "p1", "p2",
+                                                         "adaptive", "none", "paths", "subpixel", "lr",
+                                                         "max_diff")})
+        g["uniq"] = A(K.SCALAR, "uniq", ti.i64)
+        b, used = ti.graph.GraphBuilder(), set()
+
+        def dispatch(kernel, *names):
+            used.update(names)
+            b.dispatch(kernel, *(g[n] for n in names))
+
+        lines = [f"line{i}" for i in range(len(self.word_lines))]
+        if p.cost == "census":
+            dispatch(_census, "left", "cl", "rx", "ry")
+            dispatch(_census, "right", "cr", "rx", "ry")
+            dispatch(_cost_words, "cl", "cr", "cost", "min_d", "bits")
+        else:
+            dispatch(_intensity_cost_words, "left", "right", "cost", "min_d", "bt")
+        aggregate, select = self._words
+        dispatch(aggregate, "cost", "left", "lbuf", *lines, "words", "p1", "p2", "adaptive")
+        if p.lr_check:
+            dispatch(_fill_i32, "rpack", "none")
+        dispatch(select, "lbuf", "sel", "k", "rpack", "paths", "words", "min_d", "uniq", "subpixel", "lr")
+        last = "sel"
+        if p.lr_check:
+            dispatch(_unpack_right, "rpack", "dr", "min_d")
+            dispatch(_lr_check, "sel", "chk", "k", "dr", "min_d", "max_diff")
+            last = "chk"
+        if p.median:
+            dispatch(_median3, last, "out")
+        values = {"left": self._left, "right": self._right, "cost": self.cost, "lbuf": self.lbuf, "sel": self.sel,
+                  "k": self.k, "rpack": self.rpack, "dr": self.dr, "chk": self.chk, "out": self.out, "cl": self.cl,
+                  "cr": self.cr, "rx": p.census_width // 2, "ry": p.census_height // 2, "min_d": self.min_d,
+                  "bits": p.census_bits, "bt": int(p.cost == "bt"), "words": nd // 4, "p1": p.p1, "p2": p.p2,
+                  "adaptive": int(p.adaptive_p2), "none": NONE, "paths": len(PATHS[p.paths]),
+                  "subpixel": int(p.subpixel), "lr": int(p.lr_check), "max_diff": p.lr_max_diff,
+                  "uniq": p.uniqueness_x10000}
+        values.update(zip(lines, self.word_lines))
+        args = {n: values[n] for n in used}
+        self._graph = (key, b.compile(), args)
+        return self._graph[1:]
+
     @property
     def left(self):
         """The left image's int32 (h, w) device buffer, for a producer on the device to write
@@ -1062,6 +1133,11 @@ class SGMPlan:
 
     def run(self) -> None:
         p, nd, vec, w = self.params, self.num_d, self.vec, self.shape[1]
+        if self.words and self.words_graph:
+            graph, args = self._words_run_graph()
+            graph.run(args)
+            self._last = self.out if p.median else self.chk if p.lr_check else self.sel
+            return
         if p.cost == "census":
             rx, ry = p.census_width // 2, p.census_height // 2
             if self.census_groups and self._stale_groups:  # the images were written on the device
