@@ -243,3 +243,33 @@ def test_block_map_window_check_leaves_the_map_as_it_was(accel_target, rng, monk
     assert dataclasses.asdict(a) == dataclasses.asdict(b)
     for x, y in zip(ref.keys(), dev.keys()):
         np.testing.assert_array_equal(y, x)
+
+
+def test_taichi_dense_apply_per_voxel_equals_per_block(taichi_target, rng):
+    """The dense box's update a thread a voxel (the GPU's, which also clears the block flags in its
+    launch) gives the CPU's a-thread-a-block update: the same log-odds, counts, cleared stamps and
+    flags. Run on the CPU, where both exist."""
+    if taichi_target.device != "cpu":
+        pytest.skip("runs the GPU kernel on the CPU beside the CPU one")
+    from hpec.kernels import raycast
+
+    mod = raycast.backend_module(raycast.__name__, "taichi")
+    st = np.zeros(16**3, np.uint8)
+    idx = rng.choice(st.size, 400, replace=False)
+    st[idx] = rng.integers(1, 3, idx.size)
+    values = rng.uniform(-1.5, 1.5, st.size).astype(np.float32)
+    got = []
+    for on_host in (True, False):
+        vol = mod.Volume(taichi_target, (16, 16, 16), with_values=True)
+        flags = np.zeros(vol.flags.shape[0], np.uint8)
+        flags[np.unique(idx // mod.BLOCK)] = 1
+        vol.stamp.from_numpy(st)
+        vol.flags.from_numpy(flags)
+        vol.write_values(values)
+        vol.counts.fill(0)
+        vol.on_host = on_host
+        vol.apply(0.85, -0.4, -2.0, 3.5)
+        got.append((vol.read_values(), vol.read_counts(), vol.read_stamps(), vol.flags.to_numpy()))
+    for a, b in zip(*got):
+        np.testing.assert_array_equal(a, b)
+    assert not got[1][2].any() and not got[1][3].any() and got[1][1][4] + got[1][1][5] == idx.size

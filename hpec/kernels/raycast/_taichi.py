@@ -164,6 +164,8 @@ def _mark(pts: ti.types.ndarray(dtype=ti.f32, ndim=2), o0: ti.f64, o1: ti.f64, o
           n1: ti.i32, n2: ti.i32, stamp: ti.types.ndarray(dtype=ti.u8, ndim=1),
           flags: ti.types.ndarray(dtype=ti.u8, ndim=1), occ: ti.types.ndarray(dtype=ti.i32, ndim=1),
           counts: ti.types.ndarray(dtype=ti.i32, ndim=1)):
+    for k in range(counts.shape[0]):  # the scan's counters zeroed first (one launch instead of a fill and this)
+        counts[k] = 0
     for i in range(pts.shape[0]):
         slot = i % 64
         occ[i] = -1
@@ -296,11 +298,13 @@ def _apply_blocks(stamp: ti.types.ndarray(dtype=ti.u8, ndim=1), flags: ti.types.
 def _apply_voxels(stamp: ti.types.ndarray(dtype=ti.u8, ndim=1), flags: ti.types.ndarray(dtype=ti.u8, ndim=1),
                   values: ti.types.ndarray(dtype=ti.f32, ndim=1), hit: ti.f32, miss: ti.f32, cmin: ti.f32,
                   cmax: ti.f32, counts: ti.types.ndarray(dtype=ti.i32, ndim=1)):
-    # GPU: a thread a voxel (the flags are cleared by the host after)
+    # GPU: a thread a voxel, then the flags cleared (a second loop of the same launch)
     for j in range(stamp.shape[0]):
         if flags[j // BLOCK] != 0 and stamp[j] != 0:
             o = _update(stamp, values, j, j, hit, miss, cmin, cmax)
             ti.atomic_add(counts[256 + 64 * o + j % 64], 1)
+    for b in range(flags.shape[0]):
+        flags[b] = ti.u8(0)
 
 
 @ti.func
@@ -746,22 +750,22 @@ class Volume:
         return own_points(None, pts)
 
     def mark(self, pts, c: dict, lo) -> None:
-        self.counts.fill(0)
         n = pts.shape[0]
-        if n:
-            if self.occ.shape[0] < n:
-                self.occ = ti.ndarray(ti.i32, shape=n)
-            _mark(pts, *c["o"], *c["ko"], *c["num_plus"], *c["num_minus"], c["res"], c["inv_res"], c["max_range"],
-                  c["max_range32"], *(int(v) for v in lo), *self.shape, self.stamp, self.flags, self.occ, self.counts)
-            _mark_occ(self.occ, n, self.stamp, self.flags)
+        if not n:
+            self.counts.fill(0)  # (_mark zeroes them itself otherwise)
+            return
+        if self.occ.shape[0] < n:
+            self.occ = ti.ndarray(ti.i32, shape=n)
+        _mark(pts, *c["o"], *c["ko"], *c["num_plus"], *c["num_minus"], c["res"], c["inv_res"], c["max_range"],
+              c["max_range32"], *(int(v) for v in lo), *self.shape, self.stamp, self.flags, self.occ, self.counts)
+        _mark_occ(self.occ, n, self.stamp, self.flags)
 
     def apply(self, hit, miss, cmin, cmax) -> None:
         args = (self.stamp, self.flags, self.values, float(hit), float(miss), float(cmin), float(cmax), self.counts)
         if self.on_host:
             _apply_blocks(*args)
         else:
-            _apply_voxels(*args)
-            self.flags.fill(0)
+            _apply_voxels(*args)  # (clears the flags too)
 
     def cast(self, o32: np.ndarray, d32: np.ndarray, lo, res: float, thr, max_range: float, ignore_unknown: bool):
         """(hit (N,) bool, ends (N, 3) float32) of rays through this box's log-odds."""
