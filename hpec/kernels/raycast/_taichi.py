@@ -352,8 +352,11 @@ def _touched_blocks(stamp: ti.types.ndarray(dtype=ti.u8, ndim=1), flags: ti.type
                     tn2: ti.i32, touched: ti.types.ndarray(dtype=ti.u8, ndim=1),
                     counts: ti.types.ndarray(dtype=ti.i32, ndim=1)):
     # as Warp's: a thread a slab of a window block, its free / occupied updates counted, its
-    # block flagged touched (the flags zeroed before) and the missing index page it needs
-    # marked wanted (-2); a touched block outside OctoMap's keys or the top box counted as a ray that left
+    # block flagged touched (the flags zeroed first, in this launch) and the missing index page it
+    # needs marked wanted (-2); a touched block outside OctoMap's keys or the top box counted as a
+    # ray that left
+    for b in range(touched.shape[0]):
+        touched[b] = ti.u8(0)
     for b, a in ti.ndrange(touched.shape[0], 8):
         nv = ti.Vector([0, 0], dt=ti.i32)
         base = _block_base(b, n1, n2, nb1, nb2) + a * n1 * n2
@@ -791,7 +794,6 @@ class Volume:
         if self._touched is None or self._touched.shape[0] != n:
             self._touched = ti.ndarray(ti.u8, shape=n)
             self._pairs = (ti.ndarray(ti.i32, shape=n), ti.ndarray(ti.i32, shape=n))
-        self._touched.fill(0)
         _touched_blocks(self.stamp, self.flags, self.shape[1], self.shape[2], int(nb[1]), int(nb[2]),
                         *(int(v) for v in blo), pool.top, *pool.top_args(), self._touched, self.counts)
 
