@@ -6,7 +6,10 @@ against 0.33-0.38 ms here; ~0.2 ms a call either way; 2-core VM): a 500x741 int1
 took 5.0-5.4 ms to fetch, this module's row copy 0.7-1.1 ms, where OpenCV's StereoBM computes a
 whole Middlebury pair in 6-18 ms.
 On CUDA, and for ndarrays of vectors or matrices, the calls are Taichi's own (a GPU copy needs
-the transfer anyway)."""
+the transfer anyway).
+
+Also the kernels' compute graphs (``ti.graph``), built once a key and Taichi program, and the
+test of whether the arch Taichi runs on is among those where a graph has been checked."""
 # No "from __future__ import annotations": the JIT reads kernel annotations as objects.
 
 import numpy as np
@@ -46,8 +49,32 @@ def _flat3(src: ti.types.ndarray(ndim=3), dst: ti.types.ndarray(ndim=3)):
         dst[i, j, k] = src[i, j, k]
 
 
+def arch_in(archs) -> bool:
+    """Whether Taichi runs on one of ``archs`` (e.g. a module's GRAPH_CHECKED)."""
+    return ti.lang.impl.current_cfg().arch in archs
+
+
 def _on_cpu() -> bool:
-    return ti.lang.impl.current_cfg().arch in (ti.x64, ti.arm64)
+    return arch_in((ti.x64, ti.arm64))
+
+
+def program_id() -> int:
+    """The running Taichi program: what a re-initialised Taichi changes (its kernels, buffers
+    and graphs made before are of the old one)."""
+    return id(ti.lang.impl.get_runtime().prog)
+
+
+_GRAPHS: dict = {}
+
+
+def compiled_graph(key, build):
+    """``build()``'s result (a compiled compute graph, or a tuple holding one), made once for
+    ``key`` and the running Taichi program: a re-initialised Taichi builds it again."""
+    k = (key, program_id())
+    got = _GRAPHS.get(k)
+    if got is None:
+        got = _GRAPHS[k] = build()
+    return got
 
 
 def _scalar(a) -> bool:

@@ -4,6 +4,7 @@
 import numpy as np
 
 from hpec.backends import import_taichi
+from hpec.kernels import _taichi_host as host
 from hpec.kernels.edt import INF
 
 ti = import_taichi()
@@ -215,38 +216,35 @@ def _sq_from_mask(mask, shape, graph=None):
     v, z = _scratch("v", ti.i32, lines * n), _scratch("z", ti.f64, lines * (n + 1))
     inf = int(INF)
     if graph is None:
-        graph = ti.lang.impl.current_cfg().arch in GRAPH_CHECKED and isinstance(mask, ti.lang._ndarray.Ndarray)
+        graph = host.arch_in(GRAPH_CHECKED) and isinstance(mask, ti.lang._ndarray.Ndarray)
     if graph:
-        _passes_graph().run({"f": f, "g": g, "mask": mask, "v": v, "z": z, "nx": nx, "ny": ny, "nz": nz, "inf": inf})
+        host.compiled_graph("edt passes", _build_passes_graph).run(
+            {"f": f, "g": g, "mask": mask, "v": v, "z": z, "nx": nx, "ny": ny, "nz": nz, "inf": inf})
         return g
-    for p, (src, dst) in zip(_PASSES, ((g, g), (g, f), (f, g))):
-        p(src, mask, dst, v, z, nx, ny, nz, inf)
+    bufs = {"f": f, "g": g}
+    for p, (src, dst) in zip(_PASSES, _PASS_BUFFERS):
+        p(bufs[src], mask, bufs[dst], v, z, nx, ny, nz, inf)
     return g
 
 
-_GRAPHS: dict = {}
+_PASS_BUFFERS = (("g", "g"), ("g", "f"), ("f", "g"))  # each pass's (source, destination) scratch
 # where the three passes run as one compute graph by default: where test_taichi_edt_graph (graph
 # against plain launches, bit for bit) has passed; CUDA once it has passed on a GPU
 GRAPH_CHECKED = (ti.x64, ti.arm64)
 
 
-def _passes_graph():
+def _build_passes_graph():
     """The three passes as one Taichi compute graph (launched from C++: a launch of these nine
-    arguments cost ~0.14 ms of Taichi's Python on an H100's host, 3.75 a SLAM frame). One a
-    Taichi program: a re-initialised Taichi compiles it again."""
-    key = id(ti.lang.impl.get_runtime().prog)
-    got = _GRAPHS.get(key)
-    if got is None:
-        A, K = ti.graph.Arg, ti.graph.ArgKind
-        f, g = A(K.NDARRAY, "f", ti.i64, ndim=1), A(K.NDARRAY, "g", ti.i64, ndim=1)
-        mask = A(K.NDARRAY, "mask", ti.u8, ndim=1)
-        v, z = A(K.NDARRAY, "v", ti.i32, ndim=1), A(K.NDARRAY, "z", ti.f64, ndim=1)
-        sc = [A(K.SCALAR, n, ti.i32) for n in ("nx", "ny", "nz")] + [A(K.SCALAR, "inf", ti.i64)]
-        builder = ti.graph.GraphBuilder()
-        for p, (src, dst) in zip(_PASSES, ((g, g), (g, f), (f, g))):
-            builder.dispatch(p, src, mask, dst, v, z, *sc)
-        got = _GRAPHS[key] = builder.compile()
-    return got
+    arguments cost ~0.14 ms of Taichi's Python on an H100's host, 3.75 a SLAM frame)."""
+    A, K = ti.graph.Arg, ti.graph.ArgKind
+    bufs = {n: A(K.NDARRAY, n, ti.i64, ndim=1) for n in ("f", "g")}
+    mask = A(K.NDARRAY, "mask", ti.u8, ndim=1)
+    v, z = A(K.NDARRAY, "v", ti.i32, ndim=1), A(K.NDARRAY, "z", ti.f64, ndim=1)
+    sc = [A(K.SCALAR, n, ti.i32) for n in ("nx", "ny", "nz")] + [A(K.SCALAR, "inf", ti.i64)]
+    builder = ti.graph.GraphBuilder()
+    for p, (src, dst) in zip(_PASSES, _PASS_BUFFERS):
+        builder.dispatch(p, bufs[src], mask, bufs[dst], v, z, *sc)
+    return builder.compile()
 
 
 @ti.kernel

@@ -8,6 +8,7 @@ import threading
 import numpy as np
 
 from hpec.backends import import_taichi
+from hpec.kernels._taichi_host import arch_in, compiled_graph, program_id
 from hpec.kernels.register import (BATCH, CHUNK, CONVERGED, MAX_ITERATIONS, NTERMS, RUNNING, S_A, S_EVALS, S_IT,
                                    S_LAM, S_MAXIT, S_NU, S_PRED, S_STATUS, S_SUMS, S_T, S_TN, S_TOL, S_XI, STATE,
                                    check_search, initial_state, levenberg_marquardt, search_on_device_default,
@@ -254,7 +255,6 @@ def upload_field(rt, packed):
 
 
 _ROUNDS: dict = {}
-_GRAPHS: dict = {}
 # where the search's rounds run as a compute graph by default: Taichi 1.7's own tests cover
 # graphs on Vulkan / OpenGL only; this project's test_taichi_round_graph (graph against plain
 # launches, bit for bit) passed on x64 (2026-12-22, the VM: the device search 15-25 % faster there)
@@ -266,10 +266,8 @@ def _round_graph(batch: int):
     """(compiled graph, argument names) of ``batch`` launches of :func:`_lm_round`: a Taichi
     compute graph launches them from C++ with the arguments set once (Taichi's Python sets each
     launch's 15 arguments itself otherwise: 219 us a launch on the H100's host, 2026-12-22). One a
-    batch size and Taichi program (a re-initialised Taichi compiles it again)."""
-    key = (batch, id(ti.lang.impl.get_runtime().prog))
-    got = _GRAPHS.get(key)
-    if got is None:
+    batch size and Taichi program."""
+    def build():
         A, K = ti.graph.Arg, ti.graph.ArgKind
         args = [A(K.NDARRAY, "p", ti.f64, ndim=2), A(K.NDARRAY, "st", ti.f64, ndim=1),
                 A(K.NDARRAY, "packed", ti.f64, ndim=2)]
@@ -280,8 +278,9 @@ def _round_graph(batch: int):
         builder = ti.graph.GraphBuilder()
         for _ in range(batch):
             builder.dispatch(_lm_round, *args)
-        got = _GRAPHS[key] = (builder.compile(), [a.name for a in args])
-    return got
+        return builder.compile(), [a.name for a in args]
+
+    return compiled_graph(("lm rounds", batch), build)
 
 
 def _round_buffers(chunks: int):
@@ -289,7 +288,7 @@ def _round_buffers(chunks: int):
     (a SLAM loop makes a plan a frame: creating four ndarrays cost ~0.5 ms a frame on the H100's
     host), ``out`` remade bigger when a search needs more chunks (the rounds read only their own).
     A search uses them only inside ``solve``."""
-    key = (threading.get_ident(), id(ti.lang.impl.get_runtime().prog))  # a re-initialised Taichi: new buffers
+    key = (threading.get_ident(), program_id())  # a re-initialised Taichi: new buffers
     got = _ROUNDS.get(key)
     if got is None:
         got = _ROUNDS[key] = [None, ti.ndarray(ti.f64, shape=(PARTS, NTERMS)), ti.ndarray(ti.f64, shape=NTERMS),
@@ -333,7 +332,7 @@ class RegisterPlan:
         _write_state(initial_state(T0, tol, max_iterations), st)
         host = np.zeros(STATE)
         if graph is None:
-            graph = ti.lang.impl.current_cfg().arch in GRAPH_CHECKED
+            graph = arch_in(GRAPH_CHECKED)
         if graph:
             compiled, names = _round_graph(batch)
             args = dict(zip(names, (self.p, st, self.packed, *self.args, out, part, total)))

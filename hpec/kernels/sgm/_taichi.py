@@ -1021,7 +1021,7 @@ class SGMPlan:
             self._words = word_kernels(self.nw, self.wide)
             # the run as one compute graph (Taichi launches ~9 kernels a frame, ~0.1 ms each on an
             # H100's host, from Python otherwise); settable, e.g. by the test
-            self.words_graph = ti.lang.impl.current_cfg().arch in WORDS_GRAPH_CHECKED
+            self.words_graph = host.arch_in(WORDS_GRAPH_CHECKED)
             self._graph = None
             self.word_lines = []
             for c in all_path_lines(h, w, PATHS[params.paths]):  # ys, xs, dys, dxs, path indices
@@ -1057,7 +1057,7 @@ class SGMPlan:
         """(compiled graph, its arguments) of the words layout's run(): the same kernels in the
         same order, launched from C++ (rpack's fill a kernel of its own). Built once a plan and
         Taichi program."""
-        key = id(ti.lang.impl.get_runtime().prog)
+        key = host.program_id()
         if self._graph is not None and self._graph[0] == key:
             return self._graph[1:]
         p, nd = self.params, self.num_d

@@ -5,6 +5,7 @@ built from the map's device masks, and the path walked down the field by one thr
 import numpy as np
 
 from hpec.backends import import_taichi
+from hpec.kernels import _taichi_host as host
 from hpec.kernels.wavefront import WALL, WALL_BELOW, sweep_box
 
 ti = import_taichi()
@@ -145,7 +146,6 @@ def reset_pair(chk) -> None:
     chk.fill(WALL)
 
 
-_GRAPHS: dict = {}
 # where the sweeps run as compute graphs by default: where tests/slam/test_plan.py
 # (test_taichi_sweep_graph: graph against plain launches, bit for bit) has passed: x64 (the VM)
 # and CUDA (an H100, 2026-12-22: the EuRoC pipeline's plan stage 9.8 / 9.2 -> 6.7 / 6.4 ms)
@@ -156,10 +156,8 @@ def _sweep_graph(count: int, first: int):
     """A Taichi compute graph of ``count`` sweeps, the first reading buffer ``b<first>``, each the
     next's source, the last tracked: one ``run`` launches them from C++ (Taichi's Python sets a
     launch's 18 arguments itself otherwise, ~0.1 ms a sweep on an H100's host). One a (count,
-    first buffer, Taichi program): a re-initialised Taichi compiles it again."""
-    key = (count, first, id(ti.lang.impl.get_runtime().prog))
-    got = _GRAPHS.get(key)
-    if got is None:
+    first buffer, Taichi program)."""
+    def build():
         A, K = ti.graph.Arg, ti.graph.ArgKind
         nd = {n: A(K.NDARRAY, n, ti.f64, ndim=3) for n in ("c", "b0", "b1")}
         chk = A(K.NDARRAY, "chk", ti.f64, ndim=1)
@@ -172,8 +170,9 @@ def _sweep_graph(count: int, first: int):
             builder.dispatch(_relax, nd["c"], nd[f"b{src}"], nd[f"b{1 - src}"], sc["on" if j == count - 1 else "off"],
                              chk, *(sc[n] for n in ("sx", "sy", "sz", "gx", "gy", "gz", "x0", "y0", "z0", "x1", "y1",
                                                     "z1")), ks[j])
-        got = _GRAPHS[key] = builder.compile()
-    return got
+        return builder.compile()
+
+    return host.compiled_graph(("sweeps", count, first), build)
 
 
 class Sweeper:
@@ -186,7 +185,7 @@ class Sweeper:
     def __init__(self, rt, C, a, b, chk, start, goal, graph=None):
         self.C, self.bufs, self.latest, self.chk = C, (a, b), 0, chk
         self.start, self.goal = tuple(int(v) for v in start), tuple(int(v) for v in goal)
-        self.graph = ti.lang.impl.current_cfg().arch in GRAPH_CHECKED if graph is None else bool(graph)
+        self.graph = host.arch_in(GRAPH_CHECKED) if graph is None else bool(graph)
         self.args = {"c": C, "b0": a, "b1": b, "chk": chk, "off": 0, "on": 1,
                      **dict(zip(("sx", "sy", "sz"), self.start)), **dict(zip(("gx", "gy", "gz"), self.goal))}
 
