@@ -103,14 +103,12 @@ class DistanceField:
         if reuse is not None and (out is None or out.shape[0] < n):
             out = new_rows(n + n // 4, backend=rt.backend, device=rt.device)
         rows = field_rows_mask(mask, shape, grid.resolution, backend=rt.backend, device=rt.device, radius=radius,
-                               out=out if reuse is not None else None)
+                               out=out)
         return cls((key0 + 0.5) * grid.resolution, grid.resolution, shape, rows, rt.backend, rt.device, radius)
 
     def _release(self) -> dict:
         """This field's buffers, handed over (see :meth:`from_grid`'s ``reuse``); it is empty after."""
-        if self._buffers is None:
-            raise ValueError("this field's rows were handed to a newer field (reuse); it can no longer be used")
-        got, self._buffers, self._host = self._buffers, None, None
+        got, self._buffers, self._host = self._live(), None, None
         return got
 
     def rows(self) -> np.ndarray:

@@ -64,7 +64,7 @@ def sweep(rt, mod, C, goal, start, check_every: int):
     Both buffers start seeded, as a sweep writes only the cells it can reach (:func:`sweep_box`)."""
     a, b = mod.seeded(rt, C.shape, goal), mod.seeded(rt, C.shape, goal)
     chk = mod.check_pair(rt)
-    run = getattr(mod, "Sweeper", EachSweep)(rt, C, a, b, chk, start, goal)
+    run = mod.Sweeper(rt, C, a, b, chk, start, goal)
     sweeps, limit = 0, sweep_limit(C.shape, check_every)
     while True:
         mod.reset_pair(chk)
@@ -73,22 +73,6 @@ def sweep(rt, mod, C, goal, start, check_every: int):
         low, st = (float(v) for v in backends.to_host(chk))
         if settled(low, st, start, sweeps, limit):
             return run.a, sweeps, st
-
-
-class EachSweep:
-    """Sweeps one backend launch each, over its own box (:func:`sweep_box`), through the backend
-    module's ``relax``: a backend without a ``Sweeper`` of its own (Taichi)."""
-
-    def __init__(self, rt, C, a, b, chk, start, goal):
-        self.rt, self.C, self.a, self.b, self.chk, self.start, self.goal = rt, C, a, b, chk, start, goal
-        self.mod = backend_module(__name__, rt.backend)
-
-    def run(self, k0: int, count: int) -> None:
-        """Sweeps ``k0 + 1 .. k0 + count``, the last tracked for the check; ``a`` the latest."""
-        for j in range(count):
-            lo, dim = sweep_box(self.C.shape, self.goal, k0 + j + 1)
-            self.mod.relax(self.rt, self.C, self.a, self.b, j == count - 1, self.chk, self.start, lo, dim)
-            self.a, self.b = self.b, self.a
 
 
 @dataclass
